@@ -1,0 +1,242 @@
+"""/jobs: submit, list, show, download, series, plots, log, cancel or remove."""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import FileResponse, PlainTextResponse
+
+from ...jobs import CASE, CHECK, LOG, RESULT, JobRecord, JobStore, now
+from ...plots import PlotUnavailable, figure, png
+from ...results import read_profiles, read_series
+from ...schema import TERMINAL, JobCreate, JobPublic, JobsPublic, JobStatus, safe_name
+from ..deps import CoordDep, JobDep, OwnerDep, SettingsDep, StoreDep, SubmissionDep
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+_BODY_DOC: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {"schema": JobCreate.model_json_schema()},
+            "application/yaml": {
+                "schema": {"type": "string", "description": "a case file; ranks in ?ranks="}
+            },
+        },
+    }
+}
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+
+
+@router.post("", status_code=201, response_model=JobPublic, openapi_extra=_BODY_DOC)
+def create_job(
+    *,
+    response: Response,
+    submission: SubmissionDep,
+    store: StoreDep,
+    coord: CoordDep,
+    owner: OwnerDep,
+    s: SettingsDep,
+) -> JobPublic:
+    """Queue a case that passed the schema, the limits and the solver's -check."""
+    from ...worker.tasks import run_job  # the Celery app reads the broker URL on import
+
+    job_id = store.new_id()
+    try:
+        with coord.submit_lock():
+            record = JobRecord(
+                id=job_id,
+                seq=coord.next_seq(),
+                name=submission.case.name,
+                ranks=submission.ranks,
+                status="queued",
+                message="queued",
+                created_at=now(),
+                updated_at=now(),
+                modules=submission.report.modules,
+                owner=owner,
+            )
+            record.progress.steps = submission.report.steps or 0
+            store.create(
+                record,
+                {
+                    CASE: submission.case_yaml.encode(),
+                    CHECK: submission.report.model_dump_json(indent=1).encode(),
+                },
+            )
+            run_job.apply_async((job_id,), queue=s.queue)
+    except Exception as exc:
+        reason = f"could not be queued: {exc}"
+        if store.get(job_id) is not None:
+            store.update(job_id, lambda r: _fail(r, reason))
+        raise HTTPException(
+            status_code=503, detail=f"the job queue is unavailable: {exc}"
+        ) from None
+    response.headers["Location"] = f"/jobs/{job_id}"
+    return record.public()
+
+
+def _fail(record: JobRecord, message: str) -> None:
+    record.status, record.message, record.finished_at = "failed", message, now()
+
+
+@router.get("", response_model=JobsPublic)
+def list_jobs(
+    store: StoreDep,
+    owner: OwnerDep,
+    status: JobStatus | None = None,
+    offset: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=1000)] = 100,
+) -> JobsPublic:
+    """The caller's jobs in order of submission, optionally of one status."""
+    mine = [r for r in store.all() if r.owner == owner and (status is None or r.status == status)]
+    return JobsPublic(data=[r.public() for r in mine[offset : offset + limit]], count=len(mine))
+
+
+@router.get("/{job_id}", response_model=JobPublic)
+def get_job(job: JobDep) -> JobPublic:
+    """One job: state, progress, timestamps, message."""
+    return job.public()
+
+
+def _result_path(job: JobRecord, store: JobStore, *, whole: bool) -> str:
+    path = store.folder(job.id) / RESULT
+    if job.status == "queued":
+        raise HTTPException(status_code=409, detail="the job is queued: no result yet")
+    if whole and job.status == "running":
+        raise HTTPException(
+            status_code=409,
+            detail="the job is running: the result is not complete yet "
+            "(its series can be read while it grows)",
+        )
+    if not path.exists():
+        if job.status in TERMINAL:
+            raise HTTPException(status_code=404, detail=f"the job ({job.status}) left no result")
+        raise HTTPException(status_code=409, detail="the job has not written its result yet")
+    return str(path)
+
+
+@router.get(
+    "/{job_id}/result",
+    response_class=FileResponse,
+    responses={200: {"content": {"application/x-hdf5": {}}}},
+)
+def get_result(job: JobDep, store: StoreDep) -> FileResponse:
+    """The HDF5 result file of a job that has ended."""
+    path = _result_path(job, store, whole=True)
+    return FileResponse(
+        path,
+        media_type="application/x-hdf5",
+        filename=f"{safe_name(job.name)}-{job.id[:8]}.h5",
+    )
+
+
+def _jsonable(array: np.ndarray) -> Any:
+    values = array.tolist()
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, list):
+            return [clean(x) for x in v]
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        return v
+
+    return clean(values)
+
+
+@router.get("/{job_id}/series")
+async def get_series(
+    job: JobDep,
+    store: StoreDep,
+    names: Annotated[str | None, Query(description="comma-separated series names")] = None,
+) -> dict[str, Any]:
+    """The time series as JSON (NaN and Inf as null); readable while the job runs."""
+    path = _result_path(job, store, whole=False)
+    wanted = [n.strip() for n in names.split(",") if n.strip()] if names else None
+    series, units = await run_in_threadpool(read_series, path, wanted)
+    if wanted:
+        missing = sorted(set(wanted) - set(series))
+        if missing:
+            raise HTTPException(status_code=404, detail=f"no such series: {', '.join(missing)}")
+    rows = len(next(iter(series.values()))) if series else 0
+    return {
+        "rows": rows,
+        "units": units,
+        "series": {n: _jsonable(a) for n, a in series.items()},
+    }
+
+
+@router.get("/{job_id}/profiles")
+async def get_profiles(job: JobDep, store: StoreDep) -> dict[str, Any]:
+    """The profiles across the channel (y, step, velocity, ...) as JSON."""
+    path = _result_path(job, store, whole=False)
+    profiles = await run_in_threadpool(read_profiles, path)
+    return {"profiles": {n: _jsonable(a) for n, a in profiles.items()}}
+
+
+@router.get(
+    "/{job_id}/plots/{name}.png",
+    response_class=Response,
+    responses={200: {"content": {"image/png": {}}}},
+)
+async def get_plot(job: JobDep, store: StoreDep, name: str) -> Response:
+    """A plot as PNG: 'C', 'velocity_profile', or any series name against L/W."""
+    if not _NAME.match(name):
+        raise HTTPException(status_code=404, detail="no such plot")
+    path = _result_path(job, store, whole=False)
+    try:
+        data = await run_in_threadpool(lambda: png(figure(path, name)))
+    except PlotUnavailable as exc:
+        raise HTTPException(status_code=404, detail=str(exc)) from None
+    return Response(content=data, media_type="image/png")
+
+
+@router.get("/{job_id}/log", response_class=PlainTextResponse)
+def get_log(
+    job: JobDep,
+    store: StoreDep,
+    tail: Annotated[int | None, Query(ge=1, le=10_000_000, description="last bytes")] = None,
+) -> PlainTextResponse:
+    """The solver's output (stdout and stderr) of every attempt."""
+    path = store.folder(job.id) / LOG
+    if not path.exists():
+        return PlainTextResponse("")
+    with open(path, "rb") as f:
+        if tail is not None:
+            f.seek(max(0, path.stat().st_size - tail))
+        return PlainTextResponse(f.read().decode(errors="replace"))
+
+
+@router.delete(
+    "/{job_id}",
+    status_code=204,
+    responses={200: {"model": JobPublic}, 202: {"model": JobPublic}},
+)
+def delete_job(job: JobDep, store: StoreDep, coord: CoordDep, s: SettingsDep) -> Response:
+    """Cancel a queued (200) or running (202) job; remove a job that has ended (204)."""
+    if job.status in TERMINAL:
+        store.remove(job.id)
+        return Response(status_code=204)
+    seen: dict[str, str] = {}
+
+    def cancel(record: JobRecord) -> None:
+        seen["status"] = record.status
+        if record.status == "queued":
+            record.status, record.finished_at = "cancelled", now()
+            record.message = "cancelled before it started"
+        elif record.status == "running":
+            record.cancel_requested = True
+            record.message = "cancel requested"
+
+    record = store.update(job.id, cancel)
+    if seen["status"] in ("queued", "running"):
+        coord.request_cancel(job.id, s.max_wall_time + s.wall_time_slack + s.lease_ttl)
+    code = 202 if seen["status"] == "running" else 200
+    return Response(
+        content=record.public().model_dump_json(), status_code=code, media_type="application/json"
+    )

@@ -1,0 +1,96 @@
+"""All configuration of the service, read once from the environment (prefix LBDEM_)."""
+
+from __future__ import annotations
+
+import os
+import shlex
+from pathlib import Path
+
+from pydantic import Field, computed_field, model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+#: The repository root when the package runs from a checkout (service/lbdem/config.py).
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+class Settings(BaseSettings):
+    """Service settings; every field is the environment variable LBDEM_<NAME>."""
+
+    model_config = SettingsConfigDict(
+        env_prefix="LBDEM_", env_file=".env", env_ignore_empty=True, extra="ignore"
+    )
+
+    redis_url: str = "redis://127.0.0.1:6379/0"
+    data_dir: Path = Path("lbdem-data")
+    #: Comma-separated API keys; empty: no authentication (every job visible to everyone).
+    api_keys: str = ""
+    solver: Path = REPO_ROOT / "solver" / "build" / "lbdem"
+    cases_dir: Path = REPO_ROOT / "cases"
+    mpirun: str = "mpirun"
+    #: Extra mpirun arguments; unset: "--allow-run-as-root --oversubscribe" when running as root.
+    mpirun_args: str | None = None
+
+    # Limits per job.
+    max_ranks: int = Field(default=4, ge=1)
+    max_nodes: int = Field(default=50_000_000, ge=1)
+    max_steps: int = Field(default=10_000_000, ge=1)
+    max_wall_time: float = Field(default=86_400.0, gt=0)
+    max_memory_bytes: int = Field(default=32 * 2**30, ge=1)
+    max_request_bytes: int = Field(default=1_000_000, ge=1)
+
+    # Worker behaviour.
+    check_timeout: float = Field(default=60.0, gt=0)
+    lease_ttl: float = Field(default=30.0, gt=0)
+    poll_interval: float = Field(default=0.5, gt=0)
+    cancel_grace: float = Field(default=10.0, ge=0)
+    #: Slack after max_wall_time (and the case's run.max_wall_time) before SIGTERM.
+    wall_time_slack: float = Field(default=60.0, ge=0)
+    #: Runs of one job that may be lost with their worker before the job fails.
+    max_attempts: int = Field(default=3, ge=1)
+    #: Seconds a broker message may stay unacknowledged before Redis hands it out again.
+    visibility_timeout: float | None = None
+    progress_write_interval: float = Field(default=1.0, ge=0)
+    queue: str = "lbdem"
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def api_key_set(self) -> frozenset[str]:
+        """The configured API keys."""
+        return frozenset(k.strip() for k in self.api_keys.split(",") if k.strip())
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def broker_visibility_timeout(self) -> float:
+        """Longer than the longest job may run (its wall-time limit plus slack)."""
+        if self.visibility_timeout is not None:
+            return self.visibility_timeout
+        return self.max_wall_time + self.wall_time_slack + 3600.0
+
+    @computed_field  # type: ignore[prop-decorator]
+    @property
+    def mpirun_extra_args(self) -> list[str]:
+        """The mpirun arguments placed before the rank count."""
+        if self.mpirun_args is not None:
+            return shlex.split(self.mpirun_args)
+        if hasattr(os, "geteuid") and os.geteuid() == 0:
+            return ["--allow-run-as-root", "--oversubscribe"]
+        return []
+
+    @model_validator(mode="after")
+    def _check(self) -> Settings:
+        if self.visibility_timeout is not None and self.visibility_timeout <= self.max_wall_time:
+            raise ValueError(
+                f"LBDEM_VISIBILITY_TIMEOUT = {self.visibility_timeout} must exceed "
+                f"LBDEM_MAX_WALL_TIME = {self.max_wall_time}"
+            )
+        if self.poll_interval >= self.lease_ttl / 2:
+            raise ValueError("LBDEM_POLL_INTERVAL must be below half of LBDEM_LEASE_TTL")
+        return self
+
+    @property
+    def jobs_dir(self) -> Path:
+        """Where the job folders live."""
+        return self.data_dir / "jobs"
+
+
+settings = Settings()

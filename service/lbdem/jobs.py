@@ -1,0 +1,228 @@
+"""The durable job record on disk, and the leases and flags kept in Redis.
+
+Each job has its own folder ``<data_dir>/jobs/<id>/`` with server-chosen file names:
+``job.json`` (the record, replaced atomically), ``case.yaml``, ``check.json``, ``solver.log``
+and ``result.h5``. Read-modify-write updates hold an advisory lock on ``job.lock``, so the
+API's cancel and the worker's progress never overwrite each other. Redis holds what may be
+lost with it: the lease (which worker runs a job now), cancel flags and worker heartbeats.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import re
+import shutil
+import tempfile
+import uuid
+from collections.abc import Callable, Iterator
+from datetime import UTC, datetime
+from pathlib import Path
+
+import redis
+
+from .schema import JobPublic
+
+JOB_ID = re.compile(r"^[0-9a-f]{32}$")
+RECORD = "job.json"
+CASE = "case.yaml"
+CHECK = "check.json"
+LOG = "solver.log"
+RESULT = "result.h5"
+CHECKPOINT = "result.checkpoint.h5"
+
+
+def now() -> datetime:
+    """The current time, UTC."""
+    return datetime.now(UTC)
+
+
+class JobRecord(JobPublic):
+    """The record on disk: the public view plus what only the service needs."""
+
+    owner: str = ""
+    solver_pid: int | None = None
+    solver_start_ticks: int | None = None
+
+    def public(self) -> JobPublic:
+        """The view the API returns."""
+        return JobPublic.model_validate(self.model_dump(include=set(JobPublic.model_fields)))
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write a file so that readers see the old or the new content, never a part."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    dir_fd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dir_fd)
+    finally:
+        os.close(dir_fd)
+
+
+class JobStore:
+    """Job folders under one data directory."""
+
+    def __init__(self, data_dir: Path) -> None:
+        self.root = Path(data_dir) / "jobs"
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def folder(self, job_id: str) -> Path:
+        """The folder of a job; ValueError for anything that is not a job id."""
+        if not JOB_ID.match(job_id):
+            raise ValueError(f"not a job id: {job_id!r}")
+        return self.root / job_id
+
+    def new_id(self) -> str:
+        """A fresh job id."""
+        return uuid.uuid4().hex
+
+    def create(self, record: JobRecord, files: dict[str, bytes]) -> None:
+        """Make the job's folder with its files, then its record (the record comes last)."""
+        folder = self.folder(record.id)
+        folder.mkdir(parents=True)
+        for name, data in files.items():
+            atomic_write(folder / name, data)
+        self.save(record)
+
+    def save(self, record: JobRecord) -> None:
+        """Write the record atomically."""
+        record.updated_at = now()
+        atomic_write(self.folder(record.id) / RECORD, record.model_dump_json(indent=1).encode())
+
+    def get(self, job_id: str) -> JobRecord | None:
+        """The record, or None when there is no such job."""
+        try:
+            path = self.folder(job_id) / RECORD
+            return JobRecord.model_validate_json(path.read_bytes())
+        except (ValueError, FileNotFoundError):
+            return None
+
+    @contextlib.contextmanager
+    def locked(self, job_id: str) -> Iterator[None]:
+        """Hold the job's lock (an flock on job.lock in its folder)."""
+        with open(self.folder(job_id) / "job.lock", "a") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+    def update(self, job_id: str, change: Callable[[JobRecord], None]) -> JobRecord:
+        """Read, change and write the record under the job's lock."""
+        with self.locked(job_id):
+            record = self.get(job_id)
+            if record is None:
+                raise KeyError(job_id)
+            change(record)
+            self.save(record)
+            return record
+
+    def all(self) -> list[JobRecord]:
+        """Every readable record, in order of submission."""
+        records = []
+        for entry in self.root.iterdir():
+            if JOB_ID.match(entry.name):
+                record = self.get(entry.name)
+                if record is not None:
+                    records.append(record)
+        records.sort(key=lambda r: (r.seq, r.created_at))
+        return records
+
+    def remove(self, job_id: str) -> None:
+        """Delete a job's folder."""
+        shutil.rmtree(self.folder(job_id))
+
+
+def read_json(path: Path) -> object:
+    """A JSON file's content."""
+    return json.loads(path.read_text())
+
+
+# Redis: leases, cancel flags, worker heartbeats, submission order.
+
+_RENEW = """
+if redis.call('get', KEYS[1]) == ARGV[1] then
+  return redis.call('pexpire', KEYS[1], ARGV[2])
+end
+return 0
+"""
+_RELEASE = """
+if redis.call('get', KEYS[1]) == ARGV[1] then
+  return redis.call('del', KEYS[1])
+end
+return 0
+"""
+
+
+class Coordination:
+    """What the API and the workers share through Redis."""
+
+    def __init__(self, url: str) -> None:
+        self.redis = redis.Redis.from_url(url, socket_timeout=10, socket_connect_timeout=5)
+        self._renew = self.redis.register_script(_RENEW)
+        self._release = self.redis.register_script(_RELEASE)
+
+    @staticmethod
+    def _lease_key(job_id: str) -> str:
+        return f"lbdem:lease:{job_id}"
+
+    def acquire(self, job_id: str, token: str, ttl: float) -> bool:
+        """Take the job's lease if nobody holds it."""
+        return bool(self.redis.set(self._lease_key(job_id), token, nx=True, px=int(ttl * 1000)))
+
+    def renew(self, job_id: str, token: str, ttl: float) -> bool:
+        """Extend our lease; False when it is not ours any more."""
+        return bool(self._renew(keys=[self._lease_key(job_id)], args=[token, int(ttl * 1000)]))
+
+    def release(self, job_id: str, token: str) -> None:
+        """Give the lease back if it is still ours."""
+        self._release(keys=[self._lease_key(job_id)], args=[token])
+
+    def holder(self, job_id: str) -> str | None:
+        """Who holds the lease, if anyone."""
+        value = self.redis.get(self._lease_key(job_id))
+        return value.decode() if isinstance(value, bytes) else None
+
+    def request_cancel(self, job_id: str, ttl: float) -> None:
+        """Flag the job for cancelling (the worker that runs it polls the flag)."""
+        self.redis.set(f"lbdem:cancel:{job_id}", "1", ex=max(1, int(ttl)))
+
+    def cancel_requested(self, job_id: str) -> bool:
+        """Whether someone asked to cancel the job."""
+        return bool(self.redis.exists(f"lbdem:cancel:{job_id}"))
+
+    def next_seq(self) -> int:
+        """The next number in the order of submission."""
+        return int(self.redis.incr("lbdem:seq"))
+
+    def submit_lock(self) -> contextlib.AbstractContextManager[object]:
+        """Serialises numbering and queueing, so queue order is submission order."""
+        lock: contextlib.AbstractContextManager[object] = self.redis.lock(
+            "lbdem:submit-lock", timeout=30, blocking_timeout=30
+        )
+        return lock
+
+    def worker_alive(self, name: str, ttl: float) -> None:
+        """A worker's heartbeat."""
+        self.redis.set(f"lbdem:worker:{name}", now().isoformat(), ex=max(1, int(ttl)))
+
+    def workers(self) -> list[str]:
+        """Workers whose heartbeat is current."""
+        return sorted(k.decode().split(":", 2)[2] for k in self.redis.scan_iter("lbdem:worker:*"))
+
+    def mark_requeued(self, job_id: str, attempt: int, ttl: float) -> bool:
+        """True for the first of all reapers to requeue this attempt of the job."""
+        key = f"lbdem:requeued:{job_id}:{attempt}"
+        return bool(self.redis.set(key, "1", nx=True, ex=max(1, int(ttl))))

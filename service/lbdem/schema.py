@@ -1,0 +1,335 @@
+"""The case schema (DESIGN.md 4a) as pydantic v2 models, and the job API's schema family.
+
+The schema checks structure and types; the solver's ``-check`` decides the physics. Unknown
+keys are errors everywhere, as in the solver. A case is written back for the solver with only
+the keys the user set, so the solver's own defaults stay the one source of truth.
+"""
+
+from __future__ import annotations
+
+import re
+from datetime import datetime
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PositiveFloat,
+    PositiveInt,
+    ValidationError,
+    model_validator,
+)
+
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+NonNegativeInt = Annotated[int, Field(ge=0)]
+#: A plain file name: no folders, no leading dot, nothing a shell or a path would read.
+FileName = Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Domain(_Strict):
+    length: PositiveFloat
+    width: PositiveFloat
+    depth: PositiveFloat
+
+
+class Lattice(_Strict):
+    dx: PositiveFloat
+    tau: PositiveFloat | None = None
+
+
+class Fluid(_Strict):
+    density: PositiveFloat
+    viscosity: PositiveFloat
+    pressure_gradient: float | None = None
+
+
+class Walls(_Strict):
+    type: Literal["rough", "smooth", "none"]
+    sphere_radius: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _radius_only_for_rough(self) -> Walls:
+        if self.sphere_radius is not None and self.type != "rough":
+            raise ValueError(f"sphere_radius is only used by rough walls, not {self.type}")
+        return self
+
+
+class PsdWeibull(_Strict):
+    type: Literal["weibull"]
+    shape: PositiveFloat
+    scale: PositiveFloat
+    min_radius: PositiveFloat
+    max_radius: PositiveFloat
+    radius_step: PositiveFloat
+
+
+class PsdSpecies(_Strict):
+    type: Literal["species"]
+    radius: list[PositiveFloat] = Field(min_length=1, max_length=1000)
+    number_fraction: list[NonNegativeFloat] | None = Field(default=None, max_length=1000)
+    volume_fraction: list[NonNegativeFloat] | None = Field(default=None, max_length=1000)
+
+    @model_validator(mode="after")
+    def _one_fraction(self) -> PsdSpecies:
+        given = [f for f in (self.number_fraction, self.volume_fraction) if f is not None]
+        if len(given) != 1:
+            raise ValueError("give exactly one of number_fraction and volume_fraction")
+        if len(given[0]) != len(self.radius):
+            raise ValueError(f"{len(self.radius)} radii but {len(given[0])} fractions")
+        return self
+
+
+class PsdBidisperse(_Strict):
+    type: Literal["bidisperse"]
+    small_radius: PositiveFloat
+    large_radius: PositiveFloat
+    small_number_fraction: Annotated[float, Field(ge=0, le=1)]
+
+
+class PsdMoments(_Strict):
+    type: Literal["moments"]
+    moments: list[float] = Field(min_length=3, max_length=3)
+
+
+class PsdMonodisperse(_Strict):
+    type: Literal["monodisperse"]
+    radius: PositiveFloat
+
+
+Psd = Annotated[
+    PsdWeibull | PsdSpecies | PsdBidisperse | PsdMoments | PsdMonodisperse,
+    Field(discriminator="type"),
+]
+
+
+class Contact(_Strict):
+    young_modulus: PositiveFloat | None = None
+    poisson_ratio: Annotated[float, Field(gt=-1, lt=0.5)] | None = None
+    restitution: Annotated[float, Field(gt=0, le=1)] | None = None
+    friction: NonNegativeFloat | None = None
+
+
+class Particles(_Strict):
+    volume_fraction: Annotated[float, Field(gt=0, lt=1)]
+    density: PositiveFloat | None = None
+    psd: Psd
+    contact: Contact | None = None
+    hydrodynamic_torque: bool | None = None
+    seed: NonNegativeInt | None = None
+    positions: list[float] | None = Field(default=None, max_length=4_000_000)
+    velocities: list[float] | None = Field(default=None, max_length=3_000_000)
+    fixed: bool | None = None
+    gravity: list[float] | None = Field(default=None, min_length=3, max_length=3)
+
+
+class Dem(_Strict):
+    substeps: PositiveInt | Literal["auto"] | None = None
+    dt: PositiveFloat | None = None
+
+
+class Run(_Strict):
+    steps: PositiveInt | None = None
+    length_over_width: PositiveFloat | None = None
+    time: PositiveFloat | None = None
+    max_wall_time: PositiveFloat | None = None
+
+    @model_validator(mode="after")
+    def _has_stop(self) -> Run:
+        if self.steps is None and self.length_over_width is None and self.time is None:
+            raise ValueError("give at least one of steps, length_over_width and time")
+        return self
+
+
+class Output(_Strict):
+    file: FileName | None = None
+    series_interval: PositiveInt | None = None
+    profile_interval: NonNegativeInt | None = None
+    profile_bins: PositiveInt | None = None
+    snapshot_interval: NonNegativeInt | None = None
+    checkpoint_interval: NonNegativeInt | None = None
+    checkpoint_file: FileName | None = None
+
+
+class Stability(_Strict):
+    max_mach: PositiveFloat | None = None
+    max_dem_dt_ratio: PositiveFloat | None = None
+
+
+class Case(_Strict):
+    """One case file (DESIGN.md 4a), SI units."""
+
+    name: str = Field(min_length=1, max_length=100, pattern=r"^[^\x00-\x1f\x7f]+$")
+    domain: Domain
+    lattice: Lattice
+    fluid: Fluid | None = None
+    walls: Walls | None = None
+    particles: Particles | None = None
+    dem: Dem | None = None
+    run: Run
+    output: Output | None = None
+    stability: Stability | None = None
+
+    def nodes(self) -> int:
+        """Lattice nodes the domain needs at this spacing (nx ny nz)."""
+        d, dx = self.domain, self.lattice.dx
+        return (
+            max(1, round(d.length / dx)) * max(1, round(d.width / dx)) * max(1, round(d.depth / dx))
+        )
+
+    def to_yaml(self) -> str:
+        """The case as YAML, with only the keys that were given."""
+        return yaml.safe_dump(
+            self.model_dump(mode="json", exclude_unset=True), sort_keys=False, width=1000
+        )
+
+
+def safe_name(name: str) -> str:
+    """A name made safe for a file name: letters, digits, '-', '_', '.'; at most 64."""
+    cleaned = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._") or "case"
+    return cleaned[:64]
+
+
+class CaseError(ValueError):
+    """A case that could not be read or validated; ``errors`` are FastAPI-style entries."""
+
+    def __init__(self, errors: list[dict[str, Any]]) -> None:
+        super().__init__("; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors))
+        self.errors = errors
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """Safe YAML without anchors and aliases (no expansion bombs)."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()  # type: ignore[no-untyped-call]
+            raise yaml.composer.ComposerError(
+                None, None, "aliases are not allowed in a case", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+
+def load_yaml(text: str, loc: tuple[str | int, ...] = ("case_yaml",)) -> Any:
+    """Parse YAML text safely; CaseError with the line and column on a syntax error."""
+    try:
+        return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise CaseError(
+            [{"loc": list(loc), "msg": f"invalid YAML{where}: {problem}", "type": "yaml_invalid"}]
+        ) from exc
+
+
+def validate_case(data: Any, loc: tuple[str | int, ...] = ("case",)) -> Case:
+    """Validate a mapping as a Case; CaseError lists every bad field with its path."""
+    if not isinstance(data, dict):
+        raise CaseError(
+            [{"loc": list(loc), "msg": "a case must be a mapping", "type": "mapping_type"}]
+        )
+    try:
+        return Case.model_validate(data)
+    except ValidationError as exc:
+        raise CaseError(
+            [
+                {"loc": [*loc, *e["loc"]], "msg": e["msg"], "type": e["type"]}
+                for e in exc.errors(include_url=False, include_context=False)
+            ]
+        ) from exc
+
+
+def read_case_file(text: str) -> Case:
+    """Read and validate the text of a case file."""
+    return validate_case(load_yaml(text, loc=("case",)), loc=("case",))
+
+
+# The job API's schema family.
+
+JobStatus = Literal["queued", "running", "completed", "failed", "unstable", "cancelled"]
+TERMINAL: frozenset[str] = frozenset({"completed", "failed", "unstable", "cancelled"})
+
+
+class JobBase(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    ranks: int = Field(default=1, ge=1, le=1024)
+
+
+class JobCreate(JobBase):
+    """A submission: the case as a JSON mapping (``case``) or as YAML text (``case_yaml``)."""
+
+    case: dict[str, Any] | None = None
+    case_yaml: str | None = None
+
+    @model_validator(mode="after")
+    def _one_case(self) -> JobCreate:
+        if (self.case is None) == (self.case_yaml is None):
+            raise ValueError("give exactly one of case and case_yaml")
+        return self
+
+
+class Progress(BaseModel):
+    step: int = 0
+    steps: int = 0
+    L_over_W: float | None = None
+    time: float | None = None
+    wall: float | None = None
+    mlups: float | None = None
+    fraction: float = 0.0
+    eta_seconds: float | None = None
+
+
+class Attempt(BaseModel):
+    attempt: int
+    worker: str
+    pid: int
+    started_at: datetime
+    ended_at: datetime | None = None
+    outcome: str | None = None
+
+
+class JobPublic(JobBase):
+    """A job as the API shows it."""
+
+    id: str
+    seq: int
+    name: str
+    status: JobStatus
+    message: str = ""
+    created_at: datetime
+    started_at: datetime | None = None
+    finished_at: datetime | None = None
+    updated_at: datetime
+    progress: Progress = Field(default_factory=Progress)
+    modules: list[str] = Field(default_factory=list)
+    exit_code: int | None = None
+    attempts: list[Attempt] = Field(default_factory=list)
+    cancel_requested: bool = False
+    result_available: bool = False
+
+
+class JobsPublic(BaseModel):
+    data: list[JobPublic]
+    count: int
+
+
+class CheckReport(BaseModel):
+    """The solver's ``-check`` report, kept open for keys the solver adds."""
+
+    model_config = ConfigDict(extra="allow")
+
+    ok: bool
+    errors: list[str] = Field(default_factory=list)
+    warnings: list[str] = Field(default_factory=list)
+    modules: list[str] = Field(default_factory=list)
+    lattice: dict[str, Any] = Field(default_factory=dict)
+    mach: float | None = None
+    steps: int | None = None
+    memory_bytes: int | None = None

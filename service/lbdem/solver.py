@@ -1,0 +1,265 @@
+"""Running the solver binary: ``-check``, ``mpirun`` in its own session, progress, exit codes.
+
+No shell anywhere: every command is an argument list. A run starts in a new session
+(``start_new_session``), so the whole tree it makes (``mpirun`` and every rank) can be found
+by its session id and ended together.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from .config import Settings
+from .schema import CheckReport
+
+#: Exit codes of the solver (DESIGN.md 6) and the end state each one means.
+EXIT_COMPLETED, EXIT_ERROR, EXIT_REFUSED, EXIT_UNSTABLE, EXIT_STOPPED = 0, 1, 2, 3, 4
+EXIT_MEANING = {
+    EXIT_COMPLETED: "completed",
+    EXIT_ERROR: "failed",
+    EXIT_REFUSED: "refused",
+    EXIT_UNSTABLE: "unstable",
+    EXIT_STOPPED: "stopped",
+}
+
+
+class SolverError(RuntimeError):
+    """The solver could not be run or answered something unreadable."""
+
+
+def solver_path(settings: Settings) -> Path:
+    """The solver binary."""
+    return Path(settings.solver).resolve()
+
+
+def check_command(settings: Settings, case_path: Path) -> list[str]:
+    """``lbdem CASE -check`` (one process, no mpirun)."""
+    return [str(solver_path(settings)), str(case_path), "-check"]
+
+
+def run_command(
+    settings: Settings,
+    ranks: int,
+    case_path: str | Path,
+    output: str | Path,
+    restart: str | Path | None = None,
+) -> list[str]:
+    """``mpirun -n R [extra] lbdem CASE -output FILE [-restart CHECKPOINT]``."""
+    cmd = [settings.mpirun, *settings.mpirun_extra_args, "-n", str(ranks)]
+    cmd += [str(solver_path(settings)), str(case_path), "-output", str(output)]
+    if restart is not None:
+        cmd += ["-restart", str(restart)]
+    return cmd
+
+
+def solver_env() -> dict[str, str]:
+    """The environment for solver processes: ours, with HDF5 file locking off."""
+    env = dict(os.environ)
+    env.setdefault("HDF5_USE_FILE_LOCKING", "FALSE")
+    return env
+
+
+def parse_json_object(text: str) -> dict[str, Any] | None:
+    """The last line of text that is one JSON object, if any."""
+    for line in reversed(text.splitlines()):
+        line = line.strip()
+        if line.startswith("{"):
+            try:
+                value = json.loads(line)
+            except ValueError:
+                continue
+            if isinstance(value, dict):
+                return value
+    try:
+        value = json.loads(text)
+    except ValueError:
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def check_case(settings: Settings, case_yaml: str) -> CheckReport:
+    """Ask the solver whether it would run this case (``-check``)."""
+    binary = solver_path(settings)
+    if not os.access(binary, os.X_OK):
+        raise SolverError(f"solver binary not found or not executable: {binary}")
+    with tempfile.TemporaryDirectory(prefix="lbdem-check-") as tmp:
+        case_path = Path(tmp) / "case.yaml"
+        case_path.write_text(case_yaml)
+        try:
+            proc = subprocess.run(
+                check_command(settings, case_path),
+                cwd=tmp,
+                capture_output=True,
+                text=True,
+                timeout=settings.check_timeout,
+                env=solver_env(),
+                stdin=subprocess.DEVNULL,
+            )
+        except subprocess.TimeoutExpired as exc:
+            raise SolverError(f"solver -check took longer than {settings.check_timeout} s") from exc
+    report = parse_json_object(proc.stdout)
+    if report is None or "ok" not in report:
+        tail = (proc.stderr or proc.stdout).strip()[-2000:]
+        raise SolverError(f"solver -check exited {proc.returncode} without a report: {tail}")
+    result = CheckReport.model_validate(report)
+    if not result.ok and not result.errors and proc.stderr.strip():
+        result.errors = [proc.stderr.strip()[-2000:]]
+    return result
+
+
+def parse_event(line: str) -> dict[str, Any] | None:
+    """A progress line of the solver as a dict, or None for any other line."""
+    line = line.strip()
+    if not line.startswith("{"):
+        return None
+    try:
+        value = json.loads(line)
+    except ValueError:
+        return None
+    if isinstance(value, dict) and isinstance(value.get("event"), str):
+        return value
+    return None
+
+
+# Process trees: a run's session and everything in it.
+
+
+def _stat_fields(pid: int) -> list[str] | None:
+    try:
+        raw = Path(f"/proc/{pid}/stat").read_text()
+    except (FileNotFoundError, ProcessLookupError, PermissionError):
+        return None
+    # The command name (field 2) is in parentheses and may hold spaces.
+    return [raw[: raw.index("(")].strip(), "comm", *raw[raw.rindex(")") + 2 :].split()]
+
+
+def start_ticks(pid: int) -> int | None:
+    """When the process started (clock ticks since boot), to tell it from a reused pid."""
+    fields = _stat_fields(pid)
+    return int(fields[21]) if fields else None
+
+
+def session_members(sid: int) -> list[int]:
+    """Live (not zombie) processes of one session."""
+    members = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            fields = _stat_fields(int(entry))
+            if fields and fields[2] != "Z" and int(fields[5]) == sid:
+                members.append(int(entry))
+    return members
+
+
+def end_session(sid: int, grace: float, proc: subprocess.Popen[str] | None = None) -> bool:
+    """SIGTERM every process of the session, SIGKILL what is left after ``grace`` seconds.
+
+    Returns True when no process of the session remains.
+    """
+
+    def signal_all(sig: int) -> None:
+        for pid in session_members(sid):
+            try:
+                os.kill(pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def wait_gone(seconds: float) -> bool:
+        deadline = time.monotonic() + seconds
+        while True:
+            if proc is not None:
+                proc.poll()
+            if not session_members(sid):
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            time.sleep(0.05)
+
+    signal_all(signal.SIGTERM)
+    if wait_gone(grace):
+        return True
+    signal_all(signal.SIGKILL)
+    return wait_gone(10.0)
+
+
+@dataclass
+class Run:
+    """One solver process tree with its combined output going to a log file."""
+
+    cmd: list[str]
+    cwd: Path
+    log_path: Path
+    proc: subprocess.Popen[str] | None = None
+    start_ticks: int | None = None
+    events_seen: list[str] = field(default_factory=list)
+    #: Where lines that are not progress events go too (the terminal of a local run).
+    echo: IO[str] | None = None
+    _log: IO[str] | None = None
+
+    def start(self) -> None:
+        """Start the tree in a new session."""
+        self._log = open(self.log_path, "a", buffering=1)  # noqa: SIM115 (closed in wait)
+        self._log.write("$ " + " ".join(self.cmd) + "\n")
+        self.proc = subprocess.Popen(
+            self.cmd,
+            cwd=self.cwd,
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            bufsize=1,
+            start_new_session=True,
+            env=solver_env(),
+        )
+        self.start_ticks = start_ticks(self.proc.pid)
+
+    @property
+    def pid(self) -> int:
+        assert self.proc is not None
+        return self.proc.pid
+
+    def events(self) -> Iterator[dict[str, Any]]:
+        """Every progress line until the output ends; every line goes to the log."""
+        assert self.proc is not None and self.proc.stdout is not None and self._log is not None
+        for line in self.proc.stdout:
+            self._log.write(line)
+            event = parse_event(line)
+            if event is not None:
+                self.events_seen.append(str(event["event"]))
+                yield event
+            elif self.echo is not None:
+                self.echo.write(line)
+
+    def stop(self, grace: float) -> bool:
+        """End the whole tree (SIGTERM, then SIGKILL after grace); True when none is left."""
+        return end_session(self.pid, grace, self.proc)
+
+    def wait(self) -> int:
+        """Wait for the exit code (negative: killed by that signal)."""
+        assert self.proc is not None
+        code = self.proc.wait()
+        if self._log is not None:
+            self._log.write(f"# exit {code}\n")
+            self._log.close()
+            self._log = None
+        return code
+
+
+def last_error_line(log_path: Path) -> str:
+    """The solver's own error message from a log (``lbdem: error: ...``), if there is one."""
+    try:
+        lines = log_path.read_text(errors="replace").splitlines()
+    except FileNotFoundError:
+        return ""
+    for line in reversed(lines):
+        if "error:" in line and not line.startswith("$ "):
+            return line.strip()
+    return ""

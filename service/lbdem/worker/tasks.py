@@ -1,0 +1,364 @@
+"""The run task, and the reaper that requeues jobs whose worker died.
+
+A message carries only the job id; the task re-reads the record on disk. The task may be
+delivered more than once (a requeue after a lost worker, Redis's visibility timeout, the
+reaper): a lease in Redis makes sure only one delivery runs the job at a time, and a job that
+has ended is never run again.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from celery import signals
+from celery.utils.log import get_task_logger
+
+from ..config import settings
+from ..jobs import (
+    CASE,
+    CHECKPOINT,
+    LOG,
+    RESULT,
+    Coordination,
+    JobRecord,
+    JobStore,
+    now,
+)
+from ..schema import TERMINAL, Attempt, Progress, read_case_file
+from ..solver import (
+    EXIT_COMPLETED,
+    EXIT_REFUSED,
+    EXIT_STOPPED,
+    EXIT_UNSTABLE,
+    Run,
+    end_session,
+    last_error_line,
+    run_command,
+    session_members,
+    start_ticks,
+)
+from .celery import app
+
+logger = get_task_logger(__name__)
+
+
+class _Skip(Exception):
+    """This delivery has nothing to do (the job ended, or was given up)."""
+
+
+@dataclass
+class _Watch:
+    """What the monitor thread found while the solver ran."""
+
+    cancelled: bool = False
+    timed_out: bool = False
+    lease_lost: bool = False
+    complete: bool = False
+
+
+def _store() -> JobStore:
+    return JobStore(settings.data_dir)
+
+
+def _coord() -> Coordination:
+    return Coordination(settings.redis_url)
+
+
+@app.task(  # type: ignore[untyped-decorator]
+    bind=True,
+    name="lbdem.run_job",
+    acks_late=True,
+    reject_on_worker_lost=True,
+    ignore_result=True,
+    max_retries=None,
+)
+def run_job(self: Any, job_id: str) -> str:
+    """Run one job to its end; safe to deliver more than once."""
+    store, coord = _store(), _coord()
+    record = store.get(job_id)
+    if record is None:
+        logger.warning("job %s: no record, nothing to run", job_id)
+        return "missing"
+    if record.status in TERMINAL:
+        return f"already {record.status}"
+    token = f"{self.request.hostname}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+    if not _wait_for_lease(coord, store, job_id, token):
+        record = store.get(job_id)
+        if record is None or record.status in TERMINAL:
+            return "ended elsewhere"
+        # Another live worker runs it; look again later in case that one dies.
+        logger.info("job %s: running elsewhere (%s), retrying later", job_id, coord.holder(job_id))
+        raise self.retry(countdown=settings.lease_ttl)
+    try:
+        return _execute(store, coord, job_id, token, self.request.hostname or "worker")
+    except _Skip as skip:
+        return str(skip)
+    finally:
+        coord.release(job_id, token)
+
+
+def _wait_for_lease(coord: Coordination, store: JobStore, job_id: str, token: str) -> bool:
+    """Take the lease; wait up to one lease period for a dead holder's lease to expire."""
+    deadline = time.monotonic() + settings.lease_ttl + 1.0
+    while True:
+        if coord.acquire(job_id, token, settings.lease_ttl):
+            return True
+        record = store.get(job_id)
+        if record is None or record.status in TERMINAL or time.monotonic() > deadline:
+            return False
+        time.sleep(min(0.5, settings.poll_interval))
+
+
+def _begin(store: JobStore, job_id: str, worker: str) -> JobRecord:
+    """Move the record to running with a new attempt, ending what a lost attempt left."""
+    leftover: list[tuple[int, int | None]] = []
+
+    def change(rec: JobRecord) -> None:
+        if rec.status in TERMINAL:
+            raise _Skip(f"already {rec.status}")
+        if rec.cancel_requested:
+            rec.status, rec.finished_at = "cancelled", now()
+            rec.message = "cancelled before it started"
+            return
+        for lost in rec.attempts:
+            if lost.ended_at is None:
+                lost.ended_at, lost.outcome = now(), "worker lost"
+                if rec.solver_pid is not None:
+                    leftover.append((rec.solver_pid, rec.solver_start_ticks))
+        if len(rec.attempts) >= settings.max_attempts:
+            rec.status, rec.finished_at = "failed", now()
+            rec.message = f"gave up: the job lost its worker {len(rec.attempts)} times"
+            return
+        rec.attempts.append(
+            Attempt(attempt=len(rec.attempts) + 1, worker=worker, pid=os.getpid(), started_at=now())
+        )
+        rec.status, rec.message = "running", ""
+        rec.started_at = rec.started_at or now()
+        rec.progress = Progress(steps=rec.progress.steps)
+        rec.solver_pid = rec.solver_start_ticks = None
+
+    record = store.update(job_id, change)
+    for sid, ticks in leftover:
+        # A live leader with another start time is a new process that reuses the pid.
+        leader = start_ticks(sid)
+        if (leader is None or leader == ticks) and session_members(sid):
+            gone = end_session(sid, settings.cancel_grace)
+            _log(store.folder(job_id) / LOG, f"ended the solver left by a lost attempt: {gone}")
+    if record.status != "running":
+        raise _Skip(record.status)
+    return record
+
+
+def _execute(store: JobStore, coord: Coordination, job_id: str, token: str, worker: str) -> str:
+    record = _begin(store, job_id, worker)
+    folder = store.folder(job_id)
+    log_path = folder / LOG
+    attempt = len(record.attempts)
+    restart = _restart_file(folder) if attempt > 1 else None
+    if restart is None:
+        for name in (RESULT, CHECKPOINT):
+            (folder / name).unlink(missing_ok=True)
+    else:
+        _log(log_path, f"attempt {attempt}: resuming from {restart.name}")
+    case = read_case_file((folder / CASE).read_text())
+    limit = min(settings.max_wall_time, case.run.max_wall_time or settings.max_wall_time)
+    run = Run(
+        run_command(settings, record.ranks, CASE, RESULT, restart and restart.name),
+        cwd=folder,
+        log_path=log_path,
+    )
+    try:
+        run.start()
+    except OSError as exc:
+        return _finish(store, job_id, "failed", f"could not start mpirun: {exc}", None)
+
+    def note_pid(rec: JobRecord) -> None:
+        rec.solver_pid, rec.solver_start_ticks = run.pid, run.start_ticks
+
+    store.update(job_id, note_pid)
+    watch = _Watch()
+    monitor = threading.Thread(
+        target=_monitor, args=(coord, job_id, token, run, watch, limit + settings.wall_time_slack)
+    )
+    monitor.start()
+    end: dict[str, Any] = {}
+    try:
+        end = _follow(store, job_id, run)
+        code = run.wait()
+    finally:
+        watch.complete = True
+        monitor.join()
+        if run.proc is not None and run.proc.poll() is None:
+            run.stop(settings.cancel_grace)
+            run.wait()
+    if watch.lease_lost:
+        logger.error("job %s: lease lost mid-run; leaving the record to its new holder", job_id)
+        return "lease lost"
+    status, message = _outcome(code, end, watch, limit, log_path)
+    return _finish(store, job_id, status, message, code)
+
+
+def _follow(store: JobStore, job_id: str, run: Run) -> dict[str, Any]:
+    """Turn progress lines into the record until the output ends; returns the end event."""
+    last_write = 0.0
+    end: dict[str, Any] = {}
+    for event in run.events():
+        kind = event["event"]
+        if kind == "end":
+            end = event
+            continue
+        pending = _apply_event(event)
+        if kind == "start" or time.monotonic() - last_write >= settings.progress_write_interval:
+            store.update(job_id, pending)
+            last_write = time.monotonic()
+    return end
+
+
+def _apply_event(event: dict[str, Any]) -> Any:
+    def change(rec: JobRecord) -> None:
+        if event["event"] == "start":
+            rec.modules = [str(m) for m in event.get("modules", [])]
+            rec.progress.steps = int(event.get("steps", rec.progress.steps))
+            return
+        p = rec.progress
+        p.step = int(event.get("step", p.step))
+        p.steps = int(event.get("steps", p.steps))
+        for key in ("L_over_W", "time", "wall", "mlups"):
+            if isinstance(event.get(key), int | float):
+                setattr(p, key, float(event[key]))
+        p.fraction = min(1.0, p.step / p.steps) if p.steps else 0.0
+        if p.wall and p.step:
+            p.eta_seconds = p.wall * max(0, p.steps - p.step) / p.step
+
+    return change
+
+
+def _monitor(
+    coord: Coordination, job_id: str, token: str, run: Run, watch: _Watch, limit: float
+) -> None:
+    """Renew the lease, watch for a cancel and the wall-time limit; end the tree on either."""
+    started = time.monotonic()
+    renewed = started
+    while not watch.complete:
+        time.sleep(settings.poll_interval)
+        try:
+            if time.monotonic() - renewed >= settings.lease_ttl / 3:
+                if not coord.renew(job_id, token, settings.lease_ttl):
+                    watch.lease_lost = True
+                renewed = time.monotonic()
+            if not watch.lease_lost and coord.cancel_requested(job_id):
+                watch.cancelled = True
+        except Exception as exc:  # Redis away for a moment: keep the solver running.
+            logger.warning("job %s: monitor: %s", job_id, exc)
+            continue
+        if time.monotonic() - started > limit:
+            watch.timed_out = True
+        if watch.cancelled or watch.timed_out or watch.lease_lost:
+            if not run.stop(settings.cancel_grace):
+                logger.error("job %s: solver processes survived SIGKILL", job_id)
+            return
+
+
+def _outcome(
+    code: int, end: dict[str, Any], watch: _Watch, limit: float, log_path: Path
+) -> tuple[str, str]:
+    """The job's end state and message from the exit code, the end line and the monitor."""
+    step = end.get("step")
+    at = f" at step {step}" if step is not None else ""
+    said = str(end.get("message", "")).strip()
+    if watch.cancelled:
+        return "cancelled", f"cancelled by request{at}"
+    if watch.timed_out:
+        return "failed", f"stopped at the wall-time limit of {limit:g} s{at}"
+    if code == EXIT_COMPLETED:
+        return "completed", said or "completed"
+    if code == EXIT_UNSTABLE:
+        return "unstable", said or f"unstable{at}"
+    if code == EXIT_STOPPED:
+        return "failed", f"stopped{at}: {said or 'by a signal or its time limit'}"
+    error = last_error_line(log_path) or said
+    if code == EXIT_REFUSED:
+        return "failed", f"refused: {error}"
+    if code < 0:
+        return "failed", f"solver killed by signal {-code}{at}"
+    return "failed", f"solver exited {code}{at}: {error or 'see the log'}"
+
+
+def _finish(store: JobStore, job_id: str, status: str, message: str, code: int | None) -> str:
+    def change(rec: JobRecord) -> None:
+        rec.status, rec.message, rec.exit_code = status, message, code  # type: ignore[assignment]
+        rec.finished_at = now()
+        rec.result_available = (store.folder(job_id) / RESULT).exists()
+        if rec.attempts:
+            rec.attempts[-1].ended_at, rec.attempts[-1].outcome = now(), status
+        if status == "completed" and rec.progress.steps:
+            rec.progress.step = max(rec.progress.step, rec.progress.steps)
+            rec.progress.fraction, rec.progress.eta_seconds = 1.0, 0.0
+
+    store.update(job_id, change)
+    logger.info("job %s: %s: %s", job_id, status, message)
+    return status
+
+
+def _restart_file(folder: Path) -> Path | None:
+    """The checkpoint of a lost attempt, if the solver wrote one."""
+    for name in (CHECKPOINT, RESULT + ".checkpoint.h5"):
+        path = folder / name
+        if path.is_file() and path.stat().st_size > 0:
+            return path
+    return None
+
+
+def _log(path: Path, line: str) -> None:
+    with open(path, "a") as f:
+        f.write(f"# {now().isoformat()} {line}\n")
+
+
+# The reaper: in each worker's main process, requeue running jobs whose lease has expired.
+
+
+def reap(coord: Coordination, store: JobStore) -> list[str]:
+    """Requeue every running job whose worker is gone (no lease, no update for a lease)."""
+    requeued = []
+    for record in store.all():
+        if record.status != "running" or coord.holder(record.id) is not None:
+            continue
+        if (now() - record.updated_at).total_seconds() < settings.lease_ttl:
+            continue
+        if coord.mark_requeued(record.id, len(record.attempts), settings.lease_ttl * 4):
+            run_job.apply_async((record.id,), queue=settings.queue)
+            requeued.append(record.id)
+            logger.warning("job %s: its worker is gone; requeued", record.id)
+    return requeued
+
+
+_reaper_stop = threading.Event()
+
+
+def _reaper_loop(hostname: str) -> None:
+    coord, store = _coord(), _store()
+    period = settings.lease_ttl / 2
+    while not _reaper_stop.is_set():
+        try:
+            coord.worker_alive(hostname, period * 3)
+            reap(coord, store)
+        except Exception as exc:
+            logger.warning("reaper: %s", exc)
+        _reaper_stop.wait(period)
+
+
+@signals.worker_ready.connect  # type: ignore[untyped-decorator]
+def _start_reaper(sender: Any = None, **_: Any) -> None:
+    hostname = getattr(sender, "hostname", None) or "worker"
+    threading.Thread(target=_reaper_loop, args=(hostname,), daemon=True, name="reaper").start()
+
+
+@signals.worker_shutdown.connect  # type: ignore[untyped-decorator]
+def _stop_reaper(**_: Any) -> None:
+    _reaper_stop.set()
