@@ -1,0 +1,26 @@
+# Builds build/lbdem with PETSc's own compiler and flags (pkg-config PETSc).
+# -ffp-contract=off and no -ffast-math: vector and remainder loops round alike, so results do
+# not depend on the rank count (DESIGN.md principle 3).
+
+PETSC_PC  ?= PETSc
+CC        := mpicc
+CPPFLAGS  += $(shell pkg-config --cflags $(PETSC_PC)) -I/usr/include/hdf5/openmpi
+CFLAGS    ?= -O3 -march=native
+CFLAGS    += -std=gnu11 -Wall -Wextra -Wno-unused-parameter -ffp-contract=off -fno-fast-math -MMD -MP
+LDLIBS    += $(shell pkg-config --libs $(PETSC_PC)) -L/usr/lib/x86_64-linux-gnu/hdf5/openmpi -lhdf5 -lm
+
+SRC   := $(wildcard src/*.c src/*/*.c)
+OBJ   := $(SRC:src/%.c=build/obj/%.o)
+
+build/lbdem: $(OBJ)
+	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
+
+build/obj/%.o: src/%.c
+	@mkdir -p $(dir $@)
+	$(CC) $(CPPFLAGS) $(CFLAGS) -c -o $@ $<
+
+clean:
+	rm -rf build
+
+.PHONY: clean
+-include $(OBJ:.o=.d)

@@ -1,0 +1,73 @@
+#ifndef LBDEM_CASE_H
+#define LBDEM_CASE_H
+
+#include <petscsys.h>
+
+/* The case (DESIGN.md 4a): read from YAML through the PETSc options database, validated,
+   and converted from SI to lattice units in one place. */
+
+typedef enum {
+  WALLS_SMOOTH,
+  WALLS_NONE,
+  WALLS_ROUGH
+} WallType;
+
+typedef enum {
+  INITIAL_REST,
+  INITIAL_SHEAR_WAVE
+} InitialType;
+
+#define CASE_MAX_MESSAGES 64
+#define CASE_MESSAGE_LEN  512
+
+typedef struct {
+  PetscInt n;
+  char     text[CASE_MAX_MESSAGES][CASE_MESSAGE_LEN];
+} CaseMessages;
+
+typedef struct {
+  /* As given (SI) */
+  char        name[256];
+  char        path[PETSC_MAX_PATH_LEN];
+  PetscReal   length, width, depth; // X, W, Z (m)
+  PetscReal   dx, tau;
+  PetscBool   has_fluid;
+  PetscReal   density, viscosity, pressure_gradient; // kg/m^3, m^2/s, Pa/m
+  InitialType initial;
+  PetscReal   initial_amplitude; // m/s
+  PetscInt    initial_wavenumber;
+  WallType    walls;
+  PetscInt    run_steps;         // 0: not given
+  PetscReal   run_length_over_width, run_time, run_max_wall_time; // 0: not given
+  char        output_file[PETSC_MAX_PATH_LEN];
+  char        checkpoint_file[PETSC_MAX_PATH_LEN];
+  PetscInt    series_interval, profile_interval, profile_bins, snapshot_interval, checkpoint_interval;
+  PetscReal   max_mach, max_dem_dt_ratio;
+  PetscBool   check; // -check: report, run nothing
+
+  /* Derived, lattice units */
+  PetscInt  nx, ny, nz;
+  PetscReal dt;         // s, from (2.4)
+  PetscReal nu;         // lattice viscosity c_s^2 (tau - 1/2)
+  PetscReal force;      // body-force density along x in lattice units
+  PetscReal mach;       // expected Mach number (DESIGN.md 5)
+  PetscInt  steps;      // steps the stop rule implies (-1: not known beforehand)
+  PetscInt  split[3];   // ranks along x, y, z
+  PetscReal memory_bytes;
+
+  CaseMessages errors, warnings;
+} Case;
+
+PetscErrorCode CaseLoad(MPI_Comm, int, char **, Case *);
+PetscErrorCode CaseCheckReport(MPI_Comm, const Case *);
+PetscErrorCode CaseResolvedYAML(const Case *, char **);
+PetscErrorCode CaseModules(const Case *, const char *[], PetscInt *);
+
+/* Record a refusal or a warning: "key = value: why, and the limit". */
+void CaseError(Case *, const char *, ...) PETSC_ATTRIBUTE_FORMAT(2, 3);
+void CaseWarning(Case *, const char *, ...) PETSC_ATTRIBUTE_FORMAT(2, 3);
+
+PetscBool CaseHasForce(const Case *);
+PetscBool CaseHasWalls(const Case *);
+
+#endif

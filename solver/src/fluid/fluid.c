@@ -1,0 +1,188 @@
+#include <math.h>
+#include "fluid.h"
+#include "lattice.h"
+#include "../log.h"
+
+PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
+{
+  const PetscMPIInt *nb;
+  const DMBoundaryType by = c->walls == WALLS_NONE ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscMemzero(fl, sizeof(*fl)));
+  fl->comm = comm;
+  fl->nx   = c->nx;
+  fl->ny   = c->ny;
+  fl->nz   = c->nz;
+  /* x is never split (c->split[0] = 1): every rank owns whole rows along the flow, so the row
+     sums of the kernel do not depend on the rank count. */
+  PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, by, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &fl->da));
+  PetscCall(DMSetFromOptions(fl->da));
+  PetscCall(DMSetUp(fl->da));
+  PetscCall(DMDAGetCorners(fl->da, &fl->xs, &fl->ys, &fl->zs, &fl->lx, &fl->ly, &fl->lz));
+  PetscCall(DMDAGetNeighbors(fl->da, &nb));
+  for (int d = 0; d < 3; d++)
+    for (int s = 0; s < 2; s++) {
+      const int   o[3] = {d == 0 ? 2 * s - 1 : 0, d == 1 ? 2 * s - 1 : 0, d == 2 ? 2 * s - 1 : 0};
+      PetscMPIInt r    = nb[(o[2] + 1) * 9 + (o[1] + 1) * 3 + (o[0] + 1)];
+      fl->neighbour[d][s] = r < 0 ? MPI_PROC_NULL : r;
+    }
+  fl->wall_lower = (PetscBool)(c->walls != WALLS_NONE && fl->ys == 0);
+  fl->wall_upper = (PetscBool)(c->walls != WALLS_NONE && fl->ys + fl->ly == c->ny);
+  if (fl->wall_lower) fl->neighbour[1][0] = MPI_PROC_NULL;
+  if (fl->wall_upper) fl->neighbour[1][1] = MPI_PROC_NULL;
+
+  fl->gx   = fl->lx + 2;
+  fl->gy   = fl->ly + 2;
+  fl->gz   = fl->lz + 2;
+  fl->slab = (size_t)fl->gx * fl->gy * fl->gz;
+  for (int i = 0; i < LATTICE_Q; i++) fl->pull[i] = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy);
+  for (int k = 0; k < 2; k++) PetscCall(PetscCalloc1(LATTICE_Q * fl->slab, &fl->f[k]));
+  PetscCall(PetscMalloc4(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.uy, fl->lx, &fl->scratch.uz));
+  PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
+  fl->buffer_len = 9 * (size_t)PetscMax(fl->gy * fl->gz, PetscMax(fl->gx * fl->gz, fl->gx * fl->gy));
+  for (int k = 0; k < 2; k++) PetscCall(PetscMalloc1(fl->buffer_len, &fl->buffer[k]));
+
+  fl->forced      = CaseHasForce(c);
+  fl->kp.omega    = 1.0 / c->tau;
+  fl->kp.force[0] = c->force;
+
+  /* Initial state: equilibrium at rest, or a shear wave u_x = U sin(2 pi k y / W). */
+  {
+    const double U = c->initial_amplitude * c->dt / c->dx;
+    double       feq[LATTICE_Q];
+    for (PetscInt z = 0; z < fl->lz; z++)
+      for (PetscInt y = 0; y < fl->ly; y++) {
+        const double u[3] = {c->initial == INITIAL_SHEAR_WAVE ? U * sin(2.0 * PETSC_PI * c->initial_wavenumber * (fl->ys + y + 0.5) / c->ny) : 0.0, 0, 0};
+        KernelEquilibrium(0.0, u, feq);
+        for (PetscInt x = 0; x < fl->lx; x++)
+          for (int i = 0; i < LATTICE_Q; i++) fl->f[0][i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
+      }
+  }
+  PetscFunctionReturn(0);
+}
+
+/* Send the owned plane next to face s of dimension d to that neighbour, for the populations
+   that cross it, and receive the neighbour's into the ghost plane on the other side. The
+   planes span the ghosts of the dimensions exchanged before, so edges and corners follow. */
+static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
+{
+  double        *f = fl->f[fl->cur], *send = fl->buffer[0], *recv = fl->buffer[1];
+  const PetscInt l[3] = {fl->lx, fl->ly, fl->lz};
+  const int      dir = 2 * s - 1; // +1: towards the upper neighbour
+  PetscInt       lo[3], hi[3], from, to;
+  size_t         k = 0;
+
+  PetscFunctionBeginUser;
+  for (int e = 0; e < 3; e++) {
+    lo[e] = e < d ? -1 : 0;
+    hi[e] = e < d ? l[e] + 1 : l[e];
+  }
+  from = dir > 0 ? l[d] - 1 : 0; // owned plane sent
+  to   = dir > 0 ? -1 : l[d];    // ghost plane received
+  for (int i = 0; i < LATTICE_Q; i++) {
+    if (LATTICE_C[i][d] != dir) continue;
+    for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
+      for (PetscInt y = (d == 1 ? from : lo[1]); y < (d == 1 ? from + 1 : hi[1]); y++)
+        for (PetscInt x = (d == 0 ? from : lo[0]); x < (d == 0 ? from + 1 : hi[0]); x++) send[k++] = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+  }
+  PetscCallMPI(MPI_Sendrecv(send, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
+  if (fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0);
+  k = 0;
+  for (int i = 0; i < LATTICE_Q; i++) {
+    if (LATTICE_C[i][d] != dir) continue;
+    for (PetscInt z = (d == 2 ? to : lo[2]); z < (d == 2 ? to + 1 : hi[2]); z++)
+      for (PetscInt y = (d == 1 ? to : lo[1]); y < (d == 1 ? to + 1 : hi[1]); y++)
+        for (PetscInt x = (d == 0 ? to : lo[0]); x < (d == 0 ? to + 1 : hi[0]); x++) f[i * fl->slab + FLUID_NODE(fl, x, y, z)] = recv[k++];
+  }
+  PetscFunctionReturn(0);
+}
+
+/* Halfway bounce-back at a smooth wall: the population that node x would pull from beyond the
+   wall is its own opposite, post-collision, turned round (f_i = f_-i; the rest-state parts
+   w_i = w_-i cancel, and so does their push on the two walls). Written into the ghost
+   row so the kernel stays branch-free. The momentum 2 c_i f_-i given to the fluid is summed
+   row by row in fixed x order, then exactly. */
+static void BounceBackWall(Fluid *fl, PetscInt y, int into)
+{
+  double *f = fl->f[fl->cur];
+
+  for (PetscInt z = 0; z < fl->lz; z++) {
+    double row[3] = {0, 0, 0};
+    for (int i = 0; i < LATTICE_Q; i++) {
+      if (LATTICE_C[i][1] != into) continue;
+      const int    o = LATTICE_OPP[i];
+      const size_t n = FLUID_NODE(fl, 0, y, z);
+      for (PetscInt x = 0; x < fl->lx; x++) {
+        const double g = f[o * fl->slab + n + x];
+        f[i * fl->slab + n + x + fl->pull[i]] = g;
+        for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * g;
+      }
+    }
+    for (int e = 0; e < 3; e++) fl->wall_impulse[e] += ExactFromDouble(row[e]);
+  }
+}
+
+PetscErrorCode FluidStep(Fluid *fl)
+{
+  const double *src;
+  double       *dst;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
+  for (int d = 0; d < 3; d++)
+    for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, d, s));
+  if (fl->wall_lower) BounceBackWall(fl, 0, +1);
+  if (fl->wall_upper) BounceBackWall(fl, fl->ly - 1, -1);
+  PetscCall(PetscLogEventEnd(LOG_HALO, 0, 0, 0, 0));
+
+  PetscCall(PetscLogEventBegin(LOG_COLLIDE_STREAM, 0, 0, 0, 0));
+  src = fl->f[fl->cur];
+  dst = fl->f[1 - fl->cur];
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++) {
+      const size_t n = FLUID_NODE(fl, 0, y, z);
+      if (fl->forced) KernelCollideStreamRow_BGKForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
+      else KernelCollideStreamRow_BGK(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
+    }
+  fl->cur = 1 - fl->cur;
+  PetscCall(PetscLogFlops((fl->forced ? 420.0 : 330.0) * fl->lx * fl->ly * fl->lz));
+  PetscCall(PetscLogEventEnd(LOG_COLLIDE_STREAM, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* Mass deviation (mass minus nodes) and raw momentum of the current post-collision
+   populations, summed exactly. */
+PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3])
+{
+  const double *f = fl->f[fl->cur];
+
+  PetscFunctionBeginUser;
+  *mass = momentum[0] = momentum[1] = momentum[2] = 0;
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++) {
+      double m = 0, j[3] = {0, 0, 0};
+      for (PetscInt x = 0; x < fl->lx; x++)
+        for (int i = 0; i < LATTICE_Q; i++) {
+          const double g = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+          m += g;
+          for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
+        }
+      *mass += ExactFromDouble(m);
+      for (int e = 0; e < 3; e++) momentum[e] += ExactFromDouble(j[e]);
+    }
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode FluidDestroy(Fluid *fl)
+{
+  PetscFunctionBeginUser;
+  for (int k = 0; k < 2; k++) {
+    PetscCall(PetscFree(fl->f[k]));
+    PetscCall(PetscFree(fl->buffer[k]));
+  }
+  PetscCall(PetscFree4(fl->scratch.rho, fl->scratch.ux, fl->scratch.uy, fl->scratch.uz));
+  PetscCall(PetscFree(fl->rows));
+  PetscCall(DMDestroy(&fl->da));
+  PetscFunctionReturn(0);
+}

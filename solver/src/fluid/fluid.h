@@ -1,0 +1,43 @@
+#ifndef LBDEM_FLUID_H
+#define LBDEM_FLUID_H
+
+#include <petscdmda.h>
+#include "kernels.h"
+#include "../case/case.h"
+#include "../results/exactsum.h"
+
+/* The lattice Boltzmann fluid on a DMDA. The DMDA owns the decomposition; the populations are
+   stored here as structure of arrays (one contiguous block per population, each with a ghost
+   layer), pulled by the kernel (STYLE.md rule 5). */
+
+/* Storage index of node (x, y, z) of the owned box, ghosts at -1 and l. */
+#define FLUID_NODE(fl, x, y, z) ((((size_t)((z) + 1)) * (size_t)(fl)->gy + (size_t)((y) + 1)) * (size_t)(fl)->gx + (size_t)((x) + 1))
+
+typedef struct {
+  MPI_Comm      comm;
+  DM            da;
+  PetscInt      nx, ny, nz;     // global nodes
+  PetscInt      xs, ys, zs;     // first owned node
+  PetscInt      lx, ly, lz;     // owned nodes
+  PetscInt      gx, gy, gz;     // owned nodes plus the ghost layer
+  size_t        slab;           // gx gy gz: doubles per population
+  double       *f[2];           // post-collision populations, current and next
+  PetscInt      cur;
+  ptrdiff_t     pull[27];
+  PetscMPIInt   neighbour[3][2]; // [dimension][lower, upper], MPI_PROC_NULL at a wall
+  PetscBool     wall_lower, wall_upper;
+  PetscBool     forced;
+  KernelParams  kp;
+  KernelScratch scratch;
+  KernelRowSums *rows;           // ly lz rows of the last step, row = z ly + y
+  ExactInt      wall_impulse[3]; // momentum given to the fluid by the walls, this rank, all steps
+  double       *buffer[2];
+  size_t        buffer_len;
+} Fluid;
+
+PetscErrorCode FluidCreate(MPI_Comm, const Case *, Fluid *);
+PetscErrorCode FluidStep(Fluid *);
+PetscErrorCode FluidTotals(const Fluid *, ExactInt *mass, ExactInt momentum[3]);
+PetscErrorCode FluidDestroy(Fluid *);
+
+#endif

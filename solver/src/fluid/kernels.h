@@ -1,0 +1,41 @@
+#ifndef LBDEM_KERNELS_H
+#define LBDEM_KERNELS_H
+
+#include <stddef.h>
+#include <stdbool.h>
+
+/* Per-node lattice Boltzmann maths, free of MPI, PETSc objects and I/O (STYLE.md rule 10).
+   The driver in fluid.c owns the arrays, halos and timers and calls one row at a time. */
+
+typedef struct {
+  double omega;    // 1 / tau
+  double force[3]; // body-force density in lattice units
+} KernelParams;
+
+/* Moments of one row of nodes (fixed x order), from the pre-collision populations. */
+typedef struct {
+  double rho;    // sum of the density deviation rho - 1
+  double j[3];   // sum of raw momentum sum_i c_i f_i (before the half-force shift)
+  double ux;     // sum of the physical velocity u_x = (j_x + F_x/2) / rho
+  double jabs;   // sum of |j_x| + |j_y| + |j_z|, a momentum scale for relative errors
+  double umax2;  // largest |u|^2 in the row
+} KernelRowSums;
+
+/* Scratch space for one row of n nodes. */
+typedef struct {
+  double *rho, *ux, *uy, *uz;
+} KernelScratch;
+
+/* Populations are stored as deviations f_i - w_i from the fluid at rest (see kernels.c).
+
+   Pull-stream and BGK-collide one row of n nodes (2.2), with Guo's second-order forcing when
+   forced is true. src and dst point at population 0 of the row's first node; population i
+   lives `slab` doubles further on, and is pulled from offset pull[i] (which is -c_i in
+   storage units). Fills *sums. */
+void KernelCollideStreamRow_BGK(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
+void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
+
+/* Equilibrium populations, as deviations f_i - w_i, for density 1 + drho and velocity u. */
+void KernelEquilibrium(double drho, const double u[3], double feq[]);
+
+#endif

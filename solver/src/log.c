@@ -1,0 +1,31 @@
+#include "log.h"
+
+PetscLogEvent LOG_COLLIDE_STREAM, LOG_HALO, LOG_DIAGNOSTICS, LOG_OUTPUT;
+PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
+
+PetscErrorCode LogRegister(void)
+{
+  PetscClassId classid;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogDefaultBegin());
+  PetscCall(PetscClassIdRegister("lbdem", &classid));
+  PetscCall(PetscLogEventRegister("CollideStream", classid, &LOG_COLLIDE_STREAM));
+  PetscCall(PetscLogEventRegister("Halo", classid, &LOG_HALO));
+  PetscCall(PetscLogEventRegister("Diagnostics", classid, &LOG_DIAGNOSTICS));
+  PetscCall(PetscLogEventRegister("Output", classid, &LOG_OUTPUT));
+  PetscCall(PetscLogStageRegister("Setup", &LOG_STAGE_SETUP));
+  PetscCall(PetscLogStageRegister("Stepping", &LOG_STAGE_STEPPING));
+  PetscFunctionReturn(0);
+}
+
+/* Seconds spent in an event during the stepping stage, on this rank. */
+PetscErrorCode LogEventSeconds(PetscLogEvent event, PetscReal *seconds)
+{
+  PetscEventPerfInfo info;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventGetPerfInfo(LOG_STAGE_STEPPING, event, &info));
+  *seconds = info.time;
+  PetscFunctionReturn(0);
+}

@@ -1,0 +1,13 @@
+#ifndef LBDEM_LOG_H
+#define LBDEM_LOG_H
+
+#include <petscsys.h>
+
+/* PETSc log events of every phase (STYLE.md rule 7), registered once by LogRegister(). */
+extern PetscLogEvent LOG_COLLIDE_STREAM, LOG_HALO, LOG_DIAGNOSTICS, LOG_OUTPUT;
+extern PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
+
+PetscErrorCode LogRegister(void);
+PetscErrorCode LogEventSeconds(PetscLogEvent, PetscReal *);
+
+#endif

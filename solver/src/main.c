@@ -1,0 +1,209 @@
+static const char help[] = "lbdem: particle-resolved suspension flow (D3Q27 lattice Boltzmann on a PETSc DMDA).\n"
+                           "Usage: lbdem CASE.yaml [-check] [-output FILE] [-KEY VALUE ...]\n";
+
+#include <signal.h>
+#include <math.h>
+#include "case/case.h"
+#include "fluid/fluid.h"
+#include "fluid/lattice.h"
+#include "results/diagnostics.h"
+#include "results/output.h"
+#include "log.h"
+
+/* Exit codes (DESIGN.md 6) */
+enum {
+  EXIT_DONE     = 0,
+  EXIT_OTHER    = 1,
+  EXIT_REFUSED  = 2,
+  EXIT_UNSTABLE = 3,
+  EXIT_STOPPED  = 4
+};
+
+#define PROGRESS_SECONDS 1.0
+
+static volatile sig_atomic_t stop_signal = 0;
+
+static void OnStopSignal(int sig) { stop_signal = sig; }
+
+static PetscErrorCode InstallSignalHandlers(void)
+{
+  struct sigaction sa;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscMemzero(&sa, sizeof(sa)));
+  sa.sa_handler = OnStopSignal;
+  sigemptyset(&sa.sa_mask);
+  PetscCheck(!sigaction(SIGTERM, &sa, NULL) && !sigaction(SIGINT, &sa, NULL), PETSC_COMM_SELF, PETSC_ERR_SYS, "cannot install signal handlers");
+  PetscFunctionReturn(0);
+}
+
+static void PrintEvent(PetscMPIInt rank, const char *fmt, ...)
+{
+  va_list ap;
+
+  if (rank) return;
+  va_start(ap, fmt);
+  vfprintf(stdout, fmt, ap);
+  va_end(ap);
+  fputc('\n', stdout);
+  fflush(stdout);
+}
+
+static PetscBool StopRuleReached(const Case *c, PetscInt step, const Diagnostics *d)
+{
+  if (c->run_steps > 0 && step >= c->run_steps) return PETSC_TRUE;
+  if (c->run_time > 0 && step >= (PetscInt)ceil(c->run_time / c->dt - 1e-9)) return PETSC_TRUE;
+  if (c->run_length_over_width > 0 && d->length / c->ny >= c->run_length_over_width) return PETSC_TRUE;
+  return PETSC_FALSE;
+}
+
+static PetscErrorCode Refuse(MPI_Comm comm, const Case *c)
+{
+  PetscMPIInt rank;
+
+  PetscFunctionBeginUser;
+  PetscCallMPI(MPI_Comm_rank(comm, &rank));
+  for (PetscInt i = 0; i < c->errors.n && !rank; i++) fprintf(stderr, "lbdem: error: %s\n", c->errors.text[i]);
+  fflush(stderr);
+  PetscFunctionReturn(0);
+}
+
+/* The step loop: stream and collide, guards, series rows, profiles, progress, stop rules. */
+static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
+{
+  PetscMPIInt  rank, size;
+  Fluid        fl;
+  Diagnostics  d;
+  Result       result;
+  ResultTiming timing = {0};
+  SeriesRow    row;
+  PetscReal   *velocity;
+  PetscBool    created;
+  PetscInt     step = 0, last_series = -1, last_profile = -1;
+  double       start, last_progress;
+  const char  *status = "completed", *modules[8];
+  char         message[512] = "", list[256] = "";
+  PetscInt     nmod;
+
+  PetscFunctionBeginUser;
+  PetscCallMPI(MPI_Comm_rank(comm, &rank));
+  PetscCallMPI(MPI_Comm_size(comm, &size));
+  PetscCall(PetscLogStagePush(LOG_STAGE_SETUP));
+  PetscCall(ResultCreate(comm, c, &result, &created));
+  if (!created) {
+    if (!rank) fprintf(stderr, "lbdem: error: output.file = %s: cannot be created\n", c->output_file);
+    *code = EXIT_REFUSED;
+    PetscCall(PetscLogStagePop());
+    PetscFunctionReturn(0);
+  }
+  PetscCall(FluidCreate(comm, c, &fl));
+  PetscCall(DMViewFromOptions(fl.da, NULL, "-dm_view"));
+  PetscCall(DiagnosticsCreate(c, &fl, &d));
+  PetscCall(PetscMalloc1(c->profile_bins, &velocity));
+  PetscCall(CaseModules(c, modules, &nmod));
+  for (PetscInt i = 0; i < nmod; i++) {
+    PetscCall(PetscStrlcat(list, i ? ", \"" : "\"", sizeof(list)));
+    PetscCall(PetscStrlcat(list, modules[i], sizeof(list)));
+    PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
+  }
+  PrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, size, list, c->nx, c->ny, c->nz);
+  PetscCall(PetscLogStagePop());
+
+  PetscCall(PetscLogStagePush(LOG_STAGE_STEPPING));
+  start = last_progress = MPI_Wtime();
+  while (!StopRuleReached(c, step, &d)) {
+    const double elapsed = MPI_Wtime() - start;
+    PetscInt     stop    = stop_signal ? 1 : (c->run_max_wall_time > 0 && elapsed > c->run_max_wall_time ? 2 : 0);
+
+    PetscCall(FluidStep(&fl));
+    step++;
+    PetscCall(DiagnosticsAfterStep(&d, stop));
+    if (d.nonfinite || d.umax2 > LATTICE_CS2) {
+      PetscInt node[3];
+      PetscCall(DiagnosticsLocateFault(&d, node));
+      status = "unstable";
+      PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT " (t = %g s), node (%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT ")", d.nonfinite ? "NaN or Inf in the fluid" : "Mach number above 1", step, step * (double)c->dt, node[0], node[1], node[2]));
+      break;
+    }
+    if (step % c->series_interval == 0) {
+      PetscCall(DiagnosticsSeries(&d, step, MPI_Wtime() - start, &row));
+      PetscCall(ResultAppendSeries(&result, &row));
+      last_series = step;
+    }
+    if (step % c->profile_interval == 0) {
+      PetscCall(DiagnosticsProfile(&d, velocity));
+      PetscCall(ResultAppendProfile(&result, step, velocity));
+      last_profile = step;
+    }
+    if (MPI_Wtime() - last_progress >= PROGRESS_SECONDS) {
+      last_progress = MPI_Wtime();
+      PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, last_progress - start,
+                 (double)fl.nx * fl.ny * fl.nz * step / (last_progress - start) / 1e6);
+    }
+    if (d.stop) {
+      status = "stopped";
+      PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT, d.stop == 2 ? "run.max_wall_time reached" : "stopped by a signal", step));
+      break;
+    }
+  }
+  /* The last step always has its row, unless the run went unstable there. */
+  if (strcmp(status, "unstable") && step > 0 && last_series != step) {
+    PetscCall(DiagnosticsSeries(&d, step, MPI_Wtime() - start, &row));
+    PetscCall(ResultAppendSeries(&result, &row));
+  }
+  if (strcmp(status, "unstable") && step > 0 && last_profile != step) {
+    PetscCall(DiagnosticsProfile(&d, velocity));
+    PetscCall(ResultAppendProfile(&result, step, velocity));
+  }
+  timing.total = MPI_Wtime() - start;
+  PetscCall(PetscLogStagePop());
+
+  PetscCall(LogEventSeconds(LOG_COLLIDE_STREAM, &timing.collide_stream));
+  PetscCall(LogEventSeconds(LOG_HALO, &timing.halo));
+  PetscCall(LogEventSeconds(LOG_DIAGNOSTICS, &timing.diagnostics));
+  PetscCall(LogEventSeconds(LOG_OUTPUT, &timing.output));
+  timing.mlups = timing.total > 0 ? (double)fl.nx * fl.ny * fl.nz * step / timing.total / 1e6 : 0;
+  if (!message[0]) PetscCall(PetscSNPrintf(message, sizeof(message), "completed %" PetscInt_FMT " steps, L/W = %.6g", step, (double)(d.length / c->ny)));
+  PetscCall(ResultFinish(&result, status, message, &timing));
+  PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, (double)timing.total, (double)timing.mlups);
+  PrintEvent(rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", status, step, message);
+  *code = !strcmp(status, "completed") ? EXIT_DONE : !strcmp(status, "unstable") ? EXIT_UNSTABLE : EXIT_STOPPED;
+
+  PetscCall(PetscFree(velocity));
+  PetscCall(DiagnosticsDestroy(&d));
+  PetscCall(FluidDestroy(&fl));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode Main(int argc, char **argv, int *code)
+{
+  MPI_Comm comm = PETSC_COMM_WORLD;
+  Case    *c;
+
+  PetscFunctionBeginUser;
+  PetscCall(LogRegister());
+  PetscCall(InstallSignalHandlers());
+  PetscCall(PetscNew(&c));
+  PetscCall(CaseLoad(comm, argc, argv, c));
+  if (c->check) {
+    PetscCall(CaseCheckReport(comm, c));
+    *code = c->errors.n ? EXIT_REFUSED : EXIT_DONE;
+  } else if (c->errors.n) {
+    PetscCall(Refuse(comm, c));
+    *code = EXIT_REFUSED;
+  } else PetscCall(Run(comm, c, code));
+  PetscCall(PetscFree(c));
+  PetscFunctionReturn(0);
+}
+
+int main(int argc, char **argv)
+{
+  int            code = EXIT_OTHER;
+  PetscErrorCode ierr;
+
+  PetscCall(PetscInitialize(&argc, &argv, NULL, help));
+  ierr = Main(argc, argv, &code);
+  if (ierr) code = EXIT_OTHER;
+  ierr = PetscFinalize();
+  return ierr ? EXIT_OTHER : code;
+}

@@ -1,0 +1,155 @@
+#include <math.h>
+#include "diagnostics.h"
+#include "../fluid/lattice.h"
+#include "../log.h"
+
+/* The bin across y of node row j: where its centre (j + 1/2) dx falls. */
+static PetscInt ProfileBin(const Case *c, PetscInt j) { return (PetscInt)floor((j + 0.5) * c->profile_bins / c->ny); }
+
+PetscErrorCode DiagnosticsCreate(const Case *c, Fluid *fl, Diagnostics *d)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscMemzero(d, sizeof(*d)));
+  d->c  = c;
+  d->fl = fl;
+  PetscCall(FluidTotals(fl, &d->mass0, d->momentum0));
+  PetscCall(ExactAllreduce(fl->comm, &d->mass0, 1));
+  PetscCall(ExactAllreduce(fl->comm, d->momentum0, 3));
+  PetscCall(PetscMalloc1(fl->ly, &d->bin_of_y));
+  PetscCall(PetscCalloc1(c->profile_bins, &d->bin_nodes));
+  for (PetscInt y = 0; y < fl->ly; y++) d->bin_of_y[y] = ProfileBin(c, fl->ys + y);
+  for (PetscInt y = 0; y < c->ny; y++) d->bin_nodes[ProfileBin(c, y)] += fl->nx * fl->nz;
+  PetscFunctionReturn(0);
+}
+
+/* Every step: <u> for L (3.4) and the guards, from the kernel's row sums. */
+PetscErrorCode DiagnosticsAfterStep(Diagnostics *d, PetscInt stop_here)
+{
+  const Fluid *fl = d->fl;
+  ExactInt     sum = 0;
+  double       flags[3] = {0, 0, (double)stop_here};
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DIAGNOSTICS, 0, 0, 0, 0));
+  for (PetscInt r = 0; r < fl->ly * fl->lz; r++) {
+    const KernelRowSums *row = &fl->rows[r];
+    if (!isfinite(row->rho) || !isfinite(row->ux)) {
+      flags[1] = 1;
+      continue;
+    }
+    sum += ExactFromDouble(row->ux);
+    flags[0] = PetscMax(flags[0], row->umax2);
+  }
+  PetscCall(ExactAllreduce(fl->comm, &sum, 1));
+  PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, flags, 3, MPI_DOUBLE, MPI_MAX, fl->comm));
+  d->mean_u    = ExactToDouble(sum) / ((double)fl->nx * fl->ny * fl->nz);
+  d->length += d->mean_u; // one lattice time step
+  d->umax2     = flags[0];
+  d->nonfinite = flags[1] > 0 ? PETSC_TRUE : PETSC_FALSE;
+  d->stop      = (PetscInt)flags[2];
+  PetscCall(PetscLogEventEnd(LOG_DIAGNOSTICS, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* One row of the series at step n, from the pre-collision moments of that step. Momentum
+   balance: P(n) = P_post(0) + (n - 1) F N + J, with J what the walls gave. */
+PetscErrorCode DiagnosticsSeries(Diagnostics *d, PetscInt step, PetscReal wall, SeriesRow *row)
+{
+  const Case  *c  = d->c;
+  const Fluid *fl = d->fl;
+  const double nodes = (double)fl->nx * fl->ny * fl->nz, to_si = c->dx / c->dt;
+  ExactInt     v[8] = {0}; // mass, momentum (3), |momentum|, wall impulse (3)
+  double       applied, scale, err = 0;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DIAGNOSTICS, 0, 0, 0, 0));
+  for (PetscInt r = 0; r < fl->ly * fl->lz; r++) {
+    const KernelRowSums *s = &fl->rows[r];
+    v[0] += ExactFromDouble(s->rho);
+    for (int e = 0; e < 3; e++) v[1 + e] += ExactFromDouble(s->j[e]);
+    v[4] += ExactFromDouble(s->jabs);
+  }
+  for (int e = 0; e < 3; e++) v[5 + e] = fl->wall_impulse[e];
+  PetscCall(ExactAllreduce(fl->comm, v, 8));
+
+  applied = (double)(step - 1) * c->force * nodes;
+  scale   = ExactToDouble(v[4]) + fabs(applied) + fabs(ExactToDouble(v[5])) + fabs(ExactToDouble(v[6])) + fabs(ExactToDouble(v[7]));
+  for (int e = 0; e < 3; e++) {
+    const double residual = ExactToDouble(v[1 + e] - d->momentum0[e] - v[5 + e]) - (e == 0 ? applied : 0.0);
+    err                   = PetscMax(err, fabs(residual));
+  }
+  row->step                               = step;
+  row->value[SERIES_TIME]                 = step * c->dt;
+  row->value[SERIES_L_OVER_W]             = d->length / c->ny;
+  row->value[SERIES_MEAN_VELOCITY]        = d->mean_u * to_si;
+  {
+    const double u = d->mean_u * to_si;
+    row->value[SERIES_RE_C]  = c->pressure_gradient != 0 ? 12.0 * c->density * u * u / (c->pressure_gradient * c->width) : 0; // (2.14)
+    row->value[SERIES_ETA_S] = c->pressure_gradient != 0 ? c->pressure_gradient * c->width * c->width / (12.0 * u) : 0;
+  }
+  row->value[SERIES_MASS_ERROR]     = fabs(ExactToDouble(v[0] - d->mass0)) / (nodes + ExactToDouble(d->mass0)); // sums of rho - 1
+  row->value[SERIES_MOMENTUM_ERROR] = scale > 0 ? err / scale : 0;
+  row->value[SERIES_MAX_MACH]       = sqrt(d->umax2 / LATTICE_CS2);
+  row->value[SERIES_WALL_TIME]      = wall;
+  PetscCall(PetscLogEventEnd(LOG_DIAGNOSTICS, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* Mean u_x in each bin across y (SI), from the last step's rows. */
+PetscErrorCode DiagnosticsProfile(Diagnostics *d, PetscReal velocity[])
+{
+  const Case  *c  = d->c;
+  const Fluid *fl = d->fl;
+  ExactInt    *sum;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DIAGNOSTICS, 0, 0, 0, 0));
+  PetscCall(PetscCalloc1(c->profile_bins, &sum));
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++) sum[d->bin_of_y[y]] += ExactFromDouble(fl->rows[z * fl->ly + y].ux);
+  PetscCall(ExactAllreduce(fl->comm, sum, (PetscMPIInt)c->profile_bins));
+  for (PetscInt b = 0; b < c->profile_bins; b++) velocity[b] = ExactToDouble(sum[b]) / (double)d->bin_nodes[b] * c->dx / c->dt;
+  PetscCall(PetscFree(sum));
+  PetscCall(PetscLogEventEnd(LOG_DIAGNOSTICS, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* The first node (global x, y, z) whose velocity is not finite or above the speed of sound,
+   recomputed from the populations the last step pulled. */
+PetscErrorCode DiagnosticsLocateFault(Diagnostics *d, PetscInt node[3])
+{
+  const Fluid  *fl  = d->fl;
+  const double *src = fl->f[1 - fl->cur];
+  PetscInt      mine = PETSC_MAX_INT;
+
+  PetscFunctionBeginUser;
+  for (PetscInt z = 0; z < fl->lz && mine == PETSC_MAX_INT; z++)
+    for (PetscInt y = 0; y < fl->ly && mine == PETSC_MAX_INT; y++)
+      for (PetscInt x = 0; x < fl->lx; x++) {
+        const size_t n = FLUID_NODE(fl, x, y, z);
+        double       rho = 1, j[3] = {0, 0, 0};
+        for (int i = 0; i < LATTICE_Q; i++) {
+          const double g = src[i * fl->slab + n + fl->pull[i]];
+          rho += g;
+          for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
+        }
+        const double u2 = (j[0] * j[0] + j[1] * j[1] + j[2] * j[2]) / (rho * rho);
+        if (!isfinite(u2) || !isfinite(rho) || u2 > LATTICE_CS2) {
+          mine = ((fl->zs + z) * fl->ny + fl->ys + y) * fl->nx + fl->xs + x;
+          break;
+        }
+      }
+  PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &mine, 1, MPIU_INT, MPI_MIN, fl->comm));
+  node[0] = mine == PETSC_MAX_INT ? -1 : mine % fl->nx;
+  node[1] = mine == PETSC_MAX_INT ? -1 : (mine / fl->nx) % fl->ny;
+  node[2] = mine == PETSC_MAX_INT ? -1 : mine / (fl->nx * fl->ny);
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode DiagnosticsDestroy(Diagnostics *d)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscFree(d->bin_of_y));
+  PetscCall(PetscFree(d->bin_nodes));
+  PetscFunctionReturn(0);
+}

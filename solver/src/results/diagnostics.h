@@ -1,0 +1,48 @@
+#ifndef LBDEM_DIAGNOSTICS_H
+#define LBDEM_DIAGNOSTICS_H
+
+#include "../case/case.h"
+#include "../fluid/fluid.h"
+
+/* What a run reports about itself: the series of DESIGN.md 4b, the profiles across y, and the
+   run-time guards. Every sum that crosses ranks is exact (exactsum.h). */
+
+typedef enum {
+  SERIES_TIME,
+  SERIES_L_OVER_W,
+  SERIES_MEAN_VELOCITY,
+  SERIES_RE_C,
+  SERIES_ETA_S,
+  SERIES_MASS_ERROR,
+  SERIES_MOMENTUM_ERROR,
+  SERIES_MAX_MACH,
+  SERIES_WALL_TIME,
+  SERIES_N
+} SeriesColumn;
+
+typedef struct {
+  PetscInt  step;
+  PetscReal value[SERIES_N];
+} SeriesRow;
+
+typedef struct {
+  const Case *c;
+  Fluid      *fl;
+  ExactInt    mass0, momentum0[3]; // initial, post-collision
+  PetscReal   length;              // L (3.4) in lattice units
+  PetscReal   mean_u;              // <u> of the last step, lattice units
+  PetscReal   umax2;               // largest |u|^2 of the last step
+  PetscBool   nonfinite;           // a NaN or Inf appeared in the last step
+  PetscInt    stop;                // largest stop request of any rank: 0 none, 1 signal, 2 wall time
+  PetscInt   *bin_of_y;            // profile bin of each owned y
+  PetscInt   *bin_nodes;           // nodes in each profile bin, all ranks
+} Diagnostics;
+
+PetscErrorCode DiagnosticsCreate(const Case *, Fluid *, Diagnostics *);
+PetscErrorCode DiagnosticsAfterStep(Diagnostics *, PetscInt stop_here);
+PetscErrorCode DiagnosticsSeries(Diagnostics *, PetscInt step, PetscReal wall, SeriesRow *);
+PetscErrorCode DiagnosticsProfile(Diagnostics *, PetscReal velocity[]);
+PetscErrorCode DiagnosticsLocateFault(Diagnostics *, PetscInt node[3]);
+PetscErrorCode DiagnosticsDestroy(Diagnostics *);
+
+#endif

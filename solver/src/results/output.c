@@ -1,0 +1,229 @@
+#include <petscversion.h>
+#include "output.h"
+#include "../log.h"
+
+#define SOLVER_VERSION "0.1.0"
+#define HCALL(call) PetscCheck((call) >= 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "HDF5 call failed: %s", #call)
+
+static const char *const SERIES_NAME[SERIES_N] = {"time", "L_over_W", "mean_velocity", "Re_c", "eta_s", "mass_error", "momentum_error", "max_mach", "wall_time"};
+static const char *const SERIES_UNIT[SERIES_N] = {"s", "1", "m/s", "1", "Pa s", "1", "1", "1", "s"};
+
+static PetscErrorCode WriteStringAttribute(hid_t obj, const char *name, const char *value)
+{
+  hid_t type, space, attr;
+
+  PetscFunctionBeginUser;
+  if (H5Aexists(obj, name) > 0) HCALL(H5Adelete(obj, name));
+  HCALL(type = H5Tcopy(H5T_C_S1));
+  HCALL(H5Tset_size(type, H5T_VARIABLE));
+  HCALL(H5Tset_cset(type, H5T_CSET_UTF8));
+  HCALL(space = H5Screate(H5S_SCALAR));
+  HCALL(attr = H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(H5Awrite(attr, type, &value));
+  HCALL(H5Aclose(attr));
+  HCALL(H5Sclose(space));
+  HCALL(H5Tclose(type));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode WriteNumberAttribute(hid_t obj, const char *name, hid_t type, const void *value)
+{
+  hid_t space, attr;
+
+  PetscFunctionBeginUser;
+  if (H5Aexists(obj, name) > 0) HCALL(H5Adelete(obj, name));
+  HCALL(space = H5Screate(H5S_SCALAR));
+  HCALL(attr = H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(H5Awrite(attr, type, value));
+  HCALL(H5Aclose(attr));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
+/* An empty dataset of rows x width that grows by rows, chunked and extendible. */
+static PetscErrorCode CreateGrowing(hid_t group, const char *name, hid_t type, hsize_t width, const char *unit, hid_t *dset)
+{
+  const int     rank    = width ? 2 : 1;
+  const hsize_t dims[2] = {0, width}, maxdims[2] = {H5S_UNLIMITED, width}, chunk[2] = {width ? 64 : 1024, width};
+  hid_t         space, plist;
+
+  PetscFunctionBeginUser;
+  HCALL(space = H5Screate_simple(rank, dims, maxdims));
+  HCALL(plist = H5Pcreate(H5P_DATASET_CREATE));
+  HCALL(H5Pset_chunk(plist, rank, chunk));
+  HCALL(*dset = H5Dcreate2(group, name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT));
+  PetscCall(WriteStringAttribute(*dset, "unit", unit));
+  HCALL(H5Pclose(plist));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
+/* Append one row (width values, or one value when width is 0) at index row. */
+static PetscErrorCode AppendRow(hid_t dset, hid_t type, hsize_t row, hsize_t width, const void *values)
+{
+  const int     rank     = width ? 2 : 1;
+  const hsize_t dims[2]  = {row + 1, width}, start[2] = {row, 0}, count[2] = {1, width ? width : 1};
+  hid_t         filespace, memspace;
+
+  PetscFunctionBeginUser;
+  HCALL(H5Dset_extent(dset, dims));
+  HCALL(filespace = H5Dget_space(dset));
+  HCALL(H5Sselect_hyperslab(filespace, H5S_SELECT_SET, start, NULL, count, NULL));
+  HCALL(memspace = H5Screate_simple(rank, count, NULL));
+  HCALL(H5Dwrite(dset, type, memspace, filespace, H5P_DEFAULT, values));
+  HCALL(H5Sclose(memspace));
+  HCALL(H5Sclose(filespace));
+  HCALL(H5Dflush(dset));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode WriteArray(hid_t group, const char *name, hsize_t n, const double *values, const char *unit)
+{
+  hid_t space, dset;
+
+  PetscFunctionBeginUser;
+  HCALL(space = H5Screate_simple(1, &n, NULL));
+  HCALL(dset = H5Dcreate2(group, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values));
+  PetscCall(WriteStringAttribute(dset, "unit", unit));
+  HCALL(H5Dclose(dset));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
+{
+  hid_t       lattice, series, profiles;
+  char       *yaml;
+  const int   ranks = size;
+  PetscReal  *y;
+
+  PetscFunctionBeginUser;
+  PetscCall(WriteStringAttribute(r->file, "format", RESULT_FORMAT));
+  PetscCall(WriteStringAttribute(r->file, "solver_version", SOLVER_VERSION));
+  PetscCall(CaseResolvedYAML(c, &yaml));
+  PetscCall(WriteStringAttribute(r->file, "case", yaml));
+  PetscCall(PetscFree(yaml));
+  PetscCall(WriteStringAttribute(r->file, "status", "running"));
+  PetscCall(WriteStringAttribute(r->file, "message", ""));
+  PetscCall(WriteNumberAttribute(r->file, "ranks", H5T_NATIVE_INT, &ranks));
+
+  HCALL(lattice = H5Gcreate2(r->file, "lattice", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  {
+    const long long n[3] = {c->nx, c->ny, c->nz};
+    const char     *nn[3] = {"nx", "ny", "nz"};
+    for (int e = 0; e < 3; e++) PetscCall(WriteNumberAttribute(lattice, nn[e], H5T_NATIVE_LLONG, &n[e]));
+    PetscCall(WriteNumberAttribute(lattice, "dx", H5T_NATIVE_DOUBLE, &c->dx));
+    PetscCall(WriteNumberAttribute(lattice, "dt", H5T_NATIVE_DOUBLE, &c->dt));
+    PetscCall(WriteNumberAttribute(lattice, "tau", H5T_NATIVE_DOUBLE, &c->tau));
+    PetscCall(WriteNumberAttribute(lattice, "viscosity", H5T_NATIVE_DOUBLE, &c->nu));
+    PetscCall(WriteNumberAttribute(lattice, "force", H5T_NATIVE_DOUBLE, &c->force));
+  }
+  HCALL(H5Gclose(lattice));
+
+  HCALL(series = H5Gcreate2(r->file, "series", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  PetscCall(CreateGrowing(series, "step", H5T_NATIVE_LLONG, 0, "1", &r->step));
+  for (int k = 0; k < SERIES_N; k++) {
+    /* Re_c (2.14) and eta_s divide by G: a scene without a pressure gradient has neither. */
+    r->has_series[k] = (PetscBool)!((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c));
+    if (r->has_series[k]) PetscCall(CreateGrowing(series, SERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, SERIES_UNIT[k], &r->series[k]));
+  }
+  HCALL(H5Gclose(series));
+
+  HCALL(profiles = H5Gcreate2(r->file, "profiles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  r->bins = (hsize_t)c->profile_bins;
+  PetscCall(PetscMalloc1(c->profile_bins, &y));
+  for (PetscInt b = 0; b < c->profile_bins; b++) y[b] = (b + 0.5) * c->width / c->profile_bins;
+  PetscCall(WriteArray(profiles, "y", r->bins, y, "m"));
+  PetscCall(PetscFree(y));
+  PetscCall(CreateGrowing(profiles, "step", H5T_NATIVE_LLONG, 0, "1", &r->profile_step));
+  PetscCall(CreateGrowing(profiles, "velocity", H5T_NATIVE_DOUBLE, r->bins, "m/s", &r->profile_velocity));
+  HCALL(H5Gclose(profiles));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, Result *r, PetscBool *created)
+{
+  PetscMPIInt size;
+  int         ok = 1;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscMemzero(r, sizeof(*r)));
+  PetscCallMPI(MPI_Comm_rank(comm, &r->rank));
+  PetscCallMPI(MPI_Comm_size(comm, &size));
+  PetscCall(PetscStrncpy(r->path, c->output_file, sizeof(r->path)));
+  if (!r->rank) {
+    hid_t fapl;
+    HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
+    HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST)); // needed for SWMR
+    H5E_BEGIN_TRY { r->file = H5Fcreate(r->path, H5F_ACC_TRUNC, H5P_DEFAULT, fapl); }
+    H5E_END_TRY;
+    HCALL(H5Pclose(fapl));
+    ok = r->file >= 0;
+    if (ok) {
+      PetscCall(WriteLayout(r, c, size));
+      HCALL(H5Fstart_swmr_write(r->file));
+    }
+  }
+  PetscCallMPI(MPI_Bcast(&ok, 1, MPI_INT, 0, comm));
+  *created = ok ? PETSC_TRUE : PETSC_FALSE;
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultAppendSeries(Result *r, const SeriesRow *row)
+{
+  const long long step = row->step;
+
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  for (int k = 0; k < SERIES_N; k++)
+    if (r->has_series[k]) PetscCall(AppendRow(r->series[k], H5T_NATIVE_DOUBLE, r->rows, 0, &row->value[k]));
+  PetscCall(AppendRow(r->step, H5T_NATIVE_LLONG, r->rows, 0, &step)); // step last: a row counts once its step is there
+  r->rows++;
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultAppendProfile(Result *r, PetscInt step, const PetscReal velocity[])
+{
+  const long long s = step;
+
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCall(AppendRow(r->profile_velocity, H5T_NATIVE_DOUBLE, r->profile_rows, r->bins, velocity));
+  PetscCall(AppendRow(r->profile_step, H5T_NATIVE_LLONG, r->profile_rows, 0, &s));
+  r->profile_rows++;
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* Close the SWMR session, then reopen to write the final status and the timing. */
+PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, const ResultTiming *t)
+{
+  hid_t timing;
+
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  for (int k = 0; k < SERIES_N; k++)
+    if (r->has_series[k]) HCALL(H5Dclose(r->series[k]));
+  HCALL(H5Dclose(r->step));
+  HCALL(H5Dclose(r->profile_step));
+  HCALL(H5Dclose(r->profile_velocity));
+  HCALL(H5Fclose(r->file));
+  HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
+  PetscCall(WriteStringAttribute(r->file, "status", status));
+  PetscCall(WriteStringAttribute(r->file, "message", message));
+  HCALL(timing = H5Gcreate2(r->file, "timing", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  PetscCall(WriteNumberAttribute(timing, "collide_stream", H5T_NATIVE_DOUBLE, &t->collide_stream));
+  PetscCall(WriteNumberAttribute(timing, "halo", H5T_NATIVE_DOUBLE, &t->halo));
+  PetscCall(WriteNumberAttribute(timing, "diagnostics", H5T_NATIVE_DOUBLE, &t->diagnostics));
+  PetscCall(WriteNumberAttribute(timing, "output", H5T_NATIVE_DOUBLE, &t->output));
+  PetscCall(WriteNumberAttribute(timing, "total", H5T_NATIVE_DOUBLE, &t->total));
+  PetscCall(WriteNumberAttribute(timing, "mlups", H5T_NATIVE_DOUBLE, &t->mlups));
+  PetscCall(WriteStringAttribute(timing, "unit", "s (mlups: million lattice updates per second)"));
+  HCALL(H5Gclose(timing));
+  HCALL(H5Fclose(r->file));
+  PetscFunctionReturn(0);
+}
