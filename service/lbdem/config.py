@@ -94,3 +94,11 @@ class Settings(BaseSettings):
 
 
 settings = Settings()
+
+
+def reload_settings() -> Settings:
+    """Read the environment again into the one instance (for tests that set it late)."""
+    fresh = Settings()
+    for name in Settings.model_fields:
+        object.__setattr__(settings, name, getattr(fresh, name))
+    return settings
