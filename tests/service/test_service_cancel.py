@@ -1,0 +1,67 @@
+"""Cancel: a running job ends cancelled with no solver process left; a queued one never runs."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from service_helpers import (
+    LONG_STEPS,
+    job_folder,
+    needs_solver,
+    processes_in,
+    tiny_case,
+    wait_job,
+    wait_until,
+)
+
+pytestmark = needs_solver
+
+
+def running_with_progress(client: Any, job_id: str) -> Any:
+    def ready() -> Any:
+        job = client.get(f"/jobs/{job_id}").json()
+        return job if job["status"] == "running" and job["progress"]["step"] > 0 else None
+
+    return wait_until(ready, 60, what="job running with progress")
+
+
+def test_cancel_running_job_kills_the_tree(client: Any) -> None:
+    r = client.post("/jobs", json={"case": tiny_case(steps=LONG_STEPS), "ranks": 2})
+    job_id = r.json()["id"]
+    job = running_with_progress(client, job_id)
+    assert 0 < job["progress"]["fraction"] < 1 and job["progress"]["eta_seconds"] > 0
+    folder = job_folder(job_id)
+    # mpirun plus two ranks run in the job's folder.
+    assert len(wait_until(lambda: len(processes_in(folder)) >= 3 and processes_in(folder), 10)) >= 3
+    r = client.delete(f"/jobs/{job_id}")
+    assert r.status_code == 202 and r.json()["cancel_requested"] is True
+    t0 = time.monotonic()
+    job = wait_job(client, job_id, timeout=30)
+    assert job["status"] == "cancelled"
+    assert job["message"].startswith("cancelled by request at step")
+    assert time.monotonic() - t0 < 15
+    assert processes_in(folder) == []
+    assert job["attempts"][-1]["outcome"] == "cancelled"
+    # The partial result stays readable, and the log has the solver's own stop.
+    assert job["result_available"] is True
+    assert client.get(f"/jobs/{job_id}/series", params={"names": "step"}).json()["rows"] > 0
+    assert client.get(f"/jobs/{job_id}/result").status_code == 200
+
+
+def test_cancel_queued_job_never_runs(client: Any) -> None:
+    blocker = client.post("/jobs", json={"case": tiny_case(steps=LONG_STEPS)}).json()["id"]
+    running_with_progress(client, blocker)
+    queued = client.post("/jobs", json={"case": tiny_case(steps=100)}).json()["id"]
+    r = client.delete(f"/jobs/{queued}")
+    assert r.status_code == 200
+    assert r.json()["status"] == "cancelled" and r.json()["message"] == "cancelled before it started"
+    assert client.delete(f"/jobs/{blocker}").status_code == 202
+    assert wait_job(client, blocker)["status"] == "cancelled"
+    # The worker takes the cancelled job's message next and drops it.
+    marker = client.post("/jobs", json={"case": tiny_case(steps=20)}).json()["id"]
+    assert wait_job(client, marker)["status"] == "completed"
+    job = client.get(f"/jobs/{queued}").json()
+    assert job["status"] == "cancelled" and job["attempts"] == [] and job["started_at"] is None
+    assert not (job_folder(queued) / "result.h5").exists()
+    assert not (job_folder(queued) / "solver.log").exists()
