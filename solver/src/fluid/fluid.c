@@ -3,6 +3,36 @@
 #include "lattice.h"
 #include "../log.h"
 
+/* The state at t = 0 with velocity u0: rest, or a shear wave u_x = U sin(2 pi k y / W). Stored
+   post-collision, as the pull kernel expects: the equilibrium of the raw momentum u0 - F/2 (so
+   that the physical velocity is u0), collided once in place, without streaming. Then step n
+   sees exactly n force impulses. */
+static PetscErrorCode FluidInitialState(Fluid *fl, const Case *c)
+{
+  const double U = c->initial_amplitude * c->dt / c->dx;
+  double       feq[LATTICE_Q];
+  ptrdiff_t    none[LATTICE_Q] = {0};
+  double      *pre = fl->f[1];
+
+  PetscFunctionBeginUser;
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++) {
+      const double u0 = c->initial == INITIAL_SHEAR_WAVE ? U * sin(2.0 * PETSC_PI * c->initial_wavenumber * (fl->ys + y + 0.5) / c->ny) : 0.0;
+      const double u[3] = {u0 - 0.5 * fl->kp.force[0], -0.5 * fl->kp.force[1], -0.5 * fl->kp.force[2]};
+      KernelEquilibrium(0.0, u, feq);
+      for (PetscInt x = 0; x < fl->lx; x++)
+        for (int i = 0; i < LATTICE_Q; i++) pre[i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
+    }
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++) {
+      const size_t n = FLUID_NODE(fl, 0, y, z);
+      if (fl->forced) KernelCollideStreamRow_BGKForced(pre + n, fl->f[0] + n, fl->slab, none, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
+      else KernelCollideStreamRow_BGK(pre + n, fl->f[0] + n, fl->slab, none, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
+    }
+  fl->cur = 0;
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
 {
   const PetscMPIInt *nb;
@@ -47,18 +77,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->kp.omega    = 1.0 / c->tau;
   fl->kp.force[0] = c->force;
 
-  /* Initial state: equilibrium at rest, or a shear wave u_x = U sin(2 pi k y / W). */
-  {
-    const double U = c->initial_amplitude * c->dt / c->dx;
-    double       feq[LATTICE_Q];
-    for (PetscInt z = 0; z < fl->lz; z++)
-      for (PetscInt y = 0; y < fl->ly; y++) {
-        const double u[3] = {c->initial == INITIAL_SHEAR_WAVE ? U * sin(2.0 * PETSC_PI * c->initial_wavenumber * (fl->ys + y + 0.5) / c->ny) : 0.0, 0, 0};
-        KernelEquilibrium(0.0, u, feq);
-        for (PetscInt x = 0; x < fl->lx; x++)
-          for (int i = 0; i < LATTICE_Q; i++) fl->f[0][i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
-      }
-  }
+  PetscCall(FluidInitialState(fl, c));
   PetscFunctionReturn(0);
 }
 

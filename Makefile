@@ -1,0 +1,49 @@
+# lbdem: the one entry point. `make demo` and `make test` each install what they need first.
+SHELL   := /bin/bash
+VENV    := .venv
+PYTHON  := $(VENV)/bin/python
+SOLVER  := solver/build/lbdem
+RANKS   ?= 2
+PORT    ?= 8000
+
+# Open MPI runs as root here and with more ranks than cores in the tests.
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+export OMPI_MCA_rmaps_base_oversubscribe := 1
+MPIRUN  := mpirun --allow-run-as-root --oversubscribe
+
+APT_PACKAGES := build-essential pkg-config petsc-dev libopenmpi-dev openmpi-bin libhdf5-openmpi-dev hdf5-tools redis-server python3-venv
+
+.PHONY: deps build test demo bench serve clean
+
+deps: .deps-stamp
+
+.deps-stamp: service/pyproject.toml
+	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
+	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(APT_PACKAGES); fi
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -e 'service[dev]'
+	touch $@
+
+build: deps
+	$(MAKE) -C solver
+
+test: build
+	$(VENV)/bin/pytest tests
+
+demo: build
+	mkdir -p out/demo
+	cd out/demo && $(MPIRUN) -n $(RANKS) ../../$(SOLVER) ../../cases/demo.yaml -output demo.h5
+	$(PYTHON) -m lbdem.cli plot out/demo/demo.h5 --out out/demo
+	@echo "demo: result in out/demo/demo.h5, plots in out/demo/"
+
+bench: build
+	$(PYTHON) bench/fluid.py
+
+serve: build
+	PORT=$(PORT) bash service/scripts/serve.sh
+
+clean:
+	$(MAKE) -C solver clean
+	rm -rf out .deps-stamp

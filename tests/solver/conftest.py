@@ -1,0 +1,117 @@
+"""Fixtures for the solver tests: run the real binary under mpirun and read its result file."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+SOLVER = REPO / "solver" / "build" / "lbdem"
+MPI_ENV = {
+    "OMPI_ALLOW_RUN_AS_ROOT": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+    "OMPI_MCA_rmaps_base_oversubscribe": "1",
+}
+
+
+@dataclass
+class Run:
+    returncode: int
+    stdout: str
+    stderr: str
+    result: Path
+
+    def events(self) -> list[dict[str, Any]]:
+        import json
+
+        return [json.loads(line) for line in self.stdout.splitlines() if line.startswith("{")]
+
+
+@dataclass
+class Result:
+    attrs: dict[str, Any]
+    series: dict[str, np.ndarray]
+    units: dict[str, str]
+    profiles: dict[str, np.ndarray]
+    lattice: dict[str, Any]
+    timing: dict[str, Any]
+
+
+def write_case(case: dict[str, Any], path: Path) -> Path:
+    path.write_text(yaml.safe_dump(case, sort_keys=False))
+    return path
+
+
+def run_case(
+    case: dict[str, Any] | Path,
+    workdir: Path,
+    ranks: int = 1,
+    args: tuple[str, ...] = (),
+    timeout: float = 600,
+    name: str = "case.yaml",
+) -> Run:
+    """Run lbdem on a case (a mapping, written to YAML, or a file) in workdir."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    path = case if isinstance(case, Path) else write_case(case, workdir / name)
+    output = workdir / (Path(name).stem + ".h5")
+    cmd = ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-output", str(output), *args]
+    env = {**os.environ, **MPI_ENV}
+    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
+    return Run(proc.returncode, proc.stdout, proc.stderr, output)
+
+
+def read_result(path: Path) -> Result:
+    def text(v: Any) -> Any:
+        return v.decode() if isinstance(v, bytes) else v
+
+    with h5py.File(path, "r") as f:
+        series = {k: f["series"][k][...] for k in f["series"]}
+        units = {k: text(f["series"][k].attrs["unit"]) for k in f["series"]}
+        profiles = {k: f["profiles"][k][...] for k in f["profiles"]} if "profiles" in f else {}
+        timing = {k: text(v) for k, v in f["timing"].attrs.items()} if "timing" in f else {}
+        return Result(
+            attrs={k: text(v) for k, v in f.attrs.items()},
+            series=series,
+            units=units,
+            profiles=profiles,
+            lattice={k: v for k, v in f["lattice"].attrs.items()},
+            timing=timing,
+        )
+
+
+def channel_case(
+    ny: int = 16,
+    nx: int = 4,
+    nz: int = 4,
+    dx: float = 0.4e-6,
+    walls: str = "smooth",
+    gradient: float = 1.0e5,
+    tau: float = 1.0,
+    **run: Any,
+) -> dict[str, Any]:
+    """A clear-fluid channel of nx x ny x nz nodes (SI, water-like)."""
+    case: dict[str, Any] = {
+        "name": f"channel-{ny}",
+        "domain": {"length": nx * dx, "width": ny * dx, "depth": nz * dx},
+        "lattice": {"dx": dx, "tau": tau},
+        "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": gradient},
+        "walls": {"type": walls},
+        "run": run or {"steps": 100},
+        "output": {"series_interval": 50, "profile_interval": 100, "profile_bins": ny},
+    }
+    return case
+
+
+@pytest.fixture(scope="session")
+def solver() -> Path:
+    if not SOLVER.exists():
+        pytest.fail(f"{SOLVER} is missing: run `make build` first")
+    return SOLVER
