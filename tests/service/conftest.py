@@ -18,6 +18,7 @@ from typing import Any
 
 import pytest
 import yaml
+
 from lbdem import config
 
 from service_helpers import (
@@ -159,6 +160,7 @@ def worker(redis_server: Any) -> Iterator[Worker]:
 def client(worker: Worker) -> Iterator[Any]:
     """The API in-process (TestClient), without API keys."""
     from fastapi.testclient import TestClient
+
     from lbdem.api.main import create_app
 
     with TestClient(create_app(config.Settings())) as c:

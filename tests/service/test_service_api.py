@@ -8,6 +8,9 @@ from typing import Any
 import h5py
 import pytest
 import yaml
+
+from lbdem.results import compare_results, read_attributes, read_series
+
 from service_helpers import (
     BASE,
     direct_run,
@@ -16,8 +19,6 @@ from service_helpers import (
     tiny_case,
     wait_job,
 )
-
-from lbdem.results import compare_results, read_attributes, read_series
 
 pytestmark = needs_solver
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import httpx
+
 from service_helpers import API_KEYS, needs_solver, tiny_case, wait_job
 
 pytestmark = needs_solver

@@ -6,6 +6,7 @@ from typing import Any
 
 import pytest
 import yaml
+
 from service_helpers import needs_solver, tiny_case
 
 pytestmark = needs_solver

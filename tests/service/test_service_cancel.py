@@ -55,7 +55,8 @@ def test_cancel_queued_job_never_runs(client: Any) -> None:
     queued = client.post("/jobs", json={"case": tiny_case(steps=100)}).json()["id"]
     r = client.delete(f"/jobs/{queued}")
     assert r.status_code == 200
-    assert r.json()["status"] == "cancelled" and r.json()["message"] == "cancelled before it started"
+    assert r.json()["status"] == "cancelled"
+    assert r.json()["message"] == "cancelled before it started"
     assert client.delete(f"/jobs/{blocker}").status_code == 202
     assert wait_job(client, blocker)["status"] == "cancelled"
     # The worker takes the cancelled job's message next and drops it.

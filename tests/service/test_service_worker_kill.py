@@ -1,0 +1,126 @@
+"""A worker killed mid-job: the job still ends completed with a whole result, and never runs
+twice at once."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from lbdem.results import compare_results, read_attributes
+
+from service_helpers import (
+    BASE,
+    direct_run,
+    job_folder,
+    needs_solver,
+    processes_in,
+    tiny_case,
+    wait_job,
+    wait_until,
+)
+
+pytestmark = needs_solver
+
+#: About 7 s of solver time: long enough to be killed and still be running when the lease ends.
+CASE = tiny_case(steps=120_000, name="killme", output={"series_interval": 500})
+
+
+@pytest.fixture(scope="module")
+def reference() -> Path:
+    """The case run once directly with mpirun."""
+    folder = BASE / "direct-kill"
+    folder.mkdir()
+    # The service adds the wall-time limit to the case; the physics does not depend on it.
+    case = {**CASE, "run": {**CASE["run"], "max_wall_time": 120.0}}
+    (folder / "in.yaml").write_text(yaml.safe_dump(case))
+    return direct_run(folder / "in.yaml", folder / "run")
+
+
+class SessionSampler:
+    """Counts, every 20 ms, how many solver sessions (mpirun trees) run in a job's folder."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder, self.max_sessions, self.samples = folder, 0, 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            sessions = set()
+            for pid in processes_in(self.folder):
+                try:
+                    stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                except OSError:
+                    continue
+                sessions.add(stat[3])  # the session id
+            self.max_sessions = max(self.max_sessions, len(sessions))
+            self.samples += 1
+            self._stop.wait(0.02)
+
+    def __enter__(self) -> SessionSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
+def running(client: Any, job_id: str) -> dict[str, Any]:
+    def ready() -> Any:
+        job = client.get(f"/jobs/{job_id}").json()
+        return job if job["status"] == "running" and job["progress"]["step"] > 0 else None
+
+    return dict(wait_until(ready, 60, what="job running with progress"))
+
+
+def check_recovered(job: dict[str, Any], reference: Path, sampler: SessionSampler) -> None:
+    assert job["status"] == "completed", job
+    assert [a["attempt"] for a in job["attempts"]] == [1, 2]
+    assert [a["outcome"] for a in job["attempts"]] == ["worker lost", "completed"]
+    first, second = job["attempts"]
+    assert first["ended_at"] <= second["started_at"]
+    assert sampler.samples > 50 and sampler.max_sessions == 1
+    folder = job_folder(job["id"])
+    log = (folder / "solver.log").read_text()
+    assert "ended the solver left by a lost attempt: True" in log
+    assert log.count('"event": "start"') == 2
+    result = folder / "result.h5"
+    assert read_attributes(result)["status"] == "completed"
+    assert compare_results(result, reference) == []  # whole, and bitwise the direct run
+    assert processes_in(folder) == []
+
+
+def test_pool_process_killed_mid_job(client: Any, reference: Path) -> None:
+    job_id = client.post("/jobs", json={"case": CASE}).json()["id"]
+    with SessionSampler(job_folder(job_id)) as sampler:
+        job = running(client, job_id)
+        os.kill(job["attempts"][0]["pid"], signal.SIGKILL)
+        job = wait_job(client, job_id, timeout=90)
+    check_recovered(job, reference, sampler)
+
+
+@pytest.fixture
+def restartable(worker: Any) -> Iterator[Any]:
+    yield worker
+    if worker.proc is None or worker.proc.poll() is not None:
+        worker.start()
+
+
+def test_whole_worker_killed_mid_job(client: Any, restartable: Any, reference: Path) -> None:
+    job_id = client.post("/jobs", json={"case": CASE}).json()["id"]
+    folder = job_folder(job_id)
+    with SessionSampler(folder) as sampler:
+        running(client, job_id)
+        restartable.kill()
+        assert processes_in(folder), "the solver outlives its worker (own session)"
+        restartable.start()
+        job = wait_job(client, job_id, timeout=90)
+    check_recovered(job, reference, sampler)
