@@ -80,10 +80,25 @@ static PetscErrorCode GetReal(Case *c, const char *key, PetscReal def, PetscReal
   PetscCall(GetString(key, s, sizeof(s), &given));
   if (given && !ParseReal(s, v)) {
     CaseError(c, "%s = %s: not a number", key, s);
-    *v    = def;
+    *v    = NAN; // reported once: the range checks below pass over NaN
     given = PETSC_FALSE;
   }
   if (set) *set = given;
+  PetscFunctionReturn(0);
+}
+
+/* A real value the case must give. */
+static PetscErrorCode GetRequiredReal(Case *c, const char *key, const char *unit, PetscReal *v)
+{
+  char      s[256];
+  PetscBool set;
+
+  PetscFunctionBeginUser;
+  PetscCall(GetString(key, s, sizeof(s), &set));
+  if (!set) {
+    CaseError(c, "%s: missing; give it in %s", key, unit);
+    *v = NAN;
+  } else PetscCall(GetReal(c, key, NAN, v, NULL));
   PetscFunctionReturn(0);
 }
 
@@ -130,7 +145,7 @@ static PetscErrorCode GetChoice(Case *c, const char *key, const char *const name
 
 static void RequirePositive(Case *c, const char *key, PetscReal v)
 {
-  if (!(v > 0)) CaseError(c, "%s = %g: must be positive", key, (double)v);
+  if (v <= 0) CaseError(c, "%s = %g: must be positive", key, (double)v);
 }
 
 /* A length that must be a whole number of lattice spacings: returns the number of nodes. */
@@ -138,7 +153,7 @@ static PetscInt Nodes(Case *c, const char *key, PetscReal length)
 {
   const PetscReal n = length / c->dx;
 
-  if (!(length > 0) || !(c->dx > 0)) return 0;
+  if (!(length > 0) || !(c->dx > 0)) return 0; // refused elsewhere
   if (fabs(n - round(n)) > 1e-6 * PetscMax(1.0, n) || round(n) < 1) {
     CaseError(c, "%s = %g: not a whole multiple of lattice.dx = %g (%.6g spacings)", key, (double)length, (double)c->dx, (double)n);
     return 0;
@@ -189,15 +204,15 @@ static PetscErrorCode ReadCase(Case *c)
   PetscCall(GetString("name", c->name, sizeof(c->name), &set));
   if (!set || !c->name[0]) DefaultName(c->path, c->name, sizeof(c->name));
 
-  PetscCall(GetReal(c, "domain.length", 0, &c->length, NULL));
-  PetscCall(GetReal(c, "domain.width", 0, &c->width, NULL));
-  PetscCall(GetReal(c, "domain.depth", 0, &c->depth, NULL));
-  PetscCall(GetReal(c, "lattice.dx", 0, &c->dx, NULL));
+  PetscCall(GetRequiredReal(c, "domain.length", "m", &c->length));
+  PetscCall(GetRequiredReal(c, "domain.width", "m", &c->width));
+  PetscCall(GetRequiredReal(c, "domain.depth", "m", &c->depth));
+  PetscCall(GetRequiredReal(c, "lattice.dx", "m", &c->dx));
   PetscCall(GetReal(c, "lattice.tau", 1.0, &c->tau, NULL));
 
   if (fluid) {
-    PetscCall(GetReal(c, "fluid.density", 0, &c->density, NULL));
-    PetscCall(GetReal(c, "fluid.viscosity", 0, &c->viscosity, NULL));
+    PetscCall(GetRequiredReal(c, "fluid.density", "kg/m^3", &c->density));
+    PetscCall(GetRequiredReal(c, "fluid.viscosity", "m^2/s (kinematic)", &c->viscosity));
     PetscCall(GetReal(c, "fluid.pressure_gradient", 0, &c->pressure_gradient, NULL));
     PetscCall(GetChoice(c, "fluid.initial.type", initial, 2, INITIAL_REST, &choice));
     c->initial = (InitialType)choice;
@@ -295,6 +310,7 @@ static void ValidateRanges(Case *c)
   else if (c->snapshot_interval > 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": snapshots are not available in this version (use 0)", c->snapshot_interval);
   if (c->checkpoint_interval < 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": must be 0 or positive", c->checkpoint_interval);
   else if (c->checkpoint_interval > 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": checkpoints are not available in this version (use 0)", c->checkpoint_interval);
+  if (c->tau <= 0.5) CaseError(c, "lattice.tau = %g: must exceed 0.5", (double)c->tau);
   RequirePositive(c, "stability.max_mach", c->max_mach);
   RequirePositive(c, "stability.max_dem_dt_ratio", c->max_dem_dt_ratio);
 }
@@ -344,7 +360,7 @@ PetscErrorCode CaseLoad(MPI_Comm comm, int argc, char **argv, Case *c)
   PetscCall(ReportLeftovers(c));
   DeriveLattice(c);
   ValidateRanges(c);
-  if (c->errors.n) PetscFunctionReturn(0); // the criteria below need a sane lattice
+  if (c->errors.n || c->nx * c->ny * c->nz == 0 || !isfinite(c->dt) || !isfinite(c->force)) PetscFunctionReturn(0); // the criteria below need a sane lattice
   PetscCall(StabilityCheck(c, size));
   PetscFunctionReturn(0);
 }

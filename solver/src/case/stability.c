@@ -64,8 +64,7 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
   PetscReal mach, duration;
 
   PetscFunctionBeginUser;
-  if (!(c->tau > 0.5)) CaseError(c, "lattice.tau = %g: must exceed 0.5", (double)c->tau);
-  else if (c->tau < TAU_WARN) CaseWarning(c, "lattice.tau = %g: close to 0.5, BGK may be unstable", (double)c->tau);
+  if (c->tau < TAU_WARN) CaseWarning(c, "lattice.tau = %g: close to 0.5, BGK may be unstable", (double)c->tau);
   if (c->errors.n) PetscFunctionReturn(0);
 
   ImpliedSteps(c);

@@ -1,0 +1,188 @@
+"""Every refusal of a case: exit code 2, one line naming the key, the value and the limit, and
+nothing run or written."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import channel_case, run_case
+
+REFUSED = 2
+
+
+def refused(tmp_path, case, *args, ranks=1):
+    run = run_case(case, tmp_path, ranks=ranks, args=args)
+    assert run.returncode == REFUSED, (run.stdout, run.stderr)
+    assert not run.result.exists(), "a refused case must write nothing"
+    lines = [line for line in run.stderr.splitlines() if line.startswith("lbdem: error:")]
+    assert lines, run.stderr
+    return "\n".join(lines)
+
+
+def test_unknown_key(tmp_path):
+    case = channel_case()
+    case["domain"]["lenght"] = 1e-6
+    assert "domain_lenght = 1.0e-06: unknown key" in refused(tmp_path, case)
+
+
+def test_key_the_scene_does_not_use(tmp_path):
+    case = channel_case()
+    case["walls"]["sphere_radius"] = 1e-6  # only rough walls have spheres
+    assert "walls_sphere_radius = 1.0e-06: unknown key, or a key this scene does not use" in refused(tmp_path, case)
+
+
+def test_dem_block_without_particles(tmp_path):
+    case = channel_case()
+    case["dem"] = {"dt": 1e-9}
+    assert "dem: this scene has no particles" in refused(tmp_path, case)
+
+
+def test_wrong_type(tmp_path):
+    case = channel_case()
+    case["fluid"]["viscosity"] = "water"
+    assert "fluid.viscosity = water: not a number" in refused(tmp_path, case)
+    case = channel_case(steps=1.5)
+    assert "run.steps = 1.5: not a whole number" in refused(tmp_path, case)
+
+
+def test_walls_type_must_be_known(tmp_path):
+    case = channel_case(walls="slippery")
+    assert "walls.type = slippery: not one of smooth | none | rough" in refused(tmp_path, case)
+
+
+@pytest.mark.parametrize(
+    ("section", "key"),
+    [("domain", "width"), ("domain", "length"), ("lattice", "dx"), ("fluid", "density"), ("fluid", "viscosity")],
+)
+def test_non_positive_sizes(tmp_path, section, key):
+    case = channel_case()
+    case[section][key] = -1.0
+    assert f"{section}.{key} = -1: must be positive" in refused(tmp_path, case)
+
+
+def test_missing_required_key(tmp_path):
+    case = channel_case()
+    del case["fluid"]["viscosity"]
+    assert "fluid.viscosity: missing" in refused(tmp_path, case)
+
+
+def test_length_not_a_whole_multiple_of_dx(tmp_path):
+    case = channel_case()
+    case["domain"]["depth"] = 1.5e-6  # 3.75 spacings of 0.4 um
+    assert "domain.depth = 1.5e-06: not a whole multiple of lattice.dx = 4e-07 (3.75 spacings)" in refused(tmp_path, case)
+
+
+def test_tau_at_one_half(tmp_path):
+    case = channel_case(tau=0.5)
+    assert "lattice.tau = 0.5: must exceed 0.5" in refused(tmp_path, case)
+
+
+def test_expected_mach_above_limit(tmp_path):
+    """Clear-fluid centreline G W^2 / (8 rho nu) = 1e10 * 6.4e-6^2 / 8e-3 = 51.2 m/s;
+    in lattice units 51.2 * dt / dx / c_s = 5.912."""
+    case = channel_case(gradient=1.0e10)
+    message = refused(tmp_path, case)
+    assert "fluid.pressure_gradient = 1e+10: expected Mach number 5.912 exceeds stability.max_mach = 0.3" in message
+
+
+def test_rank_count_the_lattice_cannot_split(tmp_path):
+    case = channel_case(ny=2, nx=4, nz=1)
+    message = refused(tmp_path, case, ranks=3)
+    assert "ranks = 3" in message and "largest workable rank count below it is 2 (at most 2 in all)" in message
+
+
+def test_no_stop_rule(tmp_path):
+    case = channel_case()
+    case["run"] = {"max_wall_time": 10}
+    assert "run: no stop rule" in refused(tmp_path, case)
+
+
+def test_length_rule_without_flow(tmp_path):
+    case = channel_case(gradient=0.0, length_over_width=10)
+    assert "run.length_over_width = 10: the fluid does not move" in refused(tmp_path, case)
+
+
+def test_profile_bins_beyond_nodes(tmp_path):
+    case = channel_case(ny=8)
+    case["output"]["profile_bins"] = 9
+    assert "output.profile_bins = 9: must be between 1 and the 8 nodes across the channel" in refused(tmp_path, case)
+
+
+def test_fluid_with_particles_needs_the_coupling(tmp_path):
+    case = channel_case()
+    case["particles"] = {"volume_fraction": 0.3}
+    assert "particles: a case with both fluid and particles needs the PSM coupling" in refused(tmp_path, case)
+
+
+def test_output_file_that_cannot_be_created(tmp_path):
+    run = run_case(channel_case(), tmp_path, args=("-output", str(tmp_path / "no" / "such" / "dir.h5")))
+    assert run.returncode == REFUSED
+    assert "output.file = " in run.stderr and "cannot be created" in run.stderr
+
+
+def test_bad_yaml_and_missing_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("domain: [1, 2\n  lattice: {")
+    run = run_case(bad, tmp_path)
+    assert run.returncode == REFUSED and "not valid YAML" in run.stderr
+    run = run_case(tmp_path / "absent.yaml", tmp_path)
+    assert run.returncode == REFUSED and "absent.yaml: cannot be read" in run.stderr
+
+
+def test_command_line_overrides_the_file(tmp_path):
+    """-KEY VALUE wins over the YAML: here it makes a valid case invalid."""
+    message = refused(tmp_path, channel_case(), "-lattice_tau", "0.4")
+    assert "lattice.tau = 0.4: must exceed 0.5" in message
+
+
+def test_refusal_keeps_an_existing_result(tmp_path):
+    """A refused case loses nothing already written: the old result file stays as it was."""
+    good = run_case(channel_case(steps=10), tmp_path)
+    assert good.returncode == 0
+    before = good.result.read_bytes()
+    bad = run_case(channel_case(tau=0.3), tmp_path)
+    assert bad.returncode == REFUSED
+    assert good.result.read_bytes() == before
+
+
+def test_check_lists_every_error_as_json(tmp_path):
+    case = channel_case(tau=0.5)
+    case["fluid"]["density"] = 0
+    run = run_case(case, tmp_path, args=("-check",))
+    assert run.returncode == REFUSED
+    report = json.loads(run.stdout)
+    assert report["ok"] is False
+    assert any("lattice.tau = 0.5" in e for e in report["errors"])
+    assert any("fluid.density = 0" in e for e in report["errors"])
+    assert not run.result.exists()
+
+
+def test_check_reports_the_paper_lattice(tmp_path):
+    """Paper check (DESIGN.md 4): dx = 0.4 um, tau = 1, nu = 1e-6 give dt = 2.667e-8 s; the
+    force density G / rho dt^2 / dx; the paper's 160 x 250 x 95 lattice."""
+    case = channel_case(gradient=2.0e6, steps=1000)
+    case["domain"] = {"length": 64e-6, "width": 100e-6, "depth": 38e-6}
+    run = run_case(case, tmp_path, args=("-check",))
+    assert run.returncode == 0, run.stderr
+    report = json.loads(run.stdout)
+    assert report["ok"] is True and report["errors"] == []
+    lat = report["lattice"]
+    assert (lat["nx"], lat["ny"], lat["nz"]) == (160, 250, 95)
+    assert lat["dt"] == pytest.approx(2.6667e-8, rel=1e-4)
+    assert lat["viscosity"] == pytest.approx(1 / 6, rel=1e-15)
+    assert lat["force"] == pytest.approx(2.0e6 / 1000 * lat["dt"] ** 2 / 0.4e-6, rel=1e-12)
+    # expected Mach: G W^2 / (8 rho nu) in lattice units over c_s
+    u = 2.0e6 * 100e-6**2 / (8 * 1000 * 1e-6) * lat["dt"] / 0.4e-6
+    assert report["mach"] == pytest.approx(u * 3**0.5, rel=1e-12)
+    assert report["steps"] == 1000
+    assert report["modules"] == ["fluid", "forcing", "smooth_walls"]
+    assert report["memory_bytes"] >= 432 * 160 * 250 * 95
+    assert not run.result.exists()
+
+
+def test_check_steps_from_the_time_rule(tmp_path):
+    case = channel_case(time=1.0e-6)  # dt = 2.667e-8 s at dx = 0.4 um
+    report = json.loads(run_case(case, tmp_path, args=("-check",)).stdout)
+    assert report["steps"] == 38  # ceil(1e-6 / 2.6667e-8 = 37.5)
