@@ -254,12 +254,20 @@ class Run:
 
 
 def last_error_line(log_path: Path) -> str:
-    """The solver's own error message from a log (``lbdem: error: ...``), if there is one."""
+    """What the last run in a log said went wrong: the solver's own ``lbdem: error: ...`` line,
+    else the first lines that are not progress (an mpirun complaint, say)."""
     try:
         lines = log_path.read_text(errors="replace").splitlines()
     except FileNotFoundError:
         return ""
-    for line in reversed(lines):
-        if "error:" in line and not line.startswith("$ "):
-            return line.strip()
-    return ""
+    starts = [i for i, line in enumerate(lines) if line.startswith("$ ")]
+    lines = lines[starts[-1] + 1 :] if starts else lines
+    said = [
+        line.strip()
+        for line in lines
+        if line.strip() and line[0] not in "{#$" and set(line.strip()) != {"-"}
+    ]
+    for line in reversed(said):
+        if "error:" in line:
+            return line
+    return " ".join(said[:4])[:500]
