@@ -227,16 +227,28 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    """Write a plot of a result file as PNG."""
-    from .plots import PlotUnavailable, figure, png
+    """Write plots of a result file as PNG: the given kinds, or every basic one it has."""
+    from .plots import BASIC, PlotUnavailable, figure, png
 
-    out = Path(args.output or f"{Path(args.result).stem}-{args.kind}.png")
-    try:
-        out.write_bytes(png(figure(args.result, args.kind)))
-    except (PlotUnavailable, OSError) as exc:
-        return _fail(str(exc))
-    print(out)
-    return 0
+    kinds = args.kind or list(BASIC)
+    out = Path(args.output) if args.output else Path.cwd()
+    if len(kinds) > 1 and not out.is_dir():
+        return _fail(f"--output {out}: a folder that exists, for more than one plot")
+    written = 0
+    for kind in kinds:
+        target = out / f"{Path(args.result).stem}-{kind}.png" if out.is_dir() else out
+        try:
+            target.write_bytes(png(figure(args.result, kind)))
+        except PlotUnavailable as exc:
+            if args.kind:
+                return _fail(str(exc))
+            sys.stderr.write(f"lbdem: skipped {kind}: {exc}\n")
+            continue
+        except OSError as exc:
+            return _fail(str(exc))
+        print(target)
+        written += 1
+    return 0 if written else _fail(f"{args.result}: nothing to plot")
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -313,8 +325,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("plot", help="plot a result file to PNG")
     p.add_argument("result")
-    p.add_argument("--kind", default="velocity_profile", help="C, velocity_profile or a series")
-    p.add_argument("--output", "-o")
+    p.add_argument(
+        "--kind",
+        action="append",
+        help="C, velocity_profile or a series name; repeatable (default: every basic plot)",
+    )
+    p.add_argument("--output", "--out", "-o", help="a PNG file, or a folder (default: here)")
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("compare", help="compare the series and profiles of two results")

@@ -54,7 +54,8 @@ def velocity_profile_figure(path: str | Path, rows: int = 5) -> Figure:
         raise PlotUnavailable("the result has no velocity profile yet")
     steps, velocity, y = prof["step"], prof["velocity"], prof["y"]
     count = len(steps)
-    picks = sorted({round(i * (count - 1) / max(1, rows - 1)) for i in range(min(rows, count))})
+    n = min(rows, count)
+    picks = sorted({round(i * (count - 1) / max(1, n - 1)) for i in range(n)})
     fig = Figure(figsize=(6, 4), dpi=100)
     ax = fig.add_subplot()
     for i in picks:
@@ -68,6 +69,8 @@ def velocity_profile_figure(path: str | Path, rows: int = 5) -> Figure:
 
 
 PLOTS = {"C": concentration_figure, "velocity_profile": velocity_profile_figure}
+#: What ``lbdem plot`` draws by default, where the result has the data.
+BASIC = ("C", "velocity_profile", "mean_velocity")
 
 
 def figure(path: str | Path, name: str) -> Figure:
