@@ -1,0 +1,199 @@
+"""The pieces without the worker: schema, job store, reader of files still being written."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+from lbdem.jobs import JobRecord, JobStore
+from lbdem.results import compare_results, read_profiles, read_series
+from lbdem.schema import CaseError, load_yaml, read_case_file, safe_name, validate_case
+
+from service_helpers import tiny_case
+
+
+def test_schema_accepts_the_tiny_case_and_keeps_only_given_keys() -> None:
+    case = validate_case(tiny_case())
+    assert case.nodes() == 8 * 16 * 4
+    again = yaml.safe_load(case.to_yaml())
+    assert again == tiny_case()  # nothing added: the solver's defaults stay its own
+    # YAML 1.1 reads 4e-7 (no dot) as a string; the schema still takes it as a number.
+    text = yaml.safe_dump(tiny_case()).replace("4.0e-07", "4e-7")
+    assert read_case_file(text).lattice.dx == pytest.approx(4e-7)
+
+
+def test_schema_errors_carry_every_path() -> None:
+    bad = tiny_case(run={"steps": -1}, walls={"type": "smooth", "sphere_radius": 1e-6})
+    bad["particles"] = {"volume_fraction": 0.3, "psd": {"type": "weibull", "shape": 1}}
+    with pytest.raises(CaseError) as err:
+        validate_case(bad)
+    locs = {".".join(map(str, e["loc"])) for e in err.value.errors}
+    assert "case.run.steps" in locs
+    assert "case.walls" in locs  # sphere_radius only for rough walls
+    assert {"case.particles.psd.weibull.scale", "case.particles.psd.weibull.min_radius"} <= locs
+    with pytest.raises(CaseError, match="give at least one of steps"):
+        validate_case(tiny_case(run={"steps": None}) | {"run": {}})
+
+
+def test_yaml_errors() -> None:
+    with pytest.raises(CaseError, match="line 2, column 4"):
+        load_yaml("a: 1\nb: : 2\n")
+    with pytest.raises(CaseError, match="aliases are not allowed"):
+        load_yaml("a: &x [1]\nb: *x\n")
+    with pytest.raises(CaseError, match="a case must be a mapping"):
+        validate_case(["not", "a", "mapping"])
+
+
+def test_safe_name() -> None:
+    assert safe_name("../../etc/passwd") == "etc_passwd"
+    assert safe_name("p2 phi=0.30 (g2)") == "p2_phi_0.30_g2"
+    assert safe_name("...") == "case"
+    assert len(safe_name("x" * 500)) == 64
+
+
+def record(job_id: str, seq: int) -> JobRecord:
+    t = datetime.now(UTC)
+    return JobRecord(
+        id=job_id, seq=seq, name="n", status="queued", created_at=t, updated_at=t, ranks=1
+    )
+
+
+def test_store_is_atomic_and_serialises_updates(tmp_path: Path) -> None:
+    store = JobStore(tmp_path)
+    job_id = store.new_id()
+    store.create(record(job_id, 1), {"case.yaml": b"name: x\n"})
+
+    # 8 threads x 25 read-modify-write updates under the job's lock: none is lost.
+    def bump() -> None:
+        for _ in range(25):
+            store.update(job_id, lambda r: setattr(r.progress, "step", r.progress.step + 1))
+
+    # Meanwhile a reader never sees a half-written record.
+    stop, seen = threading.Event(), []
+
+    def read() -> None:
+        while not stop.is_set():
+            got = store.get(job_id)
+            assert got is not None
+            seen.append(got.progress.step)
+
+    reader = threading.Thread(target=read)
+    reader.start()
+    threads = [threading.Thread(target=bump) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    stop.set()
+    reader.join()
+    final = store.get(job_id)
+    assert final is not None and final.progress.step == 200
+    assert seen == sorted(seen) and len(seen) > 10
+    assert sorted(p.name for p in store.folder(job_id).iterdir()) == [
+        "case.yaml",
+        "job.json",
+        "job.lock",
+    ]  # no temporary files left
+
+
+def test_store_refuses_path_like_ids_and_orders_by_seq(tmp_path: Path) -> None:
+    store = JobStore(tmp_path)
+    for bad in ("../x", "..", "a" * 31, "A" * 32, "/etc/passwd", "0" * 32 + "/.."):
+        with pytest.raises(ValueError):
+            store.folder(bad)
+        assert store.get(bad) is None
+    ids = [store.new_id() for _ in range(3)]
+    for seq, job_id in zip((3, 1, 2), ids, strict=True):
+        store.create(record(job_id, seq), {})
+    assert [r.seq for r in store.all()] == [1, 2, 3]
+    assert "owner" not in record(ids[0], 1).public().model_dump()
+
+
+WRITER = """
+import sys, time, h5py, numpy as np
+path, rows = sys.argv[1], int(sys.argv[2])
+with h5py.File(path, "w", locking=False) as f:
+    f.attrs["status"] = "running"
+    s = f.create_group("series")
+    p = f.create_group("profiles")
+    p["y"] = np.linspace(0, 1, 4)
+    names = ("step", "mean_velocity")
+    for n in names:
+        s.create_dataset(n, shape=(0,), maxshape=(None,), dtype="f8", chunks=(64,))
+        s[n].attrs["unit"] = "1"
+    p.create_dataset("step", shape=(0,), maxshape=(None,), dtype="f8", chunks=(8,))
+    p.create_dataset("velocity", shape=(0, 4), maxshape=(None, 4), dtype="f8", chunks=(8, 4))
+    for i in range(rows):
+        for n in names:       # one series after the other: a reader may see them unequal
+            s[n].resize((i + 1,))
+            s[n][i] = i
+            f.flush()
+        p["step"].resize((i + 1,)); p["step"][i] = i
+        p["velocity"].resize((i + 1, 4)); p["velocity"][i] = i
+        f.flush()
+        time.sleep(0.002)
+    f.attrs["status"] = "completed"
+"""
+
+
+def test_reader_follows_a_file_being_written(tmp_path: Path) -> None:
+    path = tmp_path / "growing.h5"
+    rows = 600
+    writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(rows)])
+    try:
+        deadline = time.monotonic() + 30
+        while not path.exists() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        counts = []
+        while writer.poll() is None and time.monotonic() < deadline:
+            try:
+                series, units = read_series(path)
+                profiles = read_profiles(path)
+            except OSError:
+                continue  # the file's very first bytes may not be there yet
+            if series:
+                n = len(series["step"])
+                assert len(series["mean_velocity"]) == n  # cut to the rows every series has
+                assert np.array_equal(series["step"], np.arange(n))
+                assert units["step"] == "1"
+                assert len(profiles.get("velocity", [])) == len(profiles.get("step", []))
+                counts.append(n)
+            time.sleep(0.01)
+    finally:
+        writer.wait(timeout=30)
+    assert writer.returncode == 0
+    assert len(counts) >= 5 and counts == sorted(counts) and counts[-1] > counts[0]
+    series, _ = read_series(path)
+    assert len(series["step"]) == rows
+
+
+def test_compare_reports_missing_and_reshaped(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    with h5py.File(a, "w") as f:
+        f["series/step"] = np.arange(4)
+        f["series/Re_c"] = np.zeros(4)
+        f["profiles/velocity"] = np.zeros((2, 3))
+    with h5py.File(b, "w") as f:
+        f["series/step"] = np.arange(4)
+        f["series/max_mach"] = np.zeros(4)
+        f["profiles/velocity"] = np.zeros((2, 4))
+    diffs = {d.name: d.reason for d in compare_results(a, b)}
+    assert diffs == {
+        "series/Re_c": "only in the first file",
+        "series/max_mach": "only in the second file",
+        "profiles/velocity": "shape (2, 3) != (2, 4)",
+    }
+    with h5py.File(b, "a") as f:
+        f["series/nan"] = np.array([np.nan, 1.0, 2.0, 3.0])
+    with h5py.File(a, "a") as f:
+        f["series/nan"] = np.array([np.nan, 1.0, 2.0, 3.0])
+    assert "series/nan" not in {d.name for d in compare_results(a, b)}  # NaN equals NaN
