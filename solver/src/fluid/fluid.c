@@ -1,4 +1,6 @@
 #include <math.h>
+#include <stdlib.h>
+#include <sys/mman.h>
 #include "fluid.h"
 #include "lattice.h"
 #include "../log.h"
@@ -33,6 +35,23 @@ static PetscErrorCode FluidInitialState(Fluid *fl, const Case *c)
   PetscFunctionReturn(0);
 }
 
+/* The populations are 54 streams through memory at once; on 4 KiB pages the TLB misses cost
+   about a fifth of the step here, so ask for transparent huge pages (2 MiB aligned). */
+static PetscErrorCode AllocatePopulations(size_t count, double **f)
+{
+  const size_t huge = (size_t)2 << 20, bytes = (count * sizeof(double) + huge - 1) / huge * huge;
+  void        *p;
+
+  PetscFunctionBeginUser;
+  PetscCheck(!posix_memalign(&p, huge, bytes), PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot allocate %.3g GB for the populations", (double)bytes / 1e9);
+#ifdef MADV_HUGEPAGE
+  (void)madvise(p, bytes, MADV_HUGEPAGE); // advice only: fine if refused
+#endif
+  memset(p, 0, bytes);
+  *f = (double *)p;
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
 {
   const PetscMPIInt *nb;
@@ -44,6 +63,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->nx   = c->nx;
   fl->ny   = c->ny;
   fl->nz   = c->nz;
+  PetscCallMPI(MPI_Comm_rank(comm, &fl->rank));
   /* x is never split (c->split[0] = 1): every rank owns whole rows along the flow, so the row
      sums of the kernel do not depend on the rank count. */
   PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, by, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &fl->da));
@@ -67,8 +87,8 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->gz   = fl->lz + 2;
   fl->slab = (size_t)fl->gx * fl->gy * fl->gz;
   for (int i = 0; i < LATTICE_Q; i++) fl->pull[i] = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy);
-  for (int k = 0; k < 2; k++) PetscCall(PetscCalloc1(LATTICE_Q * fl->slab, &fl->f[k]));
-  PetscCall(PetscMalloc4(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.uy, fl->lx, &fl->scratch.uz));
+  for (int k = 0; k < 2; k++) PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f[k]));
+  PetscCall(PetscMalloc6(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.j[0], fl->lx, &fl->scratch.j[1], fl->lx, &fl->scratch.j[2], fl->lx, &fl->scratch.usq));
   PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
   fl->buffer_len = 9 * (size_t)PetscMax(fl->gy * fl->gz, PetscMax(fl->gx * fl->gz, fl->gx * fl->gy));
   for (int k = 0; k < 2; k++) PetscCall(PetscMalloc1(fl->buffer_len, &fl->buffer[k]));
@@ -99,6 +119,19 @@ static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
   }
   from = dir > 0 ? l[d] - 1 : 0; // owned plane sent
   to   = dir > 0 ? -1 : l[d];    // ghost plane received
+  if (fl->neighbour[d][s] == fl->rank) { // periodic onto itself: copy, no message
+    const ptrdiff_t shift = (ptrdiff_t)(to - from) * (d == 0 ? 1 : d == 1 ? fl->gx : fl->gx * fl->gy);
+    for (int i = 0; i < LATTICE_Q; i++) {
+      if (LATTICE_C[i][d] != dir) continue;
+      for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
+        for (PetscInt y = (d == 1 ? from : lo[1]); y < (d == 1 ? from + 1 : hi[1]); y++)
+          for (PetscInt x = (d == 0 ? from : lo[0]); x < (d == 0 ? from + 1 : hi[0]); x++) {
+            const size_t n = i * fl->slab + FLUID_NODE(fl, x, y, z);
+            f[n + shift]   = f[n];
+          }
+    }
+    PetscFunctionReturn(0);
+  }
   for (int i = 0; i < LATTICE_Q; i++) {
     if (LATTICE_C[i][d] != dir) continue;
     for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
@@ -197,10 +230,10 @@ PetscErrorCode FluidDestroy(Fluid *fl)
 {
   PetscFunctionBeginUser;
   for (int k = 0; k < 2; k++) {
-    PetscCall(PetscFree(fl->f[k]));
+    free(fl->f[k]);
     PetscCall(PetscFree(fl->buffer[k]));
   }
-  PetscCall(PetscFree4(fl->scratch.rho, fl->scratch.ux, fl->scratch.uy, fl->scratch.uz));
+  PetscCall(PetscFree6(fl->scratch.rho, fl->scratch.ux, fl->scratch.j[0], fl->scratch.j[1], fl->scratch.j[2], fl->scratch.usq));
   PetscCall(PetscFree(fl->rows));
   PetscCall(DMDestroy(&fl->da));
   PetscFunctionReturn(0);

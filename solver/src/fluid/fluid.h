@@ -15,6 +15,7 @@
 
 typedef struct {
   MPI_Comm      comm;
+  PetscMPIInt   rank;
   DM            da;
   PetscInt      nx, ny, nz;     // global nodes
   PetscInt      xs, ys, zs;     // first owned node

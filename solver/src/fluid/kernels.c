@@ -16,54 +16,65 @@ void KernelEquilibrium(double drho, const double u[3], double feq[])
    rho - 1, so that round-off does not swamp the small velocity terms (mass and momentum hold
    to about 1e-15 per step instead of 1e-12).
 
-   Two passes over the row: moments (2.3) from the 27 pulled populations, then the BGK update
-   (2.2) population by population. Both inner loops run over contiguous x and vectorise; the
-   second pass re-reads the row from cache. */
+   One pass over the row: each node pulls its 27 populations (stream), takes the moments (2.3),
+   and relaxes them with BGK (2.2). The 27-loops are unrolled so the populations stay in
+   registers, and the compiler vectorises across x; the row sums for the diagnostics are
+   taken afterwards in a short scalar loop (a vector reduction would reorder the additions). */
 static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced)
 {
-  double *restrict rho = s->rho, *restrict ux = s->ux, *restrict uy = s->uy, *restrict uz = s->uz;
+  double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq;
   const double     omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
   const double     source = 1.0 - 0.5 * omega; // Guo's prefactor (1 - 1/(2 tau))
-  double           srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
+  ptrdiff_t              in[LATTICE_Q], out[LATTICE_Q];
+  double                 sa[LATTICE_Q], sb[LATTICE_Q], sc[LATTICE_Q]; // Guo's source, split into row constants
+  double                 srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
 
-  for (size_t x = 0; x < n; x++) rho[x] = ux[x] = uy[x] = uz[x] = 0.0;
   for (int i = 0; i < LATTICE_Q; i++) {
-    const double *restrict fi = src + i * slab + pull[i];
-    const double cx = LATTICE_C[i][0], cy = LATTICE_C[i][1], cz = LATTICE_C[i][2];
-    for (size_t x = 0; x < n; x++) {
-      const double f = fi[x];
-      rho[x] += f;
-      ux[x] += cx * f;
-      uy[x] += cy * f;
-      uz[x] += cz * f;
+    const double cf = LATTICE_C[i][0] * fx + LATTICE_C[i][1] * fy + LATTICE_C[i][2] * fz;
+    in[i]           = (ptrdiff_t)(i * slab) + pull[i];
+    out[i]          = (ptrdiff_t)(i * slab);
+    /* S_i = (1 - 1/(2 tau)) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)] = sa_i + sb_i (c_i.u) - sc_i (u.F) */
+    sa[i] = source * LATTICE_W[i] * 3.0 * cf;
+    sb[i] = source * LATTICE_W[i] * 9.0 * cf;
+    sc[i] = source * LATTICE_W[i] * 3.0;
+  }
+#pragma GCC ivdep
+  for (size_t x = 0; x < n; x++) { // the 27 rows in and out never overlap
+    double f[LATTICE_Q], d = 0, jx = 0, jy = 0, jz = 0;
+#pragma GCC unroll 27
+    for (int i = 0; i < LATTICE_Q; i++) {
+      f[i] = src[in[i] + (ptrdiff_t)x];
+      d += f[i];
+      jx += LATTICE_C[i][0] * f[i];
+      jy += LATTICE_C[i][1] * f[i];
+      jz += LATTICE_C[i][2] * f[i];
     }
+    const double inv = 1.0 / (1.0 + d);
+    const double vx = (jx + 0.5 * fx) * inv, vy = (jy + 0.5 * fy) * inv, vz = (jz + 0.5 * fz) * inv; // Guo's half-force velocity
+    const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz;
+#pragma GCC unroll 27
+    for (int i = 0; i < LATTICE_Q; i++) {
+      const double cu  = LATTICE_C[i][0] * vx + LATTICE_C[i][1] * vy + LATTICE_C[i][2] * vz;
+      const double feq = LATTICE_W[i] * (d + (1.0 + d) * (3.0 * cu + 4.5 * cu * cu - 1.5 * usq));
+      double       g   = f[i] - omega * (f[i] - feq);
+      if (forced) g += sa[i] + sb[i] * cu - sc[i] * uf;
+      dst[out[i] + (ptrdiff_t)x] = g;
+    }
+    rho[x] = d;
+    ux[x]  = vx;
+    jxs[x] = jx;
+    jys[x] = jy;
+    jzs[x] = jz;
+    u2[x]  = usq;
   }
   for (size_t x = 0; x < n; x++) {
-    const double jx = ux[x], jy = uy[x], jz = uz[x], inv = 1.0 / (1.0 + rho[x]);
     srho += rho[x];
-    sjx += jx;
-    sjy += jy;
-    sjz += jz;
-    sjabs += fabs(jx) + fabs(jy) + fabs(jz);
-    ux[x] = (jx + 0.5 * fx) * inv; // the half-force velocity of Guo's scheme
-    uy[x] = (jy + 0.5 * fy) * inv;
-    uz[x] = (jz + 0.5 * fz) * inv;
     sux += ux[x];
-    const double u2 = ux[x] * ux[x] + uy[x] * uy[x] + uz[x] * uz[x];
-    umax2           = u2 > umax2 ? u2 : umax2;
-  }
-  for (int i = 0; i < LATTICE_Q; i++) {
-    const double *restrict fi = src + i * slab + pull[i];
-    double *restrict       gi = dst + i * slab;
-    const double           cx = LATTICE_C[i][0], cy = LATTICE_C[i][1], cz = LATTICE_C[i][2], w = LATTICE_W[i];
-    for (size_t x = 0; x < n; x++) {
-      const double cu  = cx * ux[x] + cy * uy[x] + cz * uz[x];
-      const double usq = ux[x] * ux[x] + uy[x] * uy[x] + uz[x] * uz[x];
-      const double feq = w * (rho[x] + (1.0 + rho[x]) * (3.0 * cu + 4.5 * cu * cu - 1.5 * usq));
-      double       g   = fi[x] - omega * (fi[x] - feq);
-      if (forced) g += source * w * (3.0 * ((cx - ux[x]) * fx + (cy - uy[x]) * fy + (cz - uz[x]) * fz) + 9.0 * cu * (cx * fx + cy * fy + cz * fz));
-      gi[x] = g;
-    }
+    sjx += jxs[x];
+    sjy += jys[x];
+    sjz += jzs[x];
+    sjabs += fabs(jxs[x]) + fabs(jys[x]) + fabs(jzs[x]);
+    umax2 = u2[x] > umax2 ? u2[x] : umax2;
   }
   sums->rho   = srho;
   sums->j[0]  = sjx;

@@ -23,7 +23,7 @@ typedef struct {
 
 /* Scratch space for one row of n nodes. */
 typedef struct {
-  double *rho, *ux, *uy, *uz;
+  double *rho, *ux, *j[3], *usq;
 } KernelScratch;
 
 /* Populations are stored as deviations f_i - w_i from the fluid at rest (see kernels.c).
