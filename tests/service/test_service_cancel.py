@@ -29,6 +29,13 @@ def running_with_progress(client: Any, job_id: str) -> Any:
 def test_cancel_running_job_kills_the_tree(client: Any) -> None:
     r = client.post("/jobs", json={"case": tiny_case(steps=LONG_STEPS), "ranks": 2})
     job_id = r.json()["id"]
+    try:
+        cancel_running(client, job_id)
+    finally:
+        client.delete(f"/jobs/{job_id}")
+
+
+def cancel_running(client: Any, job_id: str) -> None:
     job = running_with_progress(client, job_id)
     assert 0 < job["progress"]["fraction"] < 1 and job["progress"]["eta_seconds"] > 0
     folder = job_folder(job_id)
@@ -51,6 +58,13 @@ def test_cancel_running_job_kills_the_tree(client: Any) -> None:
 
 def test_cancel_queued_job_never_runs(client: Any) -> None:
     blocker = client.post("/jobs", json={"case": tiny_case(steps=LONG_STEPS)}).json()["id"]
+    try:
+        queued_job_never_runs(client, blocker)
+    finally:
+        client.delete(f"/jobs/{blocker}")  # never leave a long job for the next tests
+
+
+def queued_job_never_runs(client: Any, blocker: str) -> None:
     running_with_progress(client, blocker)
     queued = client.post("/jobs", json={"case": tiny_case(steps=100)}).json()["id"]
     r = client.delete(f"/jobs/{queued}")
