@@ -80,3 +80,19 @@ def queued_job_never_runs(client: Any, blocker: str) -> None:
     assert job["status"] == "cancelled" and job["attempts"] == [] and job["started_at"] is None
     assert not (job_folder(queued) / "result.h5").exists()
     assert not (job_folder(queued) / "solver.log").exists()
+
+
+def test_wall_time_limit_stops_the_solver(client: Any) -> None:
+    case = tiny_case(steps=LONG_STEPS, run={"max_wall_time": 1.0})
+    r = client.post("/jobs", json={"case": case})
+    assert r.status_code == 201
+    job = wait_job(client, r.json()["id"], timeout=60)
+    assert job["status"] == "failed"
+    assert job["exit_code"] == 4
+    assert job["message"].startswith("stopped at step ")
+    assert "max_wall_time reached" in job["message"]
+    assert 0 < job["progress"]["step"] < LONG_STEPS
+    assert processes_in(job_folder(job["id"])) == []
+    # What it wrote before the stop stays readable.
+    rows = client.get(f"/jobs/{job['id']}/series", params={"names": "step"}).json()["rows"]
+    assert rows > 0

@@ -197,3 +197,25 @@ def test_compare_reports_missing_and_reshaped(tmp_path: Path) -> None:
     with h5py.File(a, "a") as f:
         f["series/nan"] = np.array([np.nan, 1.0, 2.0, 3.0])
     assert "series/nan" not in {d.name for d in compare_results(a, b)}  # NaN equals NaN
+
+
+def test_a_job_that_keeps_losing_its_worker_fails_with_the_reason(tmp_path: Path) -> None:
+    from lbdem.config import settings
+    from lbdem.schema import Attempt
+    from lbdem.worker import tasks
+
+    store = JobStore(tmp_path)
+    job_id = store.new_id()
+    lost = record(job_id, 1)
+    lost.status = "running"
+    lost.attempts = [
+        Attempt(attempt=i + 1, worker="w", pid=1, started_at=datetime.now(UTC))
+        for i in range(settings.max_attempts)
+    ]
+    store.create(lost, {})
+    with pytest.raises(tasks._Skip, match="failed"):
+        tasks._begin(store, job_id, "w")
+    job = store.get(job_id)
+    assert job is not None and job.status == "failed"
+    assert job.message == f"gave up: the job lost its worker {settings.max_attempts} times"
+    assert [a.outcome for a in job.attempts] == ["worker lost"] * settings.max_attempts
