@@ -57,12 +57,14 @@ def run_case(
     args: tuple[str, ...] = (),
     timeout: float = 600,
     name: str = "case.yaml",
+    mpirun: bool = False,
 ) -> Run:
     """Run lbdem on a case (a mapping, written to YAML, or a file) in workdir."""
     workdir.mkdir(parents=True, exist_ok=True)
     path = case if isinstance(case, Path) else write_case(case, workdir / name)
     output = workdir / (Path(name).stem + ".h5")
-    cmd = ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-output", str(output), *args]
+    launcher = ["mpirun", "-n", str(ranks)] if ranks > 1 or mpirun else []  # one rank: run it directly
+    cmd = [*launcher, str(SOLVER), str(path), "-output", str(output), *args]
     env = {**os.environ, **MPI_ENV}
     proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
     return Run(proc.returncode, proc.stdout, proc.stderr, output)

@@ -23,7 +23,7 @@ def test_bitwise_identical_on_1_to_4_ranks(tmp_path, scene):
     case = scenes()[scene]
     results = {}
     for ranks in (1, 2, 3, 4):
-        run = run_case(case, tmp_path / f"r{ranks}", ranks=ranks)
+        run = run_case(case, tmp_path / f"r{ranks}", ranks=ranks, mpirun=True)
         assert run.returncode == 0, run.stderr
         results[ranks] = read_result(run.result)
         assert results[ranks].attrs["ranks"] == ranks
