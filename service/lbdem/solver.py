@@ -41,9 +41,12 @@ def solver_path(settings: Settings) -> Path:
     return Path(settings.solver).resolve()
 
 
-def check_command(settings: Settings, case_path: Path) -> list[str]:
-    """``lbdem CASE -check`` (one process, no mpirun)."""
-    return [str(solver_path(settings)), str(case_path), "-check"]
+def check_command(settings: Settings, case_path: Path, ranks: int = 1) -> list[str]:
+    """``lbdem CASE -check``: one process, or under mpirun to check a decomposition too."""
+    cmd = [str(solver_path(settings)), str(case_path), "-check"]
+    if ranks > 1:
+        cmd = [settings.mpirun, *settings.mpirun_extra_args, "-n", str(ranks), *cmd]
+    return cmd
 
 
 def run_command(
@@ -86,8 +89,8 @@ def parse_json_object(text: str) -> dict[str, Any] | None:
     return value if isinstance(value, dict) else None
 
 
-def check_case(settings: Settings, case_yaml: str) -> CheckReport:
-    """Ask the solver whether it would run this case (``-check``)."""
+def check_case(settings: Settings, case_yaml: str, ranks: int = 1) -> CheckReport:
+    """Ask the solver whether it would run this case on this many ranks (``-check``)."""
     binary = solver_path(settings)
     if not os.access(binary, os.X_OK):
         raise SolverError(f"solver binary not found or not executable: {binary}")
@@ -96,7 +99,7 @@ def check_case(settings: Settings, case_yaml: str) -> CheckReport:
         case_path.write_text(case_yaml)
         try:
             proc = subprocess.run(
-                check_command(settings, case_path),
+                check_command(settings, case_path, ranks),
                 cwd=tmp,
                 capture_output=True,
                 text=True,

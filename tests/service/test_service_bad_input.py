@@ -94,6 +94,13 @@ def test_physics_the_solver_refuses(client: Any) -> None:
     assert detail[0]["type"] == "solver_refused" and "lattice.tau" in detail[0]["msg"]
     r = client.post("/jobs", json={"case": tiny_case(fluid={"pressure_gradient": 1e12})})
     assert r.status_code == 422 and "mach" in msgs(r).lower()
+    # The check runs on the job's rank count: too many ranks for the lattice is refused.
+    thin = tiny_case(
+        domain={"length": 0.8e-6, "width": 0.8e-6, "depth": 0.4e-6}, output={"profile_bins": 2}
+    )
+    assert client.post("/cases/check", json={"case": thin, "ranks": 2}).status_code == 200
+    r = client.post("/jobs", json={"case": thin, "ranks": 4})
+    assert r.status_code == 422 and msgs(r).startswith("ranks = 4: ")
     assert client.get("/jobs").json()["count"] == before  # nothing was queued
 
 

@@ -259,7 +259,7 @@ async def get_submission(
     case = server_side_case(case, s)
     text = case.to_yaml()
     try:
-        report = await run_in_threadpool(check_case, s, text)
+        report = await run_in_threadpool(check_case, s, text, nranks)
     except SolverError as exc:
         raise HTTPException(status_code=503, detail=f"the solver is unavailable: {exc}") from None
     if not report.ok:
