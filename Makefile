@@ -38,8 +38,12 @@ demo: build
 	$(PYTHON) -m lbdem.cli plot out/demo/demo.h5 --out out/demo
 	@echo "demo: result in out/demo/demo.h5, plots in out/demo/"
 
-bench: build
+bench: build solver/build/stream
 	$(PYTHON) bench/fluid.py
+
+solver/build/stream: bench/stream.c
+	mkdir -p solver/build
+	gcc -O3 -march=native -fno-tree-loop-distribute-patterns -o $@ $<
 
 serve: build
 	PORT=$(PORT) bash service/scripts/serve.sh
