@@ -60,7 +60,7 @@ def _fail(message: str, code: int = 1) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """Run a case here with mpirun, with a progress bar; exits with the solver's code."""
     from .config import settings
-    from .solver import Run, run_command
+    from .solver import Run, eta_seconds, run_command
 
     case_path = Path(args.case).resolve()
     try:
@@ -82,8 +82,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     try:
         for event in run.events():
             if event["event"] == "progress":
-                step, steps, wall = event.get("step", 0), event.get("steps", 0), event.get("wall")
-                eta = wall * (steps - step) / step if wall and step else None
+                step, steps = event.get("step", 0), event.get("steps", 0)
+                eta = eta_seconds(step, steps, event.get("wall"))
                 bar.update(step, steps, event.get("L_over_W"), eta)
             elif event["event"] == "end":
                 end = event

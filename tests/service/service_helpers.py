@@ -136,6 +136,16 @@ def wait_job(
     return wait_until(done, timeout, interval=0.1, what=f"job {job_id} to end")
 
 
+def wait_running(c: Any, job_id: str, timeout: float = 60) -> Any:
+    """Poll until the job runs and has reported progress; returns the record."""
+
+    def ready() -> Any:
+        job = c.get(f"/jobs/{job_id}").json()
+        return job if job["status"] == "running" and job["progress"]["step"] > 0 else None
+
+    return wait_until(ready, timeout, what=f"job {job_id} running with progress")
+
+
 def direct_run(case_yaml: Path, folder: Path, ranks: int = 1) -> Path:
     """The same case run with mpirun directly (not through the service)."""
     folder.mkdir(parents=True, exist_ok=True)

@@ -12,18 +12,11 @@ from service_helpers import (
     processes_in,
     tiny_case,
     wait_job,
+    wait_running,
     wait_until,
 )
 
 pytestmark = needs_solver
-
-
-def running_with_progress(client: Any, job_id: str) -> Any:
-    def ready() -> Any:
-        job = client.get(f"/jobs/{job_id}").json()
-        return job if job["status"] == "running" and job["progress"]["step"] > 0 else None
-
-    return wait_until(ready, 60, what="job running with progress")
 
 
 def test_cancel_running_job_kills_the_tree(client: Any) -> None:
@@ -36,11 +29,11 @@ def test_cancel_running_job_kills_the_tree(client: Any) -> None:
 
 
 def cancel_running(client: Any, job_id: str) -> None:
-    job = running_with_progress(client, job_id)
+    job = wait_running(client, job_id)
     assert 0 < job["progress"]["fraction"] < 1 and job["progress"]["eta_seconds"] > 0
     folder = job_folder(job_id)
     # mpirun plus two ranks run in the job's folder.
-    assert len(wait_until(lambda: len(processes_in(folder)) >= 3 and processes_in(folder), 10)) >= 3
+    wait_until(lambda: len(processes_in(folder)) >= 3, 10, what="mpirun and 2 ranks")
     r = client.delete(f"/jobs/{job_id}")
     assert r.status_code == 202 and r.json()["cancel_requested"] is True
     t0 = time.monotonic()
@@ -65,7 +58,7 @@ def test_cancel_queued_job_never_runs(client: Any) -> None:
 
 
 def queued_job_never_runs(client: Any, blocker: str) -> None:
-    running_with_progress(client, blocker)
+    wait_running(client, blocker)
     queued = client.post("/jobs", json={"case": tiny_case(steps=100)}).json()["id"]
     r = client.delete(f"/jobs/{queued}")
     assert r.status_code == 200

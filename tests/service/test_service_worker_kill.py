@@ -23,7 +23,7 @@ from service_helpers import (
     processes_in,
     tiny_case,
     wait_job,
-    wait_until,
+    wait_running,
 )
 
 pytestmark = needs_solver
@@ -73,14 +73,6 @@ class SessionSampler:
         self._thread.join()
 
 
-def running(client: Any, job_id: str) -> dict[str, Any]:
-    def ready() -> Any:
-        job = client.get(f"/jobs/{job_id}").json()
-        return job if job["status"] == "running" and job["progress"]["step"] > 0 else None
-
-    return dict(wait_until(ready, 60, what="job running with progress"))
-
-
 def check_recovered(job: dict[str, Any], reference: Path, sampler: SessionSampler) -> None:
     assert job["status"] == "completed", job
     assert [a["attempt"] for a in job["attempts"]] == [1, 2]
@@ -101,7 +93,7 @@ def check_recovered(job: dict[str, Any], reference: Path, sampler: SessionSample
 def test_pool_process_killed_mid_job(client: Any, reference: Path) -> None:
     job_id = client.post("/jobs", json={"case": CASE}).json()["id"]
     with SessionSampler(job_folder(job_id)) as sampler:
-        job = running(client, job_id)
+        job = wait_running(client, job_id)
         os.kill(job["attempts"][0]["pid"], signal.SIGKILL)
         job = wait_job(client, job_id, timeout=90)
     check_recovered(job, reference, sampler)
@@ -118,7 +110,7 @@ def test_whole_worker_killed_mid_job(client: Any, restartable: Any, reference: P
     job_id = client.post("/jobs", json={"case": CASE}).json()["id"]
     folder = job_folder(job_id)
     with SessionSampler(folder) as sampler:
-        running(client, job_id)
+        wait_running(client, job_id)
         restartable.kill()
         assert processes_in(folder), "the solver outlives its worker (own session)"
         restartable.start()

@@ -38,6 +38,7 @@ from ..solver import (
     EXIT_UNSTABLE,
     Run,
     end_session,
+    eta_seconds,
     last_error_line,
     run_command,
     session_members,
@@ -233,8 +234,7 @@ def _apply_event(event: dict[str, Any]) -> Any:
             if isinstance(event.get(key), int | float):
                 setattr(p, key, float(event[key]))
         p.fraction = min(1.0, p.step / p.steps) if p.steps else 0.0
-        if p.wall and p.step:
-            p.eta_seconds = p.wall * max(0, p.steps - p.step) / p.step
+        p.eta_seconds = eta_seconds(p.step, p.steps, p.wall)
 
     return change
 
