@@ -8,6 +8,7 @@ static const char help[] = "lbdem: particle-resolved suspension flow (D3Q27 latt
 #include "fluid/lattice.h"
 #include "results/diagnostics.h"
 #include "results/output.h"
+#include "particles/scene.h"
 #include "log.h"
 
 /* Exit codes (DESIGN.md 6) */
@@ -191,7 +192,9 @@ static PetscErrorCode Main(int argc, char **argv, int *code)
   } else if (c->errors.n) {
     PetscCall(Refuse(comm, c));
     *code = EXIT_REFUSED;
-  } else PetscCall(Run(comm, c, code));
+  } else if (c->has_particles && !c->has_fluid) PetscCall(RunDEM(comm, c, &stop_signal, code)); // a dry DEM scene
+  else PetscCall(Run(comm, c, code));
+  PetscCall(CaseDestroyParticles(c));
   PetscCall(PetscFree(c));
   PetscFunctionReturn(0);
 }

@@ -187,6 +187,292 @@ static void DefaultName(const char *path, char *name, size_t len)
   name[k] = 0;
 }
 
+/* Particles and DEM of a dry scene (DESIGN.md 4a; cases/README.md "particles" and "dem"). */
+
+/* A comma list of reals (YAML lists arrive as comma lists); *v is allocated, NULL when empty. */
+static PetscErrorCode GetRealList(Case *c, const char *key, PetscInt *n, PetscReal **v, PetscBool *given)
+{
+  char        opt[256], *s, *tok, *save = NULL;
+  const char *val;
+  PetscBool   set;
+  size_t      len;
+  PetscInt    k = 0;
+
+  PetscFunctionBeginUser;
+  *n = 0;
+  *v = NULL;
+  OptionName(key, opt, sizeof(opt));
+  PetscCall(PetscOptionsFindPair(NULL, NULL, opt, &val, &set));
+  if (given) *given = set;
+  if (!set || !val) PetscFunctionReturn(0);
+  PetscCall(PetscStrlen(val, &len));
+  PetscCall(PetscMalloc1(len + 2, &s));
+  PetscCall(PetscOptionsGetString(NULL, NULL, opt, s, len + 2, &set)); // marks the key used
+  for (size_t i = 0; i < len; i++) k += s[i] == ',';
+  PetscCall(PetscMalloc1(k + 1, v));
+  k = 0;
+  for (tok = strtok_r(s, ",[] ", &save); tok; tok = strtok_r(NULL, ",[] ", &save)) {
+    if (!ParseReal(tok, &(*v)[k])) {
+      CaseError(c, "%s: item %" PetscInt_FMT " = %s: not a number", key, k + 1, tok);
+      break;
+    }
+    k++;
+  }
+  *n = k;
+  if (!k) PetscCall(PetscFree(*v));
+  PetscCall(PetscFree(s));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode GetBool(Case *c, const char *key, PetscBool def, PetscBool *v)
+{
+  static const char *const names[] = {"false", "true", "no", "yes", "0", "1"};
+  PetscInt                 k;
+
+  PetscFunctionBeginUser;
+  PetscCall(GetChoice(c, key, names, 6, def ? 1 : 0, &k));
+  *v = (PetscBool)(k % 2);
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool fluid)
+{
+  static const char *const types[] = {"weibull", "species", "bidisperse", "moments", "monodisperse"};
+  PetscBool                set, psd;
+  PetscInt                 n, type;
+  PetscReal               *list;
+  char                     s[256];
+
+  PetscFunctionBeginUser;
+  c->has_particles = particles;
+  if (!particles || fluid) PetscFunctionReturn(0); // with fluid: refused by name in ReadCase
+  PetscCall(GetRequiredReal(c, "particles.density", "kg/m^3", &c->particle_density));
+  PetscCall(GetRealList(c, "particles.positions", &n, &c->positions, NULL));
+  if (n % 4) CaseError(c, "particles.positions: %" PetscInt_FMT " numbers; give x, y, z, radius (m) for each particle", n);
+  c->npositions = n / 4;
+  PetscCall(GetRealList(c, "particles.velocities", &n, &c->velocities, &set));
+  if (set && n && !c->npositions) CaseError(c, "particles.velocities: needs particles.positions");
+  else if (n && n != 3 * c->npositions) CaseError(c, "particles.velocities: %" PetscInt_FMT " numbers for %" PetscInt_FMT " particles; give vx, vy, vz (m/s) for each", n, c->npositions);
+  PetscCall(HasSection("particles_psd_", &psd));
+  if (c->npositions) {
+    if (psd) CaseError(c, "particles.psd: not used with particles.positions (the species are the radii listed)");
+    PetscCall(GetString("particles.volume_fraction", s, sizeof(s), &set));
+    if (set) CaseError(c, "particles.volume_fraction = %s: not used with particles.positions", s);
+    c->psd.type = PSD_EXPLICIT;
+  } else {
+    PetscCall(GetRequiredReal(c, "particles.volume_fraction", "1 (bulk, over X W Z)", &c->volume_fraction));
+    PetscCall(GetString("particles.psd.type", s, sizeof(s), &set));
+    if (!set) CaseError(c, "particles.psd.type: missing; give one of weibull | species | bidisperse | moments | monodisperse");
+    PetscCall(GetChoice(c, "particles.psd.type", types, 5, PSD_MONODISPERSE, &type));
+    c->psd.type = (PsdType)type;
+    switch (c->psd.type) {
+    case PSD_WEIBULL: {
+      PetscReal l1, l2, amin, amax, step;
+      PetscCall(GetRequiredReal(c, "particles.psd.shape", "1", &l1));
+      PetscCall(GetRequiredReal(c, "particles.psd.scale", "m", &l2));
+      PetscCall(GetRequiredReal(c, "particles.psd.min_radius", "m", &amin));
+      PetscCall(GetRequiredReal(c, "particles.psd.max_radius", "m", &amax));
+      PetscCall(GetRequiredReal(c, "particles.psd.radius_step", "m", &step));
+      if (l1 <= 0) CaseError(c, "particles.psd.shape = %g: must be positive", (double)l1);
+      if (l2 <= 0) CaseError(c, "particles.psd.scale = %g: must be positive", (double)l2);
+      if (amin <= 0) CaseError(c, "particles.psd.min_radius = %g: must be positive", (double)amin);
+      if (amax <= amin) CaseError(c, "particles.psd.max_radius = %g: must exceed particles.psd.min_radius = %g", (double)amax, (double)amin);
+      if (step <= 0) CaseError(c, "particles.psd.radius_step = %g: must be positive", (double)step);
+      if (l1 > 0 && l2 > 0 && amin > 0 && amax > amin && step > 0) {
+        const PetscReal k = (amax - amin) / step;
+        if (fabs(k - round(k)) > 1e-6 * PetscMax(1.0, k)) CaseError(c, "particles.psd.radius_step = %g: max_radius - min_radius = %g is not a whole multiple of it", (double)step, (double)(amax - amin));
+        else if (round(k) + 1 > PSD_MAX_SPECIES) CaseError(c, "particles.psd.radius_step = %g: gives %.0f species, more than the %d allowed", (double)step, round(k) + 1, PSD_MAX_SPECIES);
+        else {
+          c->psd.K = (PetscInt)round(k) + 1;
+          for (PetscInt j = 0; j < c->psd.K; j++) c->psd.radius[j] = amin + j * step;
+          PsdWeibullFractions(l1, l2, step, c->psd.K, c->psd.fraction);
+        }
+      }
+    } break;
+    case PSD_SPECIES: {
+      PetscReal *nf, *vf;
+      PetscInt   nn, nv;
+      PetscCall(GetRealList(c, "particles.psd.radius", &n, &list, NULL));
+      PetscCall(GetRealList(c, "particles.psd.number_fraction", &nn, &nf, NULL));
+      PetscCall(GetRealList(c, "particles.psd.volume_fraction", &nv, &vf, NULL));
+      if (!n) CaseError(c, "particles.psd.radius: missing; give the radius of each species (m)");
+      else if (n > PSD_MAX_SPECIES) CaseError(c, "particles.psd.radius: %" PetscInt_FMT " species, more than the %d allowed", n, PSD_MAX_SPECIES);
+      else if ((nn > 0) == (nv > 0)) CaseError(c, "particles.psd: give either number_fraction or volume_fraction, one per species");
+      else if ((nn ? nn : nv) != n) CaseError(c, "particles.psd.%s: %" PetscInt_FMT " values for %" PetscInt_FMT " radii", nn ? "number_fraction" : "volume_fraction", nn ? nn : nv, n);
+      else {
+        PetscReal sum = 0, norm = 0;
+        PetscBool ok  = PETSC_TRUE;
+        for (PetscInt j = 0; j < n; j++) {
+          const PetscReal f = nn ? nf[j] : vf[j];
+          if (list[j] <= 0 || (j && list[j] <= list[j - 1])) {
+            CaseError(c, "particles.psd.radius: item %" PetscInt_FMT " = %g: radii must be positive and increasing", j + 1, (double)list[j]);
+            ok = PETSC_FALSE;
+          }
+          if (f < 0) {
+            CaseError(c, "particles.psd.%s: item %" PetscInt_FMT " = %g: must not be negative", nn ? "number_fraction" : "volume_fraction", j + 1, (double)f);
+            ok = PETSC_FALSE;
+          }
+          sum += f;
+        }
+        if (ok && fabs(sum - 1) > 1e-6) {
+          CaseError(c, "particles.psd.%s: the fractions sum to %.9g, not 1", nn ? "number_fraction" : "volume_fraction", (double)sum);
+          ok = PETSC_FALSE;
+        }
+        if (ok) {
+          c->psd.K = n;
+          for (PetscInt j = 0; j < n; j++) {
+            c->psd.radius[j]   = list[j];
+            c->psd.fraction[j] = nn ? nf[j] : vf[j] / (list[j] * list[j] * list[j]);
+            norm += c->psd.fraction[j];
+          }
+          for (PetscInt j = 0; j < n; j++) c->psd.fraction[j] /= norm;
+        }
+      }
+      PetscCall(PetscFree(list));
+      PetscCall(PetscFree(nf));
+      PetscCall(PetscFree(vf));
+    } break;
+    case PSD_BIDISPERSE: {
+      PetscReal aS, aL, NS;
+      PetscCall(GetRequiredReal(c, "particles.psd.small_radius", "m", &aS));
+      PetscCall(GetRequiredReal(c, "particles.psd.large_radius", "m", &aL));
+      PetscCall(GetRequiredReal(c, "particles.psd.small_number_fraction", "1", &NS));
+      if (aS <= 0) CaseError(c, "particles.psd.small_radius = %g: must be positive", (double)aS);
+      if (aL <= aS) CaseError(c, "particles.psd.large_radius = %g: must exceed particles.psd.small_radius = %g", (double)aL, (double)aS);
+      if (!(NS > 0 && NS < 1)) CaseError(c, "particles.psd.small_number_fraction = %g: must lie strictly between 0 and 1", (double)NS);
+      c->psd.K           = 2;
+      c->psd.radius[0]   = aS;
+      c->psd.radius[1]   = aL;
+      c->psd.fraction[0] = NS;
+      c->psd.fraction[1] = 1 - NS;
+    } break;
+    case PSD_MOMENTS: {
+      PetscReal aS, aL, NS;
+      PetscCall(GetRealList(c, "particles.psd.moments", &n, &list, NULL));
+      if (n != 3) CaseError(c, "particles.psd.moments: %" PetscInt_FMT " values; give [M1 (m), M2 (m^2), M3]", n);
+      else if (list[0] <= 0) CaseError(c, "particles.psd.moments: M1 = %g: the mean radius must be positive", (double)list[0]);
+      else if (list[1] <= 0) CaseError(c, "particles.psd.moments: M2 = %g: the variance must be positive", (double)list[1]);
+      else if (!PsdSolveMoments(list[0], list[1], list[2], &aS, &aL, &NS)) CaseError(c, "particles.psd.moments = [%g, %g, %g]: (3.5) gives a small radius of %g m; no bidisperse distribution with positive radii has these moments", (double)list[0], (double)list[1], (double)list[2], (double)aS);
+      else {
+        c->psd.K           = 2;
+        c->psd.radius[0]   = aS;
+        c->psd.radius[1]   = aL;
+        c->psd.fraction[0] = NS;
+        c->psd.fraction[1] = 1 - NS;
+      }
+      PetscCall(PetscFree(list));
+    } break;
+    case PSD_MONODISPERSE: {
+      PetscReal a;
+      PetscCall(GetRequiredReal(c, "particles.psd.radius", "m", &a));
+      if (a <= 0) CaseError(c, "particles.psd.radius = %g: must be positive", (double)a);
+      c->psd.K           = 1;
+      c->psd.radius[0]   = a;
+      c->psd.fraction[0] = 1;
+    } break;
+    default:
+      SETERRQ(PETSC_COMM_SELF, PETSC_ERR_PLIB, "unknown psd type");
+    }
+  }
+  PetscCall(GetReal(c, "particles.contact.young_modulus", 0, &c->young_modulus, &set));
+  if (!set) CaseError(c, "particles.contact.young_modulus: missing; give it in Pa");
+  PetscCall(GetReal(c, "particles.contact.poisson_ratio", 0.3, &c->poisson_ratio, NULL));
+  PetscCall(GetReal(c, "particles.contact.restitution", 0.8, &c->restitution, NULL));
+  PetscCall(GetReal(c, "particles.contact.friction", 0.5, &c->friction, NULL));
+  PetscCall(GetString("particles.hydrodynamic_torque", s, sizeof(s), &set));
+  if (set) CaseError(c, "particles.hydrodynamic_torque = %s: a dry scene has no fluid, so no hydrodynamic torque", s);
+  PetscCall(GetInt(c, "particles.seed", 1, &c->seed, NULL));
+  PetscCall(GetBool(c, "particles.fixed", PETSC_FALSE, &c->fixed));
+  PetscCall(GetRealList(c, "particles.gravity", &n, &list, &set));
+  if (set && n != 3) CaseError(c, "particles.gravity: %" PetscInt_FMT " values; give [gx, gy, gz] (m/s^2)", n);
+  else if (n == 3)
+    for (int e = 0; e < 3; e++) c->gravity[e] = list[e];
+  PetscCall(PetscFree(list));
+  if (c->walls == WALLS_ROUGH) PetscCall(GetReal(c, "walls.sphere_radius", 0, &c->wall_radius, NULL));
+
+  PetscCall(GetRequiredReal(c, "dem.dt", "s (the step of a dry scene)", &c->dem_dt));
+  PetscCall(GetString("dem.substeps", s, sizeof(s), &set));
+  c->dem_substeps = 1;
+  if (set && !strcmp(s, "auto")) c->dem_substeps_auto = PETSC_TRUE;
+  else PetscCall(GetInt(c, "dem.substeps", 1, &c->dem_substeps, NULL));
+  PetscCall(GetReal(c, "stability.max_overlap", 0.1, &c->max_overlap, NULL));
+  PetscFunctionReturn(0);
+}
+
+/* Species counts, moments and the ranges of the particle inputs (after the lattice is known). */
+static void ValidateParticles(Case *c)
+{
+  const PetscReal V = c->length * c->width * c->depth;
+
+  if (!c->has_particles || c->has_fluid) return;
+  RequirePositive(c, "particles.density", c->particle_density);
+  RequirePositive(c, "particles.contact.young_modulus", c->young_modulus);
+  if (!(c->poisson_ratio > -1 && c->poisson_ratio < 0.5)) CaseError(c, "particles.contact.poisson_ratio = %g: must lie between -1 and 0.5", (double)c->poisson_ratio);
+  if (!(c->restitution > 0 && c->restitution <= 1)) CaseError(c, "particles.contact.restitution = %g: must lie in (0, 1]", (double)c->restitution);
+  if (c->friction < 0) CaseError(c, "particles.contact.friction = %g: must not be negative", (double)c->friction);
+  RequirePositive(c, "dem.dt", c->dem_dt);
+  if (!c->dem_substeps_auto && c->dem_substeps < 1) CaseError(c, "dem.substeps = %" PetscInt_FMT ": must be at least 1, or auto", c->dem_substeps);
+  RequirePositive(c, "stability.max_overlap", c->max_overlap);
+  if (c->run_length_over_width > 0) CaseError(c, "run.length_over_width = %g: a dry scene has no flow; give run.steps or run.time", (double)c->run_length_over_width);
+  if (c->psd.type == PSD_EXPLICIT) {
+    Psd *p = &c->psd;
+    p->K   = 0;
+    for (PetscInt i = 0; i < c->npositions; i++) {
+      const PetscReal *q = &c->positions[4 * i];
+      PetscInt         j = 0;
+      if (q[3] <= 0) {
+        CaseError(c, "particles.positions: particle %" PetscInt_FMT " has radius %g; radii must be positive", i + 1, (double)q[3]);
+        continue;
+      }
+      if (q[0] < 0 || q[0] >= c->length || q[2] < 0 || q[2] >= c->depth || q[1] < 0 || q[1] >= c->width) CaseError(c, "particles.positions: particle %" PetscInt_FMT " at (%g, %g, %g) m lies outside the box [0, %g) x [0, %g) x [0, %g)", i + 1, (double)q[0], (double)q[1], (double)q[2], (double)c->length, (double)c->width, (double)c->depth);
+      while (j < p->K && p->radius[j] < q[3]) j++;
+      if (j < p->K && p->radius[j] == q[3]) p->count[j]++;
+      else if (p->K < PSD_MAX_SPECIES) {
+        for (PetscInt k = p->K; k > j; k--) {
+          p->radius[k] = p->radius[k - 1];
+          p->count[k]  = p->count[k - 1];
+        }
+        p->radius[j] = q[3];
+        p->count[j]  = 1;
+        p->K++;
+      }
+    }
+    p->N   = 0;
+    p->phi = 0;
+    for (PetscInt j = 0; j < p->K; j++) p->N += p->count[j];
+    for (PetscInt j = 0; j < p->K; j++) {
+      p->fraction[j] = p->number_fraction[j] = p->N ? (PetscReal)p->count[j] / p->N : 0;
+      p->bulk_volume_fraction[j]            = p->count[j] * 4.0 / 3.0 * PETSC_PI * pow(p->radius[j], 3) / V;
+      p->phi += p->bulk_volume_fraction[j];
+    }
+    c->volume_fraction = p->phi;
+    PsdMoments(p);
+  } else if (c->psd.K > 0) {
+    if (!(c->volume_fraction > 0)) CaseError(c, "particles.volume_fraction = %g: must be positive", (double)c->volume_fraction);
+    else if (V > 0) {
+      PsdCounts(&c->psd, c->volume_fraction, V);
+      if (c->volume_fraction >= c->psd.phi_rcp) CaseError(c, "particles.volume_fraction = %g: at or above the random close packing limit phi_rcp = %.4f of this distribution (2.13; M1 = %.4g m, M2 = %.4g m^2, M3 = %.4g)", (double)c->volume_fraction, (double)c->psd.phi_rcp, (double)c->psd.M1, (double)c->psd.M2, (double)c->psd.M3);
+      else if (c->psd.N < 1) CaseError(c, "particles.volume_fraction = %g: fills the box with no particle", (double)c->volume_fraction);
+    }
+  }
+  c->min_radius = c->max_radius = 0;
+  for (PetscInt j = 0; j < c->psd.K; j++)
+    if (c->psd.count[j] > 0 || c->psd.type != PSD_EXPLICIT) {
+      if (c->min_radius == 0) c->min_radius = c->psd.radius[j];
+      c->max_radius = c->psd.radius[j];
+    }
+  if (c->walls == WALLS_ROUGH && c->wall_radius == 0) c->wall_radius = c->min_radius;
+  if (c->walls == WALLS_ROUGH && c->wall_radius < 0) CaseError(c, "walls.sphere_radius = %g: must be positive", (double)c->wall_radius);
+}
+
+PetscErrorCode CaseDestroyParticles(Case *c)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscFree(c->positions));
+  PetscCall(PetscFree(c->velocities));
+  PetscFunctionReturn(0);
+}
+
 static PetscErrorCode ReadCase(Case *c)
 {
   static const char *const walls[]   = {"smooth", "none", "rough"};
@@ -248,10 +534,11 @@ static PetscErrorCode ReadCase(Case *c)
   PetscCall(PetscOptionsGetString(NULL, NULL, "-restart", s, sizeof(s), &set));
   if (set) CaseError(c, "-restart %s: checkpoints and restart are not available in this version", s);
 
+  PetscCall(ReadParticles(c, particles, fluid));
+
   /* Sections this version cannot run yet are refused by name, before anything is built. */
   if (particles && fluid) CaseError(c, "particles: a case with both fluid and particles needs the PSM coupling, which is not available in this version");
-  else if (particles) CaseError(c, "particles: dry DEM scenes (particles without fluid) are not available in this version");
-  else if (!fluid) CaseError(c, "fluid: missing; a case needs a fluid block (density, viscosity)");
+  else if (!fluid && !particles) CaseError(c, "fluid: missing; a case needs a fluid block (density, viscosity), or particles for a dry DEM scene");
   if (dem && !particles) CaseError(c, "dem: this scene has no particles, so it does not use the dem block");
   PetscFunctionReturn(0);
 }
@@ -264,7 +551,7 @@ static PetscErrorCode ReportLeftovers(Case *c)
   PetscFunctionBeginUser;
   PetscCall(PetscOptionsLeftGet(NULL, &n, &names, &values));
   for (PetscInt i = 0; i < n; i++) {
-    if (!strncmp(names[i], "particles_", 10) || !strncmp(names[i], "dem_", 4)) continue; // refused as a section
+    if ((c->has_fluid || !c->has_particles) && (!strncmp(names[i], "particles_", 10) || !strncmp(names[i], "dem_", 4))) continue; // refused as a section
     CaseError(c, "%s = %s: unknown key, or a key this scene does not use", names[i], values[i] ? values[i] : "");
   }
   PetscCall(PetscOptionsLeftRestore(NULL, &n, &names, &values));
@@ -281,6 +568,7 @@ static void DeriveLattice(Case *c)
   if (c->viscosity > 0 && c->dx > 0) c->dt = c->nu * c->dx * c->dx / c->viscosity;
   if (c->density > 0 && c->dx > 0) c->force = c->pressure_gradient / c->density * c->dt * c->dt / c->dx;
   if (c->profile_bins == 0) c->profile_bins = PetscMin(50, PetscMax(c->ny, 1));
+  if (!c->has_fluid && c->has_particles) c->dt = c->dem_dt; // a dry scene steps at dem.dt
 }
 
 static void ValidateRanges(Case *c)
@@ -297,7 +585,7 @@ static void ValidateRanges(Case *c)
     if (c->walls != WALLS_NONE) CaseError(c, "fluid.initial.type = shear_wave: needs walls.type = none (a periodic box)");
     if (c->initial_wavenumber < 1) CaseError(c, "fluid.initial.wavenumber = %" PetscInt_FMT ": must be at least 1", c->initial_wavenumber);
   }
-  if (c->walls == WALLS_ROUGH) CaseError(c, "walls.type = rough: rough walls are made of wall spheres, which need particles (not available in this version)");
+  if (c->walls == WALLS_ROUGH && !c->has_particles) CaseError(c, "walls.type = rough: rough walls are made of wall spheres, which need particles");
   if (c->run_steps < 0) CaseError(c, "run.steps = %" PetscInt_FMT ": must be positive", c->run_steps);
   if (c->run_length_over_width < 0) CaseError(c, "run.length_over_width = %g: must be positive", (double)c->run_length_over_width);
   if (c->run_time < 0) CaseError(c, "run.time = %g: must be positive", (double)c->run_time);
@@ -307,12 +595,13 @@ static void ValidateRanges(Case *c)
   if (c->profile_interval < 1) CaseError(c, "output.profile_interval = %" PetscInt_FMT ": must be at least 1", c->profile_interval);
   if (c->ny > 0 && (c->profile_bins < 1 || c->profile_bins > c->ny)) CaseError(c, "output.profile_bins = %" PetscInt_FMT ": must be between 1 and the %" PetscInt_FMT " nodes across the channel", c->profile_bins, c->ny);
   if (c->snapshot_interval < 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": must be 0 or positive", c->snapshot_interval);
-  else if (c->snapshot_interval > 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": snapshots are not available in this version (use 0)", c->snapshot_interval);
+  else if (c->snapshot_interval > 0 && !(c->has_particles && !c->has_fluid)) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": snapshots are not available in this version (use 0)", c->snapshot_interval);
   if (c->checkpoint_interval < 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": must be 0 or positive", c->checkpoint_interval);
   else if (c->checkpoint_interval > 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": checkpoints are not available in this version (use 0)", c->checkpoint_interval);
   if (c->tau <= 0.5) CaseError(c, "lattice.tau = %g: must exceed 0.5", (double)c->tau);
   RequirePositive(c, "stability.max_mach", c->max_mach);
   RequirePositive(c, "stability.max_dem_dt_ratio", c->max_dem_dt_ratio);
+  ValidateParticles(c);
 }
 
 PetscBool CaseHasForce(const Case *c) { return c->pressure_gradient != 0 ? PETSC_TRUE : PETSC_FALSE; }
@@ -323,6 +612,13 @@ PetscErrorCode CaseModules(const Case *c, const char *modules[], PetscInt *n)
 {
   PetscFunctionBeginUser;
   *n             = 0;
+  if (c->has_particles && !c->has_fluid) { // a dry DEM scene
+    modules[(*n)++] = "dem";
+    modules[(*n)++] = c->npositions ? "explicit_particles" : "packing";
+    modules[(*n)++] = c->walls == WALLS_ROUGH ? "rough_walls" : c->walls == WALLS_SMOOTH ? "smooth_walls" : "periodic_y";
+    if (c->gravity[0] != 0 || c->gravity[1] != 0 || c->gravity[2] != 0) modules[(*n)++] = "gravity";
+    PetscFunctionReturn(0);
+  }
   modules[(*n)++] = "fluid";
   if (CaseHasForce(c)) modules[(*n)++] = "forcing";
   modules[(*n)++] = CaseHasWalls(c) ? "smooth_walls" : "periodic_y";
@@ -411,7 +707,19 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
     JSONString(fp, modules[i]);
   }
   fprintf(fp, "], \"lattice\": {\"nx\": %" PetscInt_FMT ", \"ny\": %" PetscInt_FMT ", \"nz\": %" PetscInt_FMT ", \"nodes\": %.0f, \"dx\": %.17g, \"dt\": %.17g, \"tau\": %.17g, \"viscosity\": %.17g, \"force\": %.17g}", c->nx, c->ny, c->nz, (double)c->nx * c->ny * c->nz, (double)c->dx, (double)c->dt, (double)c->tau, (double)c->nu, (double)c->force);
-  fprintf(fp, ", \"mach\": %.17g, \"dem_dt_ratio\": null, \"dem_substeps\": null", (double)c->mach);
+  if (c->has_particles && !c->has_fluid) {
+    const Psd *p = &c->psd;
+    fprintf(fp, ", \"mach\": null, \"dem_dt_ratio\": %.17g, \"dem_substeps\": %" PetscInt_FMT ", \"dem_dt_max\": %.17g", (double)c->dem_dt_ratio, c->dem_substeps, (double)c->dem_dt_max);
+    fputs(", \"species\": {\"radius\": [", fp);
+    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->radius[j]);
+    fputs("], \"number_fraction\": [", fp);
+    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->number_fraction[j]);
+    fputs("], \"count\": [", fp);
+    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%" PetscInt_FMT, j ? ", " : "", p->count[j]);
+    fputs("], \"bulk_volume_fraction\": [", fp);
+    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->bulk_volume_fraction[j]);
+    fprintf(fp, "], \"M1\": %.17g, \"M2\": %.17g, \"M3\": %.17g, \"phi_rcp\": %.17g, \"volume_fraction\": %.17g}, \"particle_count\": %" PetscInt_FMT, (double)p->M1, (double)p->M2, (double)p->M3, (double)p->phi_rcp, (double)p->phi, p->N);
+  } else fprintf(fp, ", \"mach\": %.17g, \"dem_dt_ratio\": null, \"dem_substeps\": null", (double)c->mach);
   if (c->steps >= 0) fprintf(fp, ", \"steps\": %" PetscInt_FMT, c->steps);
   else fputs(", \"steps\": null", fp);
   fprintf(fp, ", \"ranks\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"memory_bytes\": %.0f", c->split[0], c->split[1], c->split[2], (double)c->memory_bytes);
@@ -419,6 +727,53 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
   JSONString(fp, c->output_file);
   fputs("}\n", fp);
   fflush(fp);
+  PetscFunctionReturn(0);
+}
+
+/* The particles and dem blocks of a dry scene, which has no fluid block. */
+static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
+{
+  static const char *types[] = {"weibull", "species", "bidisperse", "moments", "monodisperse", "species"};
+  const Psd         *p       = &c->psd;
+  const size_t       len     = strlen(*text) + 4096 + (size_t)p->K * 60 + (size_t)c->npositions * 180;
+  char              *s, *fluid, *end;
+  size_t             k;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscMalloc1(len, &s));
+  PetscCall(PetscStrncpy(s, *text, len));
+  PetscCall(PetscFree(*text));
+  fluid = strstr(s, "fluid:\n");
+  end   = fluid ? strstr(fluid, "walls:\n") : NULL;
+  if (fluid && end) memmove(fluid, end, strlen(end) + 1);
+  if (c->walls == WALLS_ROUGH && (end = strstr(s, "  type: rough\n"))) { // the wall sphere radius goes in the walls block
+    char line[64];
+    end += strlen("  type: rough\n");
+    snprintf(line, sizeof(line), "  sphere_radius: %.17g\n", (double)c->wall_radius);
+    memmove(end + strlen(line), end, strlen(end) + 1);
+    memcpy(end, line, strlen(line));
+  }
+  k = strlen(s);
+  k += snprintf(s + k, len - k, "  max_overlap: %.17g\nparticles:\n  density: %.17g\n", (double)c->max_overlap, (double)c->particle_density);
+  if (!c->npositions) {
+    k += snprintf(s + k, len - k, "  volume_fraction: %.17g\n  seed: %" PetscInt_FMT "\n  psd:\n    type: %s\n    radius: [", (double)c->volume_fraction, c->seed, types[p->type]);
+    for (PetscInt j = 0; j < p->K; j++) k += snprintf(s + k, len - k, "%s%.17g", j ? ", " : "", (double)p->radius[j]);
+    k += snprintf(s + k, len - k, "]\n    number_fraction: [");
+    for (PetscInt j = 0; j < p->K; j++) k += snprintf(s + k, len - k, "%s%.17g", j ? ", " : "", (double)p->fraction[j]);
+    k += snprintf(s + k, len - k, "]\n");
+  } else {
+    k += snprintf(s + k, len - k, "  positions: [");
+    for (PetscInt i = 0; i < 4 * c->npositions; i++) k += snprintf(s + k, len - k, "%s%.17g", i ? ", " : "", (double)c->positions[i]);
+    k += snprintf(s + k, len - k, "]\n");
+    if (c->velocities) {
+      k += snprintf(s + k, len - k, "  velocities: [");
+      for (PetscInt i = 0; i < 3 * c->npositions; i++) k += snprintf(s + k, len - k, "%s%.17g", i ? ", " : "", (double)c->velocities[i]);
+      k += snprintf(s + k, len - k, "]\n");
+    }
+  }
+  k += snprintf(s + k, len - k, "  contact:\n    young_modulus: %.17g\n    poisson_ratio: %.17g\n    restitution: %.17g\n    friction: %.17g\n  fixed: %s\n  gravity: [%.17g, %.17g, %.17g]\n", (double)c->young_modulus, (double)c->poisson_ratio, (double)c->restitution, (double)c->friction, c->fixed ? "true" : "false", (double)c->gravity[0], (double)c->gravity[1], (double)c->gravity[2]);
+  snprintf(s + k, len - k, "dem:\n  dt: %.17g\n  substeps: %" PetscInt_FMT "\n", (double)c->dem_dt, c->dem_substeps);
+  *text = s;
   PetscFunctionReturn(0);
 }
 
@@ -447,6 +802,7 @@ PetscErrorCode CaseResolvedYAML(const Case *c, char **text)
            "output:\n  file: \"%s\"\n  series_interval: %" PetscInt_FMT "\n  profile_interval: %" PetscInt_FMT "\n  profile_bins: %" PetscInt_FMT "\n  snapshot_interval: %" PetscInt_FMT "\n  checkpoint_interval: %" PetscInt_FMT "\n"
            "stability:\n  max_mach: %.17g\n  max_dem_dt_ratio: %.17g\n",
            c->output_file, c->series_interval, c->profile_interval, c->profile_bins, c->snapshot_interval, c->checkpoint_interval, (double)c->max_mach, (double)c->max_dem_dt_ratio);
+  if (c->has_particles && !c->has_fluid) PetscCall(ResolvedParticlesYAML(c, &s));
   *text = s;
   PetscFunctionReturn(0);
 }

@@ -2,6 +2,7 @@
 #define LBDEM_CASE_H
 
 #include <petscsys.h>
+#include "psd.h"
 
 /* The case (DESIGN.md 4a): read from YAML through the PETSc options database, validated,
    and converted from SI to lattice units in one place. */
@@ -55,6 +56,24 @@ typedef struct {
   PetscInt  split[3];   // ranks along x, y, z
   PetscReal memory_bytes;
 
+  /* Particles and DEM (a dry scene: particles without fluid; DESIGN.md 4a), SI */
+  PetscBool  has_particles;
+  PetscReal  volume_fraction, particle_density; // bulk phi over X W Z, kg/m^3
+  Psd        psd;                               // species and counts (psd.c)
+  PetscReal  young_modulus, poisson_ratio, restitution, friction;
+  PetscInt   seed;
+  PetscInt   npositions;             // explicit particles (0: random packing)
+  PetscReal *positions, *velocities; // x, y, z, radius (m) and vx, vy, vz (m/s) per particle
+  PetscBool  fixed;
+  PetscReal  gravity[3];  // m/s^2
+  PetscReal  wall_radius; // a_w of rough walls (m)
+  PetscInt   dem_substeps;
+  PetscBool  dem_substeps_auto;
+  PetscReal  dem_dt;                   // s, the step of a dry scene
+  PetscReal  dem_dt_max, dem_dt_ratio; // (2.7) and dt_DEM / dt_max per substep
+  PetscReal  max_overlap;              // stability.max_overlap: run-time guard, of the smaller radius
+  PetscReal  min_radius, max_radius;   // of the particles (m)
+
   CaseMessages errors, warnings;
 } Case;
 
@@ -62,6 +81,7 @@ PetscErrorCode CaseLoad(MPI_Comm, int, char **, Case *);
 PetscErrorCode CaseCheckReport(MPI_Comm, const Case *);
 PetscErrorCode CaseResolvedYAML(const Case *, char **);
 PetscErrorCode CaseModules(const Case *, const char *[], PetscInt *);
+PetscErrorCode CaseDestroyParticles(Case *);
 
 /* Record a refusal or a warning: "key = value: why, and the limit". */
 void CaseError(Case *, const char *, ...) PETSC_ATTRIBUTE_FORMAT(2, 3);

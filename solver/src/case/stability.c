@@ -59,6 +59,67 @@ static PetscReal PhysicalMemory(void)
   return pages > 0 && size > 0 ? (PetscReal)pages * size : PETSC_MAX_REAL;
 }
 
+/* DEM (2.7): dt_max = (2 / w_c)(sqrt(1 + z^2) - z), w_c = sqrt(k_n / m_min), z = gamma_n / (2 m_min w_c),
+   with the Hertz k_n and gamma_n (DESIGN.md 4) of the smallest sphere against its stiffest
+   partner (the largest sphere, a wall sphere, or a plane) at the largest overlap the case can
+   reach: stability.max_overlap of the smallest radius (the run stops above it), or the Hertz
+   peak overlap of the fastest explicit approach if larger. */
+static void StabilityDEM(Case *c, PetscMPIInt size)
+{
+  const PetscReal amin = c->min_radius, apart = c->walls == WALLS_ROUGH ? PetscMax(c->max_radius, c->wall_radius) : c->max_radius;
+  const PetscReal Rstar = c->walls == WALLS_SMOOTH ? amin : amin * apart / (amin + apart);
+  const PetscReal mmin  = c->particle_density * 4.0 / 3.0 * PETSC_PI * amin * amin * amin;
+  const PetscReal Estar = c->young_modulus / (2.0 * (1.0 - c->poisson_ratio * c->poisson_ratio));
+  const PetscReal le = log(c->restitution), beta = c->restitution >= 1 ? 0.0 : le / sqrt(le * le + PETSC_PI * PETSC_PI);
+  PetscReal       d = c->max_overlap * amin, vmax = 0, kn, gn, w, z, ratio1, halo, amaxall = apart;
+  PetscInt        best = 0;
+
+  if (!(amin > 0) || !(mmin > 0) || !(Estar > 0)) return;
+  for (PetscInt i = 0; i < 3 * c->npositions && c->velocities; i += 3) vmax = PetscMax(vmax, sqrt(c->velocities[i] * c->velocities[i] + c->velocities[i + 1] * c->velocities[i + 1] + c->velocities[i + 2] * c->velocities[i + 2]));
+  if (vmax > 0) d = PetscMax(d, pow(15.0 * mmin * (2 * vmax) * (2 * vmax) / (16.0 * Estar * sqrt(Rstar)), 0.4));
+  kn = 4.0 / 3.0 * Estar * sqrt(Rstar * d);
+  gn = -2.0 * sqrt(5.0 / 6.0) * beta * sqrt(2.0 * Estar * sqrt(Rstar * d) * mmin);
+  w  = sqrt(kn / mmin);
+  z  = gn / (2.0 * mmin * w);
+  c->dem_dt_max = 2.0 / w * (sqrt(1.0 + z * z) - z);
+  ratio1        = c->dem_dt / c->dem_dt_max;
+  if (c->dem_substeps_auto) c->dem_substeps = PetscMax(1, (PetscInt)ceil(ratio1 / c->max_dem_dt_ratio - 1e-12));
+  c->dem_dt_ratio = ratio1 / c->dem_substeps;
+  if (c->dem_dt_ratio > c->max_dem_dt_ratio) {
+    const PetscInt need = (PetscInt)ceil(ratio1 / c->max_dem_dt_ratio - 1e-12);
+    CaseError(c, "dem.dt = %g: dt_DEM/dt_max = %.4g with dem.substeps = %" PetscInt_FMT " exceeds stability.max_dem_dt_ratio = %g (dt_max = %.4g s from (2.7), Hertz at an overlap of %.3g m); dem.substeps: %" PetscInt_FMT " (or auto) would give %.4g",
+              (double)c->dem_dt, (double)c->dem_dt_ratio, c->dem_substeps, (double)c->max_dem_dt_ratio, (double)c->dem_dt_max, (double)d, need, (double)(ratio1 / need));
+  }
+
+  /* Periodic lengths hold a contact once (minimum image), and subdomains hold the halo. */
+  halo = (2 * amaxall + c->dx) / c->dx;
+  {
+    const PetscReal L[3] = {c->length, c->width, c->depth};
+    const char     *key[3] = {"domain.length", "domain.width", "domain.depth"};
+    for (int e = 0; e < 3; e++)
+      if ((e != 1 || c->walls == WALLS_NONE) && L[e] <= 4 * amaxall) CaseError(c, "%s = %g: a periodic length must exceed twice the contact reach, 4 a_max = %g m", key[e], (double)L[e], (double)(4 * amaxall));
+  }
+  for (PetscInt r = 1; r <= size; r++) {
+    PetscInt  split[3] = {1, 0, 0};
+    PetscReal bestarea = PETSC_MAX_REAL;
+    for (PetscInt py = 1; py <= r; py++) {
+      const PetscInt pz = r / py;
+      if (py * pz != r || c->ny / py < halo || c->nz / pz < halo) continue;
+      if ((PetscReal)c->ny / py + (PetscReal)c->nz / pz < bestarea) {
+        bestarea = (PetscReal)c->ny / py + (PetscReal)c->nz / pz;
+        split[1] = py;
+        split[2] = pz;
+      }
+    }
+    if (split[1]) {
+      best = r;
+      if (r == size)
+        for (int e = 0; e < 3; e++) c->split[e] = split[e];
+    }
+  }
+  if (best < size) CaseError(c, "ranks = %d: subdomains of the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z would be thinner than the DEM halo of %.4g nodes (2 a_max + dx); the largest workable rank count is %" PetscInt_FMT, size, c->ny, c->nz, (double)halo, best);
+}
+
 PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
 {
   PetscReal mach, duration;
@@ -69,7 +130,7 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
 
   ImpliedSteps(c);
   duration = c->steps > 0 ? c->steps * c->dt : 0;
-  mach     = ExpectedVelocity(c, duration) * c->dt / c->dx / sqrt(LATTICE_CS2);
+  mach     = c->has_fluid ? ExpectedVelocity(c, duration) * c->dt / c->dx / sqrt(LATTICE_CS2) : 0;
   c->mach  = mach;
   if (mach > c->max_mach) {
     if (c->initial_amplitude != 0 && c->pressure_gradient == 0) CaseError(c, "fluid.initial.amplitude = %g: expected Mach number %.4g exceeds stability.max_mach = %g", (double)c->initial_amplitude, (double)mach, (double)c->max_mach);
@@ -81,6 +142,12 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     for (PetscInt r = 1; r < size; r++)
       if (StabilitySplitRanks(c->ny, c->nz, r, split)) best = r;
     CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt_FMT " in all)", size, c->ny, c->nz, size, best, c->ny * c->nz);
+  }
+  if (c->has_particles && !c->has_fluid) {
+    StabilityDEM(c, size);
+    /* A dry scene allocates no populations: the particles with their contact history. */
+    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 64.0 * 32);
+    PetscFunctionReturn(0);
   }
   /* Two copies of 27 populations with a ghost layer, plus one row of scratch and row sums. */
   c->memory_bytes = 2.0 * LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));

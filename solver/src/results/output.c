@@ -91,6 +91,74 @@ static PetscErrorCode WriteArray(hid_t group, const char *name, hsize_t n, const
   PetscFunctionReturn(0);
 }
 
+static const char *const PSERIES_NAME[PSERIES_N] = {"max_overlap", "contacts", "kinetic_energy", "rotational_energy", "elastic_energy", "total_energy", "momentum_x", "momentum_y", "momentum_z", "particles_outside"};
+static const char *const PSERIES_UNIT[PSERIES_N] = {"1", "1", "J", "J", "J", "J", "kg m/s", "kg m/s", "kg m/s", "1"};
+
+/* A growing S x N x 3 dataset. */
+static PetscErrorCode CreateGrowing3(hid_t group, const char *name, hsize_t n, const char *unit, hid_t *dset)
+{
+  const hsize_t dims[3] = {0, n, 3}, maxdims[3] = {H5S_UNLIMITED, n, 3}, chunk[3] = {1, n ? n : 1, 3};
+  hid_t         space, plist;
+
+  PetscFunctionBeginUser;
+  HCALL(space = H5Screate_simple(3, dims, maxdims));
+  HCALL(plist = H5Pcreate(H5P_DATASET_CREATE));
+  HCALL(H5Pset_chunk(plist, 3, chunk));
+  HCALL(*dset = H5Dcreate2(group, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, plist, H5P_DEFAULT));
+  PetscCall(WriteStringAttribute(*dset, "unit", unit));
+  HCALL(H5Pclose(plist));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode AppendRow3(hid_t dset, hsize_t row, hsize_t n, const double *values)
+{
+  const hsize_t dims[3] = {row + 1, n, 3}, start[3] = {row, 0, 0}, count[3] = {1, n, 3};
+  hid_t         filespace, memspace;
+
+  PetscFunctionBeginUser;
+  HCALL(H5Dset_extent(dset, dims));
+  HCALL(filespace = H5Dget_space(dset));
+  HCALL(H5Sselect_hyperslab(filespace, H5S_SELECT_SET, start, NULL, count, NULL));
+  HCALL(memspace = H5Screate_simple(3, count, NULL));
+  HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, memspace, filespace, H5P_DEFAULT, values));
+  HCALL(H5Sclose(memspace));
+  HCALL(H5Sclose(filespace));
+  HCALL(H5Dflush(dset));
+  PetscFunctionReturn(0);
+}
+
+/* /species (DESIGN.md 4b): radius, count, bulk_volume_fraction; moments as attributes. */
+static PetscErrorCode WriteSpecies(Result *r, const Case *c)
+{
+  const Psd *p = &c->psd;
+  hid_t      g, space, dset;
+  hsize_t    K = (hsize_t)p->K;
+  long long  count[PSD_MAX_SPECIES];
+  double     phi = p->phi;
+
+  PetscFunctionBeginUser;
+  HCALL(g = H5Gcreate2(r->file, "species", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  PetscCall(WriteArray(g, "radius", K, p->radius, "m"));
+  PetscCall(WriteArray(g, "number_fraction", K, p->number_fraction, "1"));
+  PetscCall(WriteArray(g, "bulk_volume_fraction", K, p->bulk_volume_fraction, "1"));
+  for (PetscInt j = 0; j < p->K; j++) count[j] = p->count[j];
+  HCALL(space = H5Screate_simple(1, &K, NULL));
+  HCALL(dset = H5Dcreate2(g, "count", H5T_NATIVE_LLONG, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(H5Dwrite(dset, H5T_NATIVE_LLONG, H5S_ALL, H5S_ALL, H5P_DEFAULT, count));
+  PetscCall(WriteStringAttribute(dset, "unit", "1"));
+  HCALL(H5Dclose(dset));
+  HCALL(H5Sclose(space));
+  PetscCall(WriteNumberAttribute(g, "M1", H5T_NATIVE_DOUBLE, &p->M1));
+  PetscCall(WriteNumberAttribute(g, "M2", H5T_NATIVE_DOUBLE, &p->M2));
+  PetscCall(WriteNumberAttribute(g, "M3", H5T_NATIVE_DOUBLE, &p->M3));
+  PetscCall(WriteNumberAttribute(g, "phi_rcp", H5T_NATIVE_DOUBLE, &p->phi_rcp));
+  PetscCall(WriteNumberAttribute(g, "volume_fraction", H5T_NATIVE_DOUBLE, &phi));
+  PetscCall(WriteStringAttribute(g, "unit", "M1: m, M2: m^2, M3 and phi_rcp: 1"));
+  HCALL(H5Gclose(g));
+  PetscFunctionReturn(0);
+}
+
 static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
 {
   hid_t       lattice, series, profiles;
@@ -126,9 +194,40 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   for (int k = 0; k < SERIES_N; k++) {
     /* Re_c (2.14) and eta_s divide by G: a scene without a pressure gradient has neither. */
     r->has_series[k] = (PetscBool)!((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c));
+    if (r->dry) r->has_series[k] = (PetscBool)(k == SERIES_TIME || k == SERIES_WALL_TIME); // no fluid
     if (r->has_series[k]) PetscCall(CreateGrowing(series, SERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, SERIES_UNIT[k], &r->series[k]));
   }
+  if (r->dry)
+    for (int k = 0; k < PSERIES_N; k++) PetscCall(CreateGrowing(series, PSERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, PSERIES_UNIT[k], &r->pseries[k]));
   HCALL(H5Gclose(series));
+  if (r->dry) {
+    PetscCall(WriteSpecies(r, c));
+    if (c->snapshot_interval > 0) { // made now: in SWMR mode datasets may grow, but none may be created
+      hid_t   g, pg, space, dset;
+      hsize_t N = (hsize_t)c->psd.N;
+      r->snap_n = N;
+      HCALL(g = H5Gcreate2(r->file, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+      PetscCall(CreateGrowing(g, "step", H5T_NATIVE_LLONG, 0, "1", &dset));
+      HCALL(H5Dclose(dset));
+      HCALL(pg = H5Gcreate2(g, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+      for (int k = 0; k < 3; k++) {
+        HCALL(space = H5Screate_simple(1, &N, NULL));
+        HCALL(dset = H5Dcreate2(pg, k == 0 ? "id" : k == 1 ? "species" : "radius", k < 2 ? H5T_NATIVE_LLONG : H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+        PetscCall(WriteStringAttribute(dset, "unit", k < 2 ? "1" : "m"));
+        HCALL(H5Dclose(dset));
+        HCALL(H5Sclose(space));
+      }
+      PetscCall(CreateGrowing3(pg, "position", N, "m", &dset));
+      HCALL(H5Dclose(dset));
+      PetscCall(CreateGrowing3(pg, "velocity", N, "m/s", &dset));
+      HCALL(H5Dclose(dset));
+      PetscCall(CreateGrowing3(pg, "angular_velocity", N, "1/s", &dset));
+      HCALL(H5Dclose(dset));
+      HCALL(H5Gclose(pg));
+      HCALL(H5Gclose(g));
+    }
+    PetscFunctionReturn(0); // no fluid profiles
+  }
 
   HCALL(profiles = H5Gcreate2(r->file, "profiles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   r->bins = (hsize_t)c->profile_bins;
@@ -152,6 +251,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, Result *r, PetscBool *
   PetscCallMPI(MPI_Comm_rank(comm, &r->rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
   PetscCall(PetscStrncpy(r->path, c->output_file, sizeof(r->path)));
+  r->dry = (PetscBool)(c->has_particles && !c->has_fluid);
   if (!r->rank) {
     hid_t fapl;
     HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
@@ -199,6 +299,59 @@ PetscErrorCode ResultAppendProfile(Result *r, PetscInt step, const PetscReal vel
   PetscFunctionReturn(0);
 }
 
+PetscErrorCode ResultAppendParticleSeries(Result *r, const PetscReal values[PSERIES_N])
+{
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  for (int k = 0; k < PSERIES_N; k++) PetscCall(AppendRow(r->pseries[k], H5T_NATIVE_DOUBLE, r->rows, 0, &values[k]));
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[])
+{
+  const long long s = step;
+
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  if (!r->snap_rows) { // the layout is made by the first snapshot, in SWMR mode only datasets may grow
+    hid_t      g, pg, space, dset;
+    hsize_t    N = (hsize_t)n;
+    long long *buf;
+    PetscCall(PetscMalloc1(n + 1, &buf));
+    HCALL(g = H5Gopen2(r->file, "snapshots", H5P_DEFAULT));
+    HCALL(pg = H5Gopen2(g, "particles", H5P_DEFAULT));
+    for (int k = 0; k < 2; k++) {
+      for (PetscInt i = 0; i < n; i++) buf[i] = k ? species[i] : id[i];
+      HCALL(space = H5Screate_simple(1, &N, NULL));
+      HCALL(dset = H5Dopen2(pg, k ? "species" : "id", H5P_DEFAULT));
+      HCALL(H5Dwrite(dset, H5T_NATIVE_LLONG, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf));
+      HCALL(H5Dclose(dset));
+      HCALL(H5Sclose(space));
+    }
+    HCALL(dset = H5Dopen2(pg, "radius", H5P_DEFAULT));
+    HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, radius));
+    HCALL(H5Dclose(dset));
+    HCALL(r->snap_step = H5Dopen2(g, "step", H5P_DEFAULT));
+    HCALL(r->snap_x = H5Dopen2(pg, "position", H5P_DEFAULT));
+    HCALL(r->snap_v = H5Dopen2(pg, "velocity", H5P_DEFAULT));
+    HCALL(r->snap_w = H5Dopen2(pg, "angular_velocity", H5P_DEFAULT));
+    HCALL(H5Gclose(pg));
+    HCALL(H5Gclose(g));
+    PetscCall(PetscFree(buf));
+  }
+  PetscCheck((hsize_t)n == r->snap_n, PETSC_COMM_SELF, PETSC_ERR_PLIB, "snapshot of %" PetscInt_FMT " particles, %llu expected", n, (unsigned long long)r->snap_n);
+  PetscCall(AppendRow3(r->snap_x, r->snap_rows, r->snap_n, x));
+  PetscCall(AppendRow3(r->snap_v, r->snap_rows, r->snap_n, v));
+  PetscCall(AppendRow3(r->snap_w, r->snap_rows, r->snap_n, w));
+  PetscCall(AppendRow(r->snap_step, H5T_NATIVE_LLONG, r->snap_rows, 0, &s));
+  r->snap_rows++;
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
 /* Close the SWMR session, then reopen to write the final status and the timing. */
 PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, const ResultTiming *t)
 {
@@ -209,8 +362,18 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   for (int k = 0; k < SERIES_N; k++)
     if (r->has_series[k]) HCALL(H5Dclose(r->series[k]));
   HCALL(H5Dclose(r->step));
-  HCALL(H5Dclose(r->profile_step));
-  HCALL(H5Dclose(r->profile_velocity));
+  if (r->dry) {
+    for (int k = 0; k < PSERIES_N; k++) HCALL(H5Dclose(r->pseries[k]));
+    if (r->snap_rows) {
+      HCALL(H5Dclose(r->snap_step));
+      HCALL(H5Dclose(r->snap_x));
+      HCALL(H5Dclose(r->snap_v));
+      HCALL(H5Dclose(r->snap_w));
+    }
+  } else {
+    HCALL(H5Dclose(r->profile_step));
+    HCALL(H5Dclose(r->profile_velocity));
+  }
   HCALL(H5Fclose(r->file));
   HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
   PetscCall(WriteStringAttribute(r->file, "status", status));
@@ -222,6 +385,12 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   PetscCall(WriteNumberAttribute(timing, "output", H5T_NATIVE_DOUBLE, &t->output));
   PetscCall(WriteNumberAttribute(timing, "total", H5T_NATIVE_DOUBLE, &t->total));
   PetscCall(WriteNumberAttribute(timing, "mlups", H5T_NATIVE_DOUBLE, &t->mlups));
+  if (r->dry) {
+    PetscCall(WriteNumberAttribute(timing, "dem_force", H5T_NATIVE_DOUBLE, &t->dem_force));
+    PetscCall(WriteNumberAttribute(timing, "dem_exchange", H5T_NATIVE_DOUBLE, &t->dem_exchange));
+    PetscCall(WriteNumberAttribute(timing, "packing", H5T_NATIVE_DOUBLE, &t->packing));
+    PetscCall(WriteNumberAttribute(timing, "particle_steps_per_second", H5T_NATIVE_DOUBLE, &t->particle_steps_per_second));
+  }
   PetscCall(WriteStringAttribute(timing, "unit", "s (mlups: million lattice updates per second)"));
   HCALL(H5Gclose(timing));
   HCALL(H5Fclose(r->file));

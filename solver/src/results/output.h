@@ -10,8 +10,27 @@
 
 #define RESULT_FORMAT "lbdem-result/1"
 
+/* Particle series of a dry scene (solver/RESULT.md "particles"), beside step, time and wall_time. */
+typedef enum {
+  PSERIES_MAX_OVERLAP,
+  PSERIES_CONTACTS,
+  PSERIES_KINETIC_ENERGY,
+  PSERIES_ROTATIONAL_ENERGY,
+  PSERIES_ELASTIC_ENERGY,
+  PSERIES_TOTAL_ENERGY,
+  PSERIES_MOMENTUM_X,
+  PSERIES_MOMENTUM_Y,
+  PSERIES_MOMENTUM_Z,
+  PSERIES_PARTICLES_OUTSIDE,
+  PSERIES_N
+} ParticleSeriesColumn;
+
 typedef struct {
   PetscMPIInt rank;
+  PetscBool   dry; // particles without fluid: no fluid series, no profiles
+  hid_t       pseries[PSERIES_N];
+  hid_t       snap_step, snap_x, snap_v, snap_w;
+  hsize_t     snap_rows, snap_n;
   char        path[PETSC_MAX_PATH_LEN];
   hid_t       file;
   hid_t       step, series[SERIES_N];
@@ -22,11 +41,18 @@ typedef struct {
 
 typedef struct {
   PetscReal collide_stream, halo, diagnostics, output, total, mlups;
+  PetscReal dem_force, dem_exchange, packing, particle_steps_per_second; // dry scenes
 } ResultTiming;
 
 PetscErrorCode ResultCreate(MPI_Comm, const Case *, Result *, PetscBool *created);
 PetscErrorCode ResultAppendSeries(Result *, const SeriesRow *);
 PetscErrorCode ResultAppendProfile(Result *, PetscInt step, const PetscReal velocity[]);
+/* Dry scenes: one row of particle series, written before ResultAppendSeries for the same row
+   (the step is written last, so a row counts once it is whole). */
+PetscErrorCode ResultAppendParticleSeries(Result *, const PetscReal values[PSERIES_N]);
+/* A particle snapshot (rank 0 gives all n particles ordered by id; the id, radius and species
+   datasets are written with the first one). */
+PetscErrorCode ResultAppendSnapshot(Result *, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
 PetscErrorCode ResultFinish(Result *, const char *status, const char *message, const ResultTiming *);
 
 #endif

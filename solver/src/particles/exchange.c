@@ -1,0 +1,278 @@
+#include <math.h>
+#include "exchange.h"
+
+#define MIGRATE_FIXED 16 // len, id, species, radius, mass, inertia, x[3], v[3], w[3], nhist
+#define BORDER_WIDTH  17 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3]
+
+PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, DEMDomain *dom)
+{
+  const PetscInt    *own[3];
+  const PetscMPIInt *nb;
+  PetscInt           M[3], P[3], s[3], l[3];
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscMemzero(dom, sizeof(*dom)));
+  PetscCall(PetscObjectGetComm((PetscObject)da, &dom->comm));
+  PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], &P[0], &P[1], &P[2], NULL, NULL, NULL, NULL, NULL, NULL));
+  PetscCall(DMDAGetCorners(da, &s[0], &s[1], &s[2], &l[0], &l[1], &l[2]));
+  PetscCall(DMDAGetOwnershipRanges(da, &own[0], &own[1], &own[2]));
+  PetscCall(DMDAGetNeighbors(da, &nb));
+  dom->halo = halo;
+  for (int d = 0; d < 3; d++) {
+    dom->L[d]        = (PetscReal)M[d];
+    dom->periodic[d] = (PetscBool)(d != 1 || !walls);
+    dom->lo[d]       = (PetscReal)s[d];
+    dom->hi[d]       = (PetscReal)(s[d] + l[d]);
+    dom->P[d]        = P[d];
+    PetscCall(PetscMalloc1(P[d] + 1, &dom->edge[d]));
+    dom->edge[d][0] = 0;
+    for (PetscInt k = 0; k < P[d]; k++) {
+      dom->edge[d][k + 1] = dom->edge[d][k] + own[d][k];
+      if (dom->edge[d][k] == s[d]) dom->coord[d] = k;
+    }
+    for (int side = 0; side < 2; side++) {
+      const int   o[3] = {d == 0 ? 2 * side - 1 : 0, d == 1 ? 2 * side - 1 : 0, d == 2 ? 2 * side - 1 : 0};
+      PetscMPIInt r    = nb[(o[2] + 1) * 9 + (o[1] + 1) * 3 + (o[0] + 1)];
+      dom->nb[d][side] = r < 0 ? MPI_PROC_NULL : r;
+    }
+  }
+  if (walls && s[1] == 0) dom->nb[1][0] = MPI_PROC_NULL;
+  if (walls && s[1] + l[1] == M[1]) dom->nb[1][1] = MPI_PROC_NULL;
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
+{
+  PetscFunctionBeginUser;
+  for (int d = 0; d < 3; d++) PetscCall(PetscFree(dom->edge[d]));
+  for (int k = 0; k < EXCHANGE_SWAPS; k++) PetscCall(PetscFree(dom->list[k]));
+  PetscCall(PetscFree(dom->sendbuf));
+  PetscCall(PetscFree(dom->recvbuf));
+  PetscFunctionReturn(0);
+}
+
+PetscInt DEMDomainOwnerIndex(const DEMDomain *dom, int d, PetscReal x)
+{
+  PetscInt node = (PetscInt)floor(x), k = 0;
+
+  node = PetscMin(PetscMax(node, 0), (PetscInt)dom->L[d] - 1);
+  while (k < dom->P[d] - 1 && node >= dom->edge[d][k + 1]) k++;
+  return k;
+}
+
+static PetscErrorCode Reserve(PetscReal **buf, size_t *cap, size_t need)
+{
+  PetscReal *q;
+
+  PetscFunctionBeginUser;
+  if (need <= *cap) PetscFunctionReturn(0);
+  need = PetscMax(need, 2 * *cap);
+  PetscCall(PetscMalloc1(need, &q));
+  if (*cap) PetscCall(PetscArraycpy(q, *buf, *cap)); // the migration packs as it grows
+  PetscCall(PetscFree(*buf));
+  *buf = q;
+  *cap = need;
+  PetscFunctionReturn(0);
+}
+
+/* Send n doubles to dest and receive what source sends, growing the receive buffer. */
+static PetscErrorCode Swap(DEMDomain *dom, PetscMPIInt dest, PetscMPIInt source, PetscInt n, PetscInt *m, int tag)
+{
+  PetscMPIInt sn = (PetscMPIInt)n, rn = 0;
+
+  PetscFunctionBeginUser;
+  PetscCallMPI(MPI_Sendrecv(&sn, 1, MPI_INT, dest, tag, &rn, 1, MPI_INT, source, tag, dom->comm, MPI_STATUS_IGNORE));
+  if (source == MPI_PROC_NULL) rn = 0;
+  PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)rn + 1));
+  PetscCallMPI(MPI_Sendrecv(dom->sendbuf, sn, MPI_DOUBLE, dest, tag + 1, dom->recvbuf, rn, MPI_DOUBLE, source, tag + 1, dom->comm, MPI_STATUS_IGNORE));
+  *m = rn;
+  PetscFunctionReturn(0);
+}
+
+static void WrapPeriodic(const DEMDomain *dom, PetscReal *x)
+{
+  for (int d = 0; d < 3; d++) {
+    if (!dom->periodic[d]) continue;
+    if (x[d] >= dom->L[d]) x[d] -= dom->L[d];
+    else if (x[d] < 0) x[d] += dom->L[d];
+    if (x[d] >= dom->L[d]) x[d] = 0; // -tiny + L rounds to L
+  }
+}
+
+PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
+{
+  const PetscInt MC = PARTICLES_MAX_CONTACTS;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  p->n         = p->nlocal; // ghosts are rebuilt afterwards
+  dom->outside = 0;
+  for (PetscInt i = 0; i < p->nlocal; i++) {
+    WrapPeriodic(dom, &p->x[3 * i]);
+    if (!dom->periodic[1] && (p->x[3 * i + 1] < 0 || p->x[3 * i + 1] > dom->L[1])) dom->outside++;
+  }
+  for (int d = 0; d < 3; d++) {
+    if (dom->P[d] == 1) continue;
+    for (int side = 0; side < 2; side++) {
+      size_t   k = 0;
+      PetscInt m;
+      for (PetscInt i = 0; i < p->nlocal;) {
+        const PetscInt to = DEMDomainOwnerIndex(dom, d, p->x[3 * i + d]), hop = (to - dom->coord[d] + dom->P[d]) % dom->P[d];
+        if (to == dom->coord[d] || (side == 1) != (hop == 1)) {
+          i++;
+          continue;
+        }
+        PetscCheck(hop == 1 || hop == dom->P[d] - 1, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " moved more than one subdomain in one step", p->id[i]);
+        PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, k + MIGRATE_FIXED + 4 * (size_t)p->nhist[i]));
+        {
+          PetscReal *b = dom->sendbuf + k;
+          b[0]         = MIGRATE_FIXED + 4 * p->nhist[i];
+          b[1]         = (PetscReal)p->id[i];
+          b[2]         = p->species[i];
+          b[3]         = p->radius[i];
+          b[4]         = p->mass[i];
+          b[5]         = p->inertia[i];
+          for (int e = 0; e < 3; e++) {
+            b[6 + e]  = p->x[3 * i + e];
+            b[9 + e]  = p->v[3 * i + e];
+            b[12 + e] = p->w[3 * i + e];
+          }
+          b[MIGRATE_FIXED - 1] = p->nhist[i];
+          for (PetscInt h = 0; h < p->nhist[i]; h++) {
+            b[MIGRATE_FIXED + 4 * h] = (PetscReal)p->hkey[MC * i + h];
+            for (int e = 0; e < 3; e++) b[MIGRATE_FIXED + 4 * h + 1 + e] = p->hs[3 * (MC * i + h) + e];
+          }
+          k += (size_t)b[0];
+        }
+        ParticlesCopy(p, i, p->nlocal - 1);
+        p->nlocal--;
+        p->n--;
+      }
+      PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], (PetscInt)k, &m, 100 + 2 * (2 * d + side)));
+      for (PetscInt q = 0; q < m;) {
+        const PetscReal *b = dom->recvbuf + q;
+        const PetscInt   i = p->nlocal;
+        PetscCall(ParticlesReserve(p, i + 1));
+        p->id[i]      = (PetscInt64)b[1];
+        p->species[i] = (PetscInt)b[2];
+        p->radius[i]  = b[3];
+        p->mass[i]    = b[4];
+        p->inertia[i] = b[5];
+        for (int e = 0; e < 3; e++) {
+          p->x[3 * i + e]  = b[6 + e];
+          p->xb[3 * i + e] = b[6 + e];
+          p->v[3 * i + e]  = b[9 + e];
+          p->w[3 * i + e]  = b[12 + e];
+          p->f[3 * i + e]  = 0;
+          p->t[3 * i + e]  = 0;
+        }
+        p->nhist[i] = (PetscInt)b[MIGRATE_FIXED - 1];
+        for (PetscInt h = 0; h < p->nhist[i]; h++) {
+          p->hkey[MC * i + h] = (PetscInt64)b[MIGRATE_FIXED + 4 * h];
+          for (int e = 0; e < 3; e++) p->hs[3 * (MC * i + h) + e] = b[MIGRATE_FIXED + 4 * h + 1 + e];
+        }
+        p->nlocal++;
+        p->n++;
+        q += (PetscInt)b[0];
+      }
+    }
+  }
+  for (PetscInt i = 0; i < p->nlocal; i++)
+    for (int e = 0; e < 3; e++) p->xb[3 * i + e] = p->x[3 * i + e];
+  PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  p->n = p->nlocal;
+  for (int d = 0; d < 3; d++) {
+    const PetscInt last = p->n; // ghosts of earlier dimensions travel on: edges and corners
+    for (int side = 0; side < 2; side++) {
+      const int       swap  = 2 * d + side;
+      const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
+      PetscInt        ns = 0, m;
+
+      if (dom->nb[d][side] != MPI_PROC_NULL) {
+        for (PetscInt i = 0; i < last; i++) {
+          const PetscReal xb = p->xb[3 * i + d];
+          if (side == 0 ? xb < dom->lo[d] + dom->halo : xb >= dom->hi[d] - dom->halo) {
+            if (ns >= dom->caplist[swap]) {
+              PetscInt *q;
+              dom->caplist[swap] = PetscMax(64, 2 * dom->caplist[swap]);
+              PetscCall(PetscMalloc1(dom->caplist[swap], &q));
+              if (ns) PetscCall(PetscArraycpy(q, dom->list[swap], ns));
+              PetscCall(PetscFree(dom->list[swap]));
+              dom->list[swap] = q;
+            }
+            dom->list[swap][ns++] = i;
+          }
+        }
+      }
+      dom->nlist[swap] = ns;
+      PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)ns * BORDER_WIDTH + 1));
+      for (PetscInt k = 0; k < ns; k++) {
+        const PetscInt i = dom->list[swap][k];
+        PetscReal     *b = dom->sendbuf + (size_t)k * BORDER_WIDTH;
+        b[0]             = (PetscReal)p->id[i];
+        b[1]             = p->species[i];
+        b[2]             = p->radius[i];
+        b[3]             = p->mass[i];
+        b[4]             = p->inertia[i];
+        for (int e = 0; e < 3; e++) {
+          b[5 + e]  = p->x[3 * i + e];
+          b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
+          b[11 + e] = p->v[3 * i + e];
+          b[14 + e] = p->w[3 * i + e];
+        }
+      }
+      PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], ns * BORDER_WIDTH, &m, 200 + 2 * swap));
+      m /= BORDER_WIDTH;
+      PetscCall(ParticlesReserve(p, p->n + m));
+      dom->first[swap] = p->n;
+      dom->nrecv[swap] = m;
+      for (PetscInt k = 0; k < m; k++) {
+        const PetscReal *b = dom->recvbuf + (size_t)k * BORDER_WIDTH;
+        const PetscInt   i = p->n++;
+        p->id[i]           = (PetscInt64)b[0];
+        p->species[i]      = (PetscInt)b[1];
+        p->radius[i]       = b[2];
+        p->mass[i]         = b[3];
+        p->inertia[i]      = b[4];
+        p->nhist[i]        = 0;
+        for (int e = 0; e < 3; e++) {
+          p->x[3 * i + e]  = b[5 + e];
+          p->xb[3 * i + e] = b[8 + e];
+          p->v[3 * i + e]  = b[11 + e];
+          p->w[3 * i + e]  = b[14 + e];
+          p->f[3 * i + e]  = 0;
+          p->t[3 * i + e]  = 0;
+        }
+      }
+    }
+  }
+  PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* field holds width values per stored particle; what ghosts hold is added to the particle they
+   copy, walking the swaps of the last DEMBorders in reverse (ghosts of ghosts first). */
+PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, PetscInt width)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  for (int swap = EXCHANGE_SWAPS - 1; swap >= 0; swap--) {
+    const int d = swap / 2, side = swap % 2;
+    PetscInt  m;
+    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)dom->nrecv[swap] * width + 1));
+    for (PetscInt k = 0; k < dom->nrecv[swap] * width; k++) dom->sendbuf[k] = field[(size_t)dom->first[swap] * width + k];
+    PetscCall(Swap(dom, dom->nb[d][1 - side], dom->nb[d][side], dom->nrecv[swap] * width, &m, 300 + 2 * swap));
+    PetscCheck(m == dom->nlist[swap] * width, PETSC_COMM_SELF, PETSC_ERR_PLIB, "reverse sum: %" PetscInt_FMT " values back for %" PetscInt_FMT " sent", m, dom->nlist[swap] * width);
+    for (PetscInt k = 0; k < dom->nlist[swap]; k++)
+      for (PetscInt e = 0; e < width; e++) field[(size_t)dom->list[swap][k] * width + e] += dom->recvbuf[(size_t)k * width + e];
+  }
+  PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}

@@ -1,0 +1,43 @@
+#ifndef LBDEM_EXCHANGE_H
+#define LBDEM_EXCHANGE_H
+
+#include <petscdmda.h>
+#include "particles.h"
+
+/* Particle moves over the DMDA decomposition (STYLE.md, LAMMPS comm_brick): a particle belongs
+   to the rank whose subdomain holds its centre (lattice node i covers [i, i+1) in dx).
+   - DEMMigrate: owned particles that left go to the neighbour that now holds them, with their
+     contact history (the record carries its own length).
+   - DEMBorders: ghosts, the particles within the halo of a neighbour's subdomain, one dimension
+     at a time so that edges and corners come for free. Ghosts keep their true (wrapped)
+     coordinates in x; the period shift goes only into xb, the frame used for the cells.
+   - DEMReverseSum: values accumulated on ghosts go back to their owners, swaps in reverse. */
+
+#define EXCHANGE_SWAPS 6
+
+typedef struct {
+  MPI_Comm    comm;
+  PetscReal   L[3];        // box lengths in dx (x, W, z)
+  PetscBool   periodic[3];
+  PetscReal   lo[3], hi[3]; // owned box
+  PetscReal   halo;         // ghost reach, dx
+  PetscMPIInt nb[3][2];     // [dimension][lower, upper], MPI_PROC_NULL at a wall
+  PetscInt    P[3], coord[3];
+  PetscInt   *edge[3]; // edge[d][k]: first node of rank k along d, k = 0..P[d]
+  /* send lists of the last DEMBorders, for DEMReverseSum */
+  PetscInt   *list[EXCHANGE_SWAPS], nlist[EXCHANGE_SWAPS], caplist[EXCHANGE_SWAPS];
+  PetscInt    first[EXCHANGE_SWAPS], nrecv[EXCHANGE_SWAPS];
+  PetscReal  *sendbuf, *recvbuf;
+  size_t      sendcap, recvcap;
+  PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
+} DEMDomain;
+
+PetscErrorCode DEMDomainCreate(DM, PetscBool walls, PetscReal halo, DEMDomain *);
+PetscErrorCode DEMDomainDestroy(DEMDomain *);
+/* Which rank index along d holds coordinate x (clamped at walls). */
+PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);
+PetscErrorCode DEMMigrate(DEMDomain *, Particles *);
+PetscErrorCode DEMBorders(DEMDomain *, Particles *);
+PetscErrorCode DEMReverseSum(DEMDomain *, Particles *, PetscReal *field, PetscInt width);
+
+#endif
