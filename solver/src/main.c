@@ -8,6 +8,7 @@ static const char help[] = "lbdem: particle-resolved suspension flow (D3Q27 latt
 #include "fluid/lattice.h"
 #include "results/diagnostics.h"
 #include "results/output.h"
+#include "results/checkpoint.h"
 #include "log.h"
 
 /* Exit codes (DESIGN.md 6) */
@@ -19,7 +20,7 @@ enum {
   EXIT_STOPPED  = 4
 };
 
-#define PROGRESS_SECONDS 1.0
+#define PROGRESS_SECONDS 1.0 // default pace of the progress lines (-progress_interval)
 
 static volatile sig_atomic_t stop_signal = 0;
 
@@ -69,7 +70,23 @@ static PetscErrorCode Refuse(MPI_Comm comm, const Case *c)
 }
 
 /* The step loop: stream and collide, guards, series rows, profiles, progress, stop rules. */
-static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
+/* The state a checkpoint holds, from the run as it stands. */
+static PetscErrorCode Snapshot(const Fluid *fl, const Diagnostics *d, PetscInt step, double wall, CheckpointState *s)
+{
+  PetscFunctionBeginUser;
+  s->step      = step;
+  s->length    = d->length;
+  s->wall_time = wall;
+  s->mass0     = d->mass0;
+  for (int e = 0; e < 3; e++) {
+    s->momentum0[e]    = d->momentum0[e];
+    s->wall_impulse[e] = fl->wall_impulse[e];
+  }
+  PetscCall(ExactAllreduce(fl->comm, s->wall_impulse, 3));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode Run(MPI_Comm comm, const Case *c, const CheckpointState *restart, int *code)
 {
   PetscMPIInt  rank, size;
   Fluid        fl;
@@ -80,7 +97,9 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
   PetscReal   *velocity;
   PetscBool    created;
   PetscInt     step = 0, last_series = -1, last_profile = -1;
-  double       start, last_progress;
+  double       start, last_progress, wall0 = 0, run_start;
+  PetscInt     step0 = 0;
+  PetscReal    progress_interval = PROGRESS_SECONDS;
   const char  *status = "completed", *modules[8];
   char         message[512] = "", list[256] = "";
   PetscInt     nmod;
@@ -88,10 +107,11 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
   PetscFunctionBeginUser;
   PetscCallMPI(MPI_Comm_rank(comm, &rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
+  PetscCall(PetscOptionsGetReal(NULL, NULL, "-progress_interval", &progress_interval, NULL));
   PetscCall(PetscLogStagePush(LOG_STAGE_SETUP));
-  PetscCall(ResultCreate(comm, c, &result, &created));
+  PetscCall(ResultCreate(comm, c, restart ? restart->step : -1, &result, &created));
   if (!created) {
-    if (!rank) fprintf(stderr, "lbdem: error: output.file = %s: cannot be created\n", c->output_file);
+    if (!rank) fprintf(stderr, "lbdem: error: output.file = %s: %s\n", c->output_file, restart ? "the result file to continue cannot be read, or its copy cannot be written" : "cannot be created");
     *code = EXIT_REFUSED;
     PetscCall(PetscLogStagePop());
     PetscFunctionReturn(0);
@@ -99,6 +119,18 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
   PetscCall(FluidCreate(comm, c, &fl));
   PetscCall(DMViewFromOptions(fl.da, NULL, "-dm_view"));
   PetscCall(DiagnosticsCreate(c, &fl, &d));
+  if (restart) { // continue where the checkpoint left off (rank 0 carries the wall impulse so far)
+    PetscCall(CheckpointLoadFluid(c->restart, &fl));
+    step = last_series = last_profile = restart->step;
+    d.length = restart->length;
+    d.mass0  = restart->mass0;
+    for (int e = 0; e < 3; e++) {
+      d.momentum0[e]       = restart->momentum0[e];
+      fl.wall_impulse[e] = rank ? 0 : restart->wall_impulse[e];
+    }
+    wall0 = restart->wall_time;
+    step0 = restart->step;
+  }
   PetscCall(PetscMalloc1(c->profile_bins, &velocity));
   PetscCall(CaseModules(c, modules, &nmod));
   for (PetscInt i = 0; i < nmod; i++) {
@@ -110,9 +142,10 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
   PetscCall(PetscLogStagePop());
 
   PetscCall(PetscLogStagePush(LOG_STAGE_STEPPING));
-  start = last_progress = MPI_Wtime();
+  run_start = MPI_Wtime();
+  start = last_progress = run_start - wall0; // the wall_time column runs on across restarts
   while (!StopRuleReached(c, step, &d)) {
-    const double elapsed = MPI_Wtime() - start;
+    const double elapsed = MPI_Wtime() - run_start; // run.max_wall_time is per run
     PetscInt     stop    = stop_signal ? 1 : (c->run_max_wall_time > 0 && elapsed > c->run_max_wall_time ? 2 : 0);
 
     PetscCall(FluidStep(&fl));
@@ -135,14 +168,22 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
       PetscCall(ResultAppendProfile(&result, step, velocity));
       last_profile = step;
     }
-    if (MPI_Wtime() - last_progress >= PROGRESS_SECONDS) {
+    if (MPI_Wtime() - last_progress >= progress_interval) {
       last_progress = MPI_Wtime();
       PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, last_progress - start,
-                 (double)fl.nx * fl.ny * fl.nz * step / (last_progress - start) / 1e6);
+                 (double)fl.nx * fl.ny * fl.nz * (step - step0) / (last_progress - run_start) / 1e6);
+    }
+    if (c->checkpoint_interval > 0 && step % c->checkpoint_interval == 0 && !d.stop) {
+      CheckpointState s;
+      PetscCall(Snapshot(&fl, &d, step, MPI_Wtime() - start, &s));
+      PetscCall(CheckpointWrite(c, &fl, &s));
     }
     if (d.stop) {
+      CheckpointState s;
+      PetscCall(Snapshot(&fl, &d, step, MPI_Wtime() - start, &s));
+      PetscCall(CheckpointWrite(c, &fl, &s));
       status = "stopped";
-      PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT, d.stop == 2 ? "run.max_wall_time reached" : "stopped by a signal", step));
+      PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT "; checkpoint %s", d.stop == 2 ? "run.max_wall_time reached" : "stopped by a signal", step, c->checkpoint_file));
       break;
     }
   }
@@ -155,14 +196,14 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, int *code)
     PetscCall(DiagnosticsProfile(&d, velocity));
     PetscCall(ResultAppendProfile(&result, step, velocity));
   }
-  timing.total = MPI_Wtime() - start;
+  timing.total = MPI_Wtime() - run_start;
   PetscCall(PetscLogStagePop());
 
   PetscCall(LogEventSeconds(LOG_COLLIDE_STREAM, &timing.collide_stream));
   PetscCall(LogEventSeconds(LOG_HALO, &timing.halo));
   PetscCall(LogEventSeconds(LOG_DIAGNOSTICS, &timing.diagnostics));
   PetscCall(LogEventSeconds(LOG_OUTPUT, &timing.output));
-  timing.mlups = timing.total > 0 ? (double)fl.nx * fl.ny * fl.nz * step / timing.total / 1e6 : 0;
+  timing.mlups = timing.total > 0 ? (double)fl.nx * fl.ny * fl.nz * (step - step0) / timing.total / 1e6 : 0;
   if (!message[0]) PetscCall(PetscSNPrintf(message, sizeof(message), "completed %" PetscInt_FMT " steps, L/W = %.6g", step, (double)(d.length / c->ny)));
   PetscCall(ResultFinish(&result, status, message, &timing));
   PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, (double)timing.total, (double)timing.mlups);
@@ -191,7 +232,17 @@ static PetscErrorCode Main(int argc, char **argv, int *code)
   } else if (c->errors.n) {
     PetscCall(Refuse(comm, c));
     *code = EXIT_REFUSED;
-  } else PetscCall(Run(comm, c, code));
+  } else if (c->restart[0]) {
+    CheckpointState state;
+    char            why[512];
+    PetscCall(CheckpointReadState(comm, c, c->restart, &state, why, sizeof(why)));
+    if (why[0]) {
+      PetscCall(PetscSNPrintf(c->errors.text[0], CASE_MESSAGE_LEN, "-restart %s: %s", c->restart, why));
+      c->errors.n = 1;
+      PetscCall(Refuse(comm, c));
+      *code = EXIT_REFUSED;
+    } else PetscCall(Run(comm, c, &state, code));
+  } else PetscCall(Run(comm, c, NULL, code));
   PetscCall(PetscFree(c));
   PetscFunctionReturn(0);
 }

@@ -245,8 +245,9 @@ static PetscErrorCode ReadCase(Case *c)
   PetscCall(GetReal(c, "stability.max_dem_dt_ratio", 0.5, &c->max_dem_dt_ratio, NULL));
 
   PetscCall(PetscOptionsHasName(NULL, NULL, "-check", &c->check));
-  PetscCall(PetscOptionsGetString(NULL, NULL, "-restart", s, sizeof(s), &set));
-  if (set) CaseError(c, "-restart %s: checkpoints and restart are not available in this version", s);
+  PetscCall(PetscOptionsHasName(NULL, NULL, "-progress_interval", &set)); // read by the step loop
+  PetscCall(PetscOptionsGetString(NULL, NULL, "-restart", c->restart, sizeof(c->restart), &set));
+  if (set && !c->restart[0]) CaseError(c, "-restart: give the checkpoint file to continue from");
 
   /* Sections this version cannot run yet are refused by name, before anything is built. */
   if (particles && fluid) CaseError(c, "particles: a case with both fluid and particles needs the PSM coupling, which is not available in this version");
@@ -309,7 +310,6 @@ static void ValidateRanges(Case *c)
   if (c->snapshot_interval < 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": must be 0 or positive", c->snapshot_interval);
   else if (c->snapshot_interval > 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": snapshots are not available in this version (use 0)", c->snapshot_interval);
   if (c->checkpoint_interval < 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": must be 0 or positive", c->checkpoint_interval);
-  else if (c->checkpoint_interval > 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": checkpoints are not available in this version (use 0)", c->checkpoint_interval);
   if (c->tau <= 0.5) CaseError(c, "lattice.tau = %g: must exceed 0.5", (double)c->tau);
   RequirePositive(c, "stability.max_mach", c->max_mach);
   RequirePositive(c, "stability.max_dem_dt_ratio", c->max_dem_dt_ratio);

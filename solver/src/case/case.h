@@ -44,6 +44,7 @@ typedef struct {
   PetscInt    series_interval, profile_interval, profile_bins, snapshot_interval, checkpoint_interval;
   PetscReal   max_mach, max_dem_dt_ratio;
   PetscBool   check; // -check: report, run nothing
+  char        restart[PETSC_MAX_PATH_LEN]; // -restart CHECKPOINT: continue that run
 
   /* Derived, lattice units */
   PetscInt  nx, ny, nz;

@@ -1,5 +1,6 @@
 #include <petscversion.h>
 #include "output.h"
+#include <stdlib.h>
 #include "../log.h"
 
 #define SOLVER_VERSION "0.1.0"
@@ -124,8 +125,6 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   HCALL(series = H5Gcreate2(r->file, "series", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   PetscCall(CreateGrowing(series, "step", H5T_NATIVE_LLONG, 0, "1", &r->step));
   for (int k = 0; k < SERIES_N; k++) {
-    /* Re_c (2.14) and eta_s divide by G: a scene without a pressure gradient has neither. */
-    r->has_series[k] = (PetscBool)!((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c));
     if (r->has_series[k]) PetscCall(CreateGrowing(series, SERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, SERIES_UNIT[k], &r->series[k]));
   }
   HCALL(H5Gclose(series));
@@ -142,28 +141,141 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, Result *r, PetscBool *created)
+/* Rows of an earlier result file up to a step, kept for a restart. */
+typedef struct {
+  hsize_t    rows, profile_rows, bins;
+  long long *step, *profile_step;
+  double    *series[SERIES_N], *velocity;
+} KeptRows;
+
+static herr_t ReadWhole(hid_t file, const char *name, hid_t type, hsize_t *n, void **data, size_t size)
+{
+  hid_t   dset, space;
+  hsize_t dims[2] = {0, 1};
+  int     rank;
+
+  dset = H5Dopen2(file, name, H5P_DEFAULT);
+  if (dset < 0) return -1;
+  space = H5Dget_space(dset);
+  rank  = H5Sget_simple_extent_dims(space, dims, NULL);
+  H5Sclose(space);
+  *n    = dims[0];
+  *data = malloc((dims[0] * (rank > 1 ? dims[1] : 1) + 1) * size);
+  if (H5Dread(dset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, *data) < 0) {
+    H5Dclose(dset);
+    return -1;
+  }
+  return H5Dclose(dset);
+}
+
+/* The rows an uninterrupted run would have by `step`: on the interval and not after it (a
+   stopped run also wrote a row at its last step, which a continued run does not have). */
+static void KeepOnInterval(const long long *steps, hsize_t *rows, PetscInt step, PetscInt interval)
+{
+  while (*rows > 0 && (steps[*rows - 1] > step || steps[*rows - 1] % interval)) (*rows)--;
+}
+
+/* Read the rows of the result being continued whose step is at most `step` (a row counts once
+   its step is there; a partial row of a killed run is dropped). Readable after any kill:
+   the file is opened as an SWMR reader. */
+static PetscBool KeepRows(const Result *r, PetscInt step, KeptRows *k)
+{
+  hid_t   fapl, file;
+  hsize_t n;
+  herr_t  err = 0;
+
+  PetscMemzero(k, sizeof(*k));
+  fapl = H5Pcreate(H5P_FILE_ACCESS);
+  H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST);
+  H5E_BEGIN_TRY
+  {
+    file = H5Fopen(r->path, H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl);
+    if (file >= 0) {
+      err |= ReadWhole(file, "series/step", H5T_NATIVE_LLONG, &k->rows, (void **)&k->step, sizeof(long long));
+      if (err) k->rows = 0;
+      KeepOnInterval(k->step, &k->rows, step, r->series_interval);
+      for (int c = 0; c < SERIES_N && !err; c++) {
+        char name[64];
+        if (!r->has_series[c]) continue;
+        snprintf(name, sizeof(name), "series/%s", SERIES_NAME[c]);
+        err |= ReadWhole(file, name, H5T_NATIVE_DOUBLE, &n, (void **)&k->series[c], sizeof(double));
+        if (n < k->rows) k->rows = n;
+      }
+      err |= ReadWhole(file, "profiles/step", H5T_NATIVE_LLONG, &k->profile_rows, (void **)&k->profile_step, sizeof(long long));
+      if (err) k->profile_rows = 0;
+      KeepOnInterval(k->profile_step, &k->profile_rows, step, r->profile_interval);
+      err |= ReadWhole(file, "profiles/velocity", H5T_NATIVE_DOUBLE, &n, (void **)&k->velocity, sizeof(double));
+      if (n < k->profile_rows) k->profile_rows = n;
+      H5Fclose(file);
+    }
+  }
+  H5E_END_TRY;
+  H5Pclose(fapl);
+  return file >= 0 && err >= 0 ? PETSC_TRUE : PETSC_FALSE;
+}
+
+static void FreeKept(KeptRows *k)
+{
+  free(k->step);
+  free(k->profile_step);
+  free(k->velocity);
+  for (int c = 0; c < SERIES_N; c++) free(k->series[c]);
+}
+
+static PetscErrorCode AppendKept(Result *r, const KeptRows *k)
+{
+  SeriesRow row;
+
+  PetscFunctionBeginUser;
+  for (hsize_t i = 0; i < k->rows; i++) {
+    row.step = (PetscInt)k->step[i];
+    for (int c = 0; c < SERIES_N; c++) row.value[c] = r->has_series[c] ? k->series[c][i] : 0;
+    PetscCall(ResultAppendSeries(r, &row));
+  }
+  for (hsize_t i = 0; i < k->profile_rows; i++) PetscCall(ResultAppendProfile(r, (PetscInt)k->profile_step[i], k->velocity + i * r->bins));
+  PetscFunctionReturn(0);
+}
+
+/* A new result file, or with restart_step >= 0 the result file of the run being continued,
+   rewritten with its rows up to that step (into a new file renamed over the old one, so the
+   old one stays whole until the new one is). *created says whether it worked. */
+PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step, Result *r, PetscBool *created)
 {
   PetscMPIInt size;
   int         ok = 1;
+  KeptRows    kept;
+  char        tmp[PETSC_MAX_PATH_LEN + 8];
 
   PetscFunctionBeginUser;
   PetscCall(PetscMemzero(r, sizeof(*r)));
   PetscCallMPI(MPI_Comm_rank(comm, &r->rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
   PetscCall(PetscStrncpy(r->path, c->output_file, sizeof(r->path)));
+  r->series_interval  = c->series_interval;
+  r->profile_interval = c->profile_interval;
+  for (int k = 0; k < SERIES_N; k++) r->has_series[k] = (PetscBool) !((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c)); // Re_c (2.14) and eta_s divide by G
+  PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s%s", r->path, restart_step >= 0 ? ".restart" : ""));
   if (!r->rank) {
     hid_t fapl;
+    if (restart_step >= 0) ok = KeepRows(r, restart_step, &kept);
     HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
     HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST)); // needed for SWMR
-    H5E_BEGIN_TRY { r->file = H5Fcreate(r->path, H5F_ACC_TRUNC, H5P_DEFAULT, fapl); }
-    H5E_END_TRY;
+    if (ok) {
+      H5E_BEGIN_TRY { r->file = H5Fcreate(tmp, H5F_ACC_TRUNC, H5P_DEFAULT, fapl); }
+      H5E_END_TRY;
+      ok = r->file >= 0;
+    }
     HCALL(H5Pclose(fapl));
-    ok = r->file >= 0;
     if (ok) {
       PetscCall(WriteLayout(r, c, size));
+      if (restart_step >= 0) {
+        PetscCall(AppendKept(r, &kept));
+        HCALL(H5Fflush(r->file, H5F_SCOPE_GLOBAL));
+        ok = !rename(tmp, r->path);
+      }
       HCALL(H5Fstart_swmr_write(r->file));
     }
+    if (restart_step >= 0) FreeKept(&kept);
   }
   PetscCallMPI(MPI_Bcast(&ok, 1, MPI_INT, 0, comm));
   *created = ok ? PETSC_TRUE : PETSC_FALSE;
@@ -215,7 +327,7 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
   PetscCall(WriteStringAttribute(r->file, "status", status));
   PetscCall(WriteStringAttribute(r->file, "message", message));
-  HCALL(timing = H5Gcreate2(r->file, "timing", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(timing = H5Gcreate2(r->file, "timing", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT)); // a new file each run, restarts too
   PetscCall(WriteNumberAttribute(timing, "collide_stream", H5T_NATIVE_DOUBLE, &t->collide_stream));
   PetscCall(WriteNumberAttribute(timing, "halo", H5T_NATIVE_DOUBLE, &t->halo));
   PetscCall(WriteNumberAttribute(timing, "diagnostics", H5T_NATIVE_DOUBLE, &t->diagnostics));

@@ -18,13 +18,14 @@ typedef struct {
   PetscBool   has_series[SERIES_N];
   hid_t       profile_step, profile_velocity;
   hsize_t     rows, profile_rows, bins;
+  PetscInt    series_interval, profile_interval;
 } Result;
 
 typedef struct {
   PetscReal collide_stream, halo, diagnostics, output, total, mlups;
 } ResultTiming;
 
-PetscErrorCode ResultCreate(MPI_Comm, const Case *, Result *, PetscBool *created);
+PetscErrorCode ResultCreate(MPI_Comm, const Case *, PetscInt restart_step, Result *, PetscBool *created);
 PetscErrorCode ResultAppendSeries(Result *, const SeriesRow *);
 PetscErrorCode ResultAppendProfile(Result *, PetscInt step, const PetscReal velocity[]);
 PetscErrorCode ResultFinish(Result *, const char *status, const char *message, const ResultTiming *);

@@ -1,0 +1,146 @@
+"""Crash safety, checkpoints and restart (DESIGN.md principle 6)."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import MPI_ENV, SOLVER, channel_case, read_result, run_case, write_case
+
+STEPS = 12000  # about a second of stepping on one core
+
+
+def case_for(steps=STEPS, **output):
+    case = channel_case(ny=16, nx=4, nz=4, gradient=1.0e5, steps=steps)
+    case["output"].update(series_interval=10, profile_interval=500, **output)
+    return case
+
+
+def assert_same_run(a, b):
+    """Bitwise the same series and profiles, wall time aside."""
+    assert set(a.series) == set(b.series)
+    for name in a.series:
+        if name != "wall_time":
+            assert np.array_equal(a.series[name], b.series[name]), name
+    for name in a.profiles:
+        assert np.array_equal(a.profiles[name], b.profiles[name]), name
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    run = run_case(case_for(), tmp_path_factory.mktemp("reference"))
+    assert run.returncode == 0, run.stderr
+    return read_result(run.result)
+
+
+@pytest.mark.parametrize(("first", "second"), [(1, 1), (2, 3), (4, 1)])
+def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first, second):
+    """Stop at 1700 with checkpoints every 500, continue from the one at 1500 on another rank
+    count: the same series as the run that never stopped (rows after 1500 are dropped)."""
+    case = case_for(checkpoint_interval=500)
+    stopped = run_case(case, tmp_path, ranks=first, args=("-run_steps", "1700"), mpirun=True)
+    assert stopped.returncode == 0, stopped.stderr
+    checkpoint = tmp_path / "case.h5.checkpoint.h5"
+    with h5py.File(checkpoint, "r") as f:
+        assert f.attrs["step"] == 1500 and f.attrs["format"] == "lbdem-checkpoint/1"
+    resumed = run_case(case, tmp_path, ranks=second, args=("-restart", str(checkpoint)), mpirun=True)
+    assert resumed.returncode == 0, resumed.stderr
+    result = read_result(resumed.result)
+    assert result.attrs["status"] == "completed" and result.attrs["ranks"] == second
+    assert_same_run(reference, result)
+    assert np.all(np.diff(result.series["wall_time"]) >= 0)  # the clock runs on across the restart
+
+
+def start(tmp_path, case, *args):
+    path = write_case(case, tmp_path / "case.yaml")
+    cmd = [str(SOLVER), str(path), "-output", str(tmp_path / "case.h5"), "-progress_interval", "0.02", *args]
+    return subprocess.Popen(cmd, cwd=tmp_path, env={**os.environ, **MPI_ENV}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_signal_writes_a_checkpoint_to_continue_from(tmp_path, reference):
+    proc = start(tmp_path, case_for())
+    assert proc.stdout is not None
+    while json.loads(proc.stdout.readline())["event"] != "progress":
+        pass
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 4
+    end = json.loads(out.splitlines()[-1])
+    assert end["status"] == "stopped" and "checkpoint" in end["message"]
+    if end["step"] >= STEPS:
+        pytest.skip("the run finished before the signal arrived")
+    resumed = run_case(case_for(), tmp_path, args=("-restart", str(tmp_path / "case.h5.checkpoint.h5")))
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same_run(reference, read_result(resumed.result))
+
+
+def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference):
+    """Kill -9 at 12 random moments. Each time the file opens (as an SWMR reader), holds every
+    row up to the last progress line printed (printed after its row was flushed), each row
+    equal to the uninterrupted run, and the last checkpoint continues to the same result."""
+    rng = random.Random(20261213)
+    ref_steps = list(reference.series["step"])
+    killed = 0
+    for trial in range(12):
+        work = tmp_path / f"kill{trial}"
+        work.mkdir()
+        proc = start(work, case_for(checkpoint_interval=300))
+        time.sleep(rng.uniform(0.2, 1.2))  # start-up takes about half a second
+        proc.send_signal(signal.SIGKILL)
+        out, _ = proc.communicate(timeout=60)
+        killed += proc.returncode == -signal.SIGKILL
+        progress = [json.loads(line) for line in out.splitlines() if '"progress"' in line]
+        flushed = progress[-1]["step"] if progress else 0
+        if not (work / "case.h5").exists():
+            assert flushed == 0
+            continue
+        with h5py.File(work / "case.h5", "r", swmr=True) as f:
+            steps = f["series/step"][...]
+            assert steps.size >= flushed // 10
+            for name in ("time", "mean_velocity", "L_over_W", "mass_error"):
+                values = f["series"][name][: steps.size]
+                assert np.array_equal(values, reference.series[name][: steps.size]), name
+        assert list(steps) == ref_steps[: steps.size]
+        checkpoint = work / "case.h5.checkpoint.h5"
+        if checkpoint.exists():  # written atomically: always whole
+            resumed = run_case(case_for(), work, args=("-restart", str(checkpoint)))
+            assert resumed.returncode == 0, resumed.stderr
+            assert_same_run(reference, read_result(resumed.result))
+    assert killed >= 6, "most kills must land while the run goes on"
+
+
+def refused_restart(tmp_path, checkpoint, case=None):
+    result = tmp_path / "case.h5"
+    before = result.read_bytes() if result.exists() else None
+    run = run_case(case or case_for(), tmp_path, args=("-restart", str(checkpoint)))
+    assert run.returncode == 2, run.stderr
+    assert (result.read_bytes() if result.exists() else None) == before, "a refused restart touches nothing"
+    return run.stderr
+
+
+def test_restart_refuses_damaged_and_foreign_checkpoints(tmp_path):
+    good = run_case(case_for(steps=500, checkpoint_interval=500), tmp_path)
+    assert good.returncode == 0
+    checkpoint = tmp_path / "case.h5.checkpoint.h5"
+    damaged = tmp_path / "damaged.h5"
+    damaged.write_bytes(checkpoint.read_bytes()[:2000])
+    assert "-restart " + str(damaged) + ": not an HDF5 file, or damaged" in refused_restart(tmp_path, damaged)
+    noise = tmp_path / "noise.h5"
+    noise.write_bytes(os.urandom(4096))
+    assert "not an HDF5 file, or damaged" in refused_restart(tmp_path, noise)
+    assert "not an lbdem checkpoint (format lbdem-result/1" in refused_restart(tmp_path, tmp_path / "case.h5")
+    other = case_for()
+    other["lattice"]["tau"] = 0.8
+    assert "belongs to another case" in refused_restart(tmp_path, checkpoint, other)
+    wider = case_for()
+    wider["domain"]["width"] = 20 * 0.4e-6
+    assert "lattice 4 x 16 x 4, this case has 4 x 20 x 4" in refused_restart(tmp_path, checkpoint, wider)
+    assert "cannot be read" in refused_restart(tmp_path, tmp_path / "absent.h5")
