@@ -26,6 +26,7 @@ import redis
 from .schema import JobPublic
 
 JOB_ID = re.compile(r"^[0-9a-f]{32}$")
+JOB_ID_IN_TEXT = re.compile(r"(?<![0-9a-f])[0-9a-f]{32}(?![0-9a-f])")
 RECORD = "job.json"
 CASE = "case.yaml"
 CHECK = "check.json"
@@ -221,6 +222,24 @@ class Coordination:
     def workers(self) -> list[str]:
         """Workers whose heartbeat is current."""
         return sorted(k.decode().split(":", 2)[2] for k in self.redis.scan_iter("lbdem:worker:*"))
+
+    def queued_job_ids(self, queue: str) -> set[str]:
+        """Job ids in the broker's messages: waiting in the queue or delivered, unacknowledged.
+
+        Reads kombu's Redis layout (a list per queue and priority, the ``unacked`` hash).
+        """
+        raw: list[bytes | str] = []
+        for key in self.redis.scan_iter(match=f"{queue}*"):
+            name = key.decode(errors="replace")
+            if name == queue or name.startswith(queue + "\x06\x16"):
+                if self.redis.type(key) == b"list":
+                    raw.extend(self.redis.lrange(key, 0, -1))
+        raw.extend(self.redis.hvals("unacked"))
+        ids = set()
+        for item in raw:
+            text = item.decode(errors="replace") if isinstance(item, bytes) else item
+            ids.update(JOB_ID_IN_TEXT.findall(text))
+        return ids
 
     def mark_requeued(self, job_id: str, attempt: int, ttl: float) -> bool:
         """True for the first of all reapers to requeue this attempt of the job."""

@@ -116,3 +116,36 @@ def test_whole_worker_killed_mid_job(client: Any, restartable: Any, reference: P
         restartable.start()
         job = wait_job(client, job_id, timeout=90)
     check_recovered(job, reference, sampler)
+
+
+def test_queued_job_whose_message_was_lost_still_runs(client: Any, redis_server: Any) -> None:
+    from datetime import UTC, datetime, timedelta
+
+    from lbdem.config import settings
+    from lbdem.jobs import JobRecord, JobStore
+
+    # A record on disk with no message anywhere: what an API crash between writing the
+    # record and queueing it leaves, or a Redis that lost its data.
+    store = JobStore(settings.data_dir)
+    job_id = store.new_id()
+    old = datetime.now(UTC) - timedelta(minutes=5)  # (the store stamps updated_at itself)
+    case = yaml.safe_dump({**tiny_case(steps=100), "run": {"steps": 100, "max_wall_time": 60.0}})
+    store.create(
+        JobRecord(
+            id=job_id,
+            seq=int(redis_server.incr("lbdem:seq")),
+            name="orphan",
+            status="queued",
+            created_at=old,
+            updated_at=old,
+            owner="anonymous",
+        ),
+        {"case.yaml": case.encode()},
+    )
+    job = wait_job(client, job_id, timeout=30)
+    assert job["status"] == "completed" and job["progress"]["step"] == 100
+    assert [a["outcome"] for a in job["attempts"]] == ["completed"]
+    assert (
+        "queued without a message; requeued"
+        in (BASE / "worker2.log").read_text() + (BASE / "worker1.log").read_text()
+    )

@@ -324,9 +324,12 @@ def _log(path: Path, line: str) -> None:
 
 
 def reap(coord: Coordination, store: JobStore) -> list[str]:
-    """Requeue every running job whose worker is gone (no lease, no update for a lease)."""
+    """Requeue the jobs nobody will run otherwise: running ones whose worker is gone (no
+    lease, no update for a lease period), and queued ones whose message is in no queue (lost
+    between the record and the broker, or with Redis's data)."""
     requeued = []
-    for record in store.all():
+    records = store.all()
+    for record in records:
         if record.status != "running" or coord.holder(record.id) is not None:
             continue
         if (now() - record.updated_at).total_seconds() < settings.lease_ttl:
@@ -335,6 +338,20 @@ def reap(coord: Coordination, store: JobStore) -> list[str]:
             run_job.apply_async((record.id,), queue=settings.queue)
             requeued.append(record.id)
             logger.warning("job %s: its worker is gone; requeued", record.id)
+    stale = [
+        r
+        for r in records
+        if r.status == "queued" and (now() - r.updated_at).total_seconds() > 2 * settings.lease_ttl
+    ]
+    if stale:
+        present = coord.queued_job_ids(settings.queue)
+        for record in stale:
+            if record.id in present or coord.holder(record.id) is not None:
+                continue
+            if coord.mark_requeued(record.id, len(record.attempts), settings.lease_ttl * 4):
+                run_job.apply_async((record.id,), queue=settings.queue)
+                requeued.append(record.id)
+                logger.warning("job %s: queued without a message; requeued", record.id)
     return requeued
 
 

@@ -231,7 +231,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     PetscFunctionReturn(0);
   }
   N = c->npositions ? c->npositions : c->psd.N;
-  PetscCall(ResultCreate(comm, c, &result, &created));
+  PetscCall(ResultCreate(comm, c, -1, &result, &created));
   if (!created) {
     if (!rank) fprintf(stderr, "lbdem: error: output.file = %s: cannot be created\n", c->output_file);
     *code = 2;

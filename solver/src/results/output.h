@@ -37,6 +37,7 @@ typedef struct {
   PetscBool   has_series[SERIES_N];
   hid_t       profile_step, profile_velocity;
   hsize_t     rows, profile_rows, bins;
+  PetscInt    series_interval, profile_interval;
 } Result;
 
 typedef struct {
@@ -44,7 +45,7 @@ typedef struct {
   PetscReal dem_force, dem_exchange, packing, particle_steps_per_second; // dry scenes
 } ResultTiming;
 
-PetscErrorCode ResultCreate(MPI_Comm, const Case *, Result *, PetscBool *created);
+PetscErrorCode ResultCreate(MPI_Comm, const Case *, PetscInt restart_step, Result *, PetscBool *created);
 PetscErrorCode ResultAppendSeries(Result *, const SeriesRow *);
 PetscErrorCode ResultAppendProfile(Result *, PetscInt step, const PetscReal velocity[]);
 /* Dry scenes: one row of particle series, written before ResultAppendSeries for the same row
