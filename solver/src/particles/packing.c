@@ -198,8 +198,9 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
     k.nc[e]       = PetscMax(1, (PetscInt)floor(L[e] / (2 * amax + k.skin)));
   }
   PetscCall(PetscMalloc2(3 * n, &v, 3 * n, &F));
-  PetscCall(PetscMalloc5(n + 1, &k.start, 3 * n, &k.x0, k.nc[0] * k.nc[1] * k.nc[2], &k.head, n, &k.next, 1, &k.nbr));
-  k.nbrcap = 1;
+  PetscCall(PetscMalloc4(n + 1, &k.start, 3 * n, &k.x0, k.nc[0] * k.nc[1] * k.nc[2], &k.head, n, &k.next));
+  k.nbr    = NULL; // grown by BuildList
+  k.nbrcap = 0;
   RngSeed(&rng, (uint64_t)seed);
   for (PetscInt i = 0; i < n; i++)
     for (int e = 0; e < 3; e++) {
@@ -256,7 +257,8 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
   info->max_overlap = worst;
   info->converged   = (PetscBool)(worst < tol);
   PetscCall(PetscFree2(v, F));
-  PetscCall(PetscFree5(k.start, k.x0, k.head, k.next, k.nbr));
+  PetscCall(PetscFree4(k.start, k.x0, k.head, k.next));
+  PetscCall(PetscFree(k.nbr));
   PetscFunctionReturn(0);
 }
 
