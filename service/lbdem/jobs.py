@@ -32,7 +32,8 @@ CASE = "case.yaml"
 CHECK = "check.json"
 LOG = "solver.log"
 RESULT = "result.h5"
-CHECKPOINT = "result.checkpoint.h5"
+#: The solver's default checkpoint name for the result file (``<file>.checkpoint.h5``).
+CHECKPOINT = RESULT + ".checkpoint.h5"
 
 
 def now() -> datetime:

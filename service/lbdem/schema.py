@@ -43,10 +43,17 @@ class Lattice(_Strict):
     tau: PositiveFloat | None = None
 
 
+class FluidInitial(_Strict):
+    type: Literal["rest", "shear_wave"] | None = None
+    amplitude: float | None = None
+    wavenumber: PositiveInt | None = None
+
+
 class Fluid(_Strict):
     density: PositiveFloat
     viscosity: PositiveFloat
     pressure_gradient: float | None = None
+    initial: FluidInitial | None = None
 
 
 class Walls(_Strict):
@@ -116,9 +123,11 @@ class Contact(_Strict):
 
 
 class Particles(_Strict):
-    volume_fraction: Annotated[float, Field(gt=0, lt=1)]
+    """A size distribution and a volume fraction, or explicit ``positions``."""
+
+    volume_fraction: Annotated[float, Field(gt=0, lt=1)] | None = None
     density: PositiveFloat | None = None
-    psd: Psd
+    psd: Psd | None = None
     contact: Contact | None = None
     hydrodynamic_torque: bool | None = None
     seed: NonNegativeInt | None = None
@@ -159,6 +168,7 @@ class Output(_Strict):
 class Stability(_Strict):
     max_mach: PositiveFloat | None = None
     max_dem_dt_ratio: PositiveFloat | None = None
+    max_overlap: PositiveFloat | None = None
 
 
 class Case(_Strict):

@@ -219,3 +219,17 @@ def test_a_job_that_keeps_losing_its_worker_fails_with_the_reason(tmp_path: Path
     assert job is not None and job.status == "failed"
     assert job.message == f"gave up: the job lost its worker {settings.max_attempts} times"
     assert [a.outcome for a in job.attempts] == ["worker lost"] * settings.max_attempts
+
+
+def test_schema_takes_every_section_the_solver_reads() -> None:
+    wave = tiny_case(walls={"type": "none"})
+    wave["fluid"]["initial"] = {"type": "shear_wave", "amplitude": 1e-3, "wavenumber": 2}
+    assert validate_case(wave).fluid is not None
+    dry = tiny_case()
+    del dry["fluid"]
+    dry["particles"] = {"density": 2500.0, "positions": [1e-6, 2e-6, 0.8e-6, 0.5e-6]}
+    dry["dem"] = {"dt": 1e-9, "substeps": "auto"}
+    dry["stability"] = {"max_overlap": 0.05, "max_dem_dt_ratio": 0.2}
+    assert validate_case(dry).particles is not None
+    with pytest.raises(CaseError, match="Input should be 'rest' or 'shear_wave'"):
+        validate_case(tiny_case(fluid={"initial": {"type": "vortex"}}))

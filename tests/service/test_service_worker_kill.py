@@ -3,6 +3,7 @@ twice at once."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
@@ -24,6 +25,7 @@ from service_helpers import (
     tiny_case,
     wait_job,
     wait_running,
+    wait_until,
 )
 
 pytestmark = needs_solver
@@ -97,6 +99,30 @@ def test_pool_process_killed_mid_job(client: Any, reference: Path) -> None:
         os.kill(job["attempts"][0]["pid"], signal.SIGKILL)
         job = wait_job(client, job_id, timeout=90)
     check_recovered(job, reference, sampler)
+
+
+def test_killed_mid_job_resumes_from_its_checkpoint(client: Any, reference: Path) -> None:
+    case = {**CASE, "output": {**CASE["output"], "checkpoint_interval": 10_000}}
+    job_id = client.post("/jobs", json={"case": case}).json()["id"]
+    folder = job_folder(job_id)
+    with SessionSampler(folder) as sampler:
+        job = wait_until(
+            lambda: (j := client.get(f"/jobs/{job_id}").json())["progress"]["step"] > 25_000 and j,
+            60,
+            what="two checkpoints written",
+        )
+        os.kill(job["attempts"][0]["pid"], signal.SIGKILL)
+        job = wait_job(client, job_id, timeout=90)
+    check_recovered(job, reference, sampler)
+    log = (folder / "solver.log").read_text()
+    assert "attempt 2: resuming from result.h5.checkpoint.h5" in log
+    assert log.splitlines()[-1] == "# exit 0"
+    second = log[log.index("resuming from") :]
+    assert "-restart result.h5.checkpoint.h5" in second
+    first_step = next(
+        json.loads(line)["step"] for line in second.splitlines() if '"progress"' in line
+    )
+    assert first_step > 20_000  # it went on from a checkpoint, not from step 0
 
 
 @pytest.fixture

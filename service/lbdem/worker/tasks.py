@@ -163,7 +163,7 @@ def _execute(store: JobStore, coord: Coordination, job_id: str, token: str, work
     attempt = len(record.attempts)
     restart = _restart_file(folder) if attempt > 1 else None
     if restart is None:
-        for name in (RESULT, CHECKPOINT):
+        for name in (RESULT, CHECKPOINT, CHECKPOINT + ".tmp"):
             (folder / name).unlink(missing_ok=True)
     else:
         _log(log_path, f"attempt {attempt}: resuming from {restart.name}")
@@ -307,12 +307,11 @@ def _finish(store: JobStore, job_id: str, status: str, message: str, code: int |
 
 
 def _restart_file(folder: Path) -> Path | None:
-    """The checkpoint of a lost attempt, if the solver wrote one."""
-    for name in (CHECKPOINT, RESULT + ".checkpoint.h5"):
-        path = folder / name
-        if path.is_file() and path.stat().st_size > 0:
-            return path
-    return None
+    """The checkpoint of a lost attempt, if the solver wrote one (it writes them atomically)."""
+    path = folder / CHECKPOINT
+    return (
+        path if path.is_file() and path.stat().st_size > 0 and (folder / RESULT).is_file() else None
+    )
 
 
 def _log(path: Path, line: str) -> None:
