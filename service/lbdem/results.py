@@ -1,8 +1,9 @@
 """Reading result files (DESIGN.md 4b): NumPy arrays and plain objects, never h5py handles.
 
-Files still being written can be read: HDF5 file locking is off for reading, a read that
-catches the writer mid-flush is retried, and series of unequal length (a row being appended)
-are cut to the rows every series has.
+Files still being written can be read: the solver writes in HDF5's single-writer /
+multiple-reader mode, so files are opened as SWMR readers (plain read-only for files written
+otherwise), without file locking; a read that catches the writer mid-flush is retried, and
+series of unequal length (a row being appended) are cut to the rows every series has.
 """
 
 from __future__ import annotations
@@ -33,11 +34,21 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _open(path: str | Path) -> h5py.File:
+    """Open as an SWMR reader, or plainly where the file was not written for SWMR."""
+    try:
+        return h5py.File(path, "r", swmr=True, locking=False)
+    except FileNotFoundError:
+        raise
+    except OSError:
+        return h5py.File(path, "r", locking=False)
+
+
 def _read(path: str | Path, reader: Callable[[h5py.File], T], attempts: int = 5) -> T:
-    """Open read-only, without file locking, retrying a read that meets a writer mid-flush."""
+    """Read a file, retrying a read that meets the writer mid-flush."""
     for attempt in range(attempts):
         try:
-            with h5py.File(path, "r", locking=False) as f:
+            with _open(path) as f:
                 return reader(f)
         except FileNotFoundError:
             raise

@@ -34,6 +34,12 @@ def cancel_running(client: Any, job_id: str) -> None:
     folder = job_folder(job_id)
     # mpirun plus two ranks run in the job's folder.
     wait_until(lambda: len(processes_in(folder)) >= 3, 10, what="mpirun and 2 ranks")
+    # The result can be read while the solver writes it (SWMR), but not downloaded yet.
+    growing = client.get(f"/jobs/{job_id}/series", params={"names": "step,L_over_W"})
+    assert growing.status_code == 200 and growing.json()["rows"] > 0
+    assert client.get(f"/jobs/{job_id}/plots/L_over_W.png").status_code == 200
+    r = client.get(f"/jobs/{job_id}/result")
+    assert r.status_code == 409 and "running" in r.json()["detail"]
     r = client.delete(f"/jobs/{job_id}")
     assert r.status_code == 202 and r.json()["cancel_requested"] is True
     t0 = time.monotonic()

@@ -121,7 +121,8 @@ def test_store_refuses_path_like_ids_and_orders_by_seq(tmp_path: Path) -> None:
 WRITER = """
 import sys, time, h5py, numpy as np
 path, rows = sys.argv[1], int(sys.argv[2])
-with h5py.File(path, "w", locking=False) as f:
+swmr = sys.argv[3] == "swmr"
+with h5py.File(path, "w", libver="latest" if swmr else "earliest", locking=False) as f:
     f.attrs["status"] = "running"
     s = f.create_group("series")
     p = f.create_group("profiles")
@@ -132,6 +133,8 @@ with h5py.File(path, "w", locking=False) as f:
         s[n].attrs["unit"] = "1"
     p.create_dataset("step", shape=(0,), maxshape=(None,), dtype="f8", chunks=(8,))
     p.create_dataset("velocity", shape=(0, 4), maxshape=(None, 4), dtype="f8", chunks=(8, 4))
+    if swmr:  # as the solver writes: single writer, multiple readers
+        f.swmr_mode = True
     for i in range(rows):
         for n in names:       # one series after the other: a reader may see them unequal
             s[n].resize((i + 1,))
@@ -145,10 +148,11 @@ with h5py.File(path, "w", locking=False) as f:
 """
 
 
-def test_reader_follows_a_file_being_written(tmp_path: Path) -> None:
+@pytest.mark.parametrize("mode", ["swmr", "plain"])
+def test_reader_follows_a_file_being_written(tmp_path: Path, mode: str) -> None:
     path = tmp_path / "growing.h5"
     rows = 600
-    writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(rows)])
+    writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(rows), mode])
     try:
         deadline = time.monotonic() + 30
         while not path.exists() and time.monotonic() < deadline:
@@ -159,7 +163,9 @@ def test_reader_follows_a_file_being_written(tmp_path: Path) -> None:
                 series, units = read_series(path)
                 profiles = read_profiles(path)
             except OSError:
-                continue  # the file's very first bytes may not be there yet
+                if not counts:
+                    continue  # the file's very first bytes may not be there yet
+                raise
             if series:
                 n = len(series["step"])
                 assert len(series["mean_velocity"]) == n  # cut to the rows every series has
