@@ -117,12 +117,15 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
       size_t   k = 0;
       PetscInt m;
       for (PetscInt i = 0; i < p->nlocal;) {
-        const PetscInt to = DEMDomainOwnerIndex(dom, d, p->x[3 * i + d]), hop = (to - dom->coord[d] + dom->P[d]) % dom->P[d];
-        if (to == dom->coord[d] || (side == 1) != (hop == 1)) {
+        const PetscInt to = DEMDomainOwnerIndex(dom, d, p->x[3 * i + d]);
+        PetscInt       hop = to - dom->coord[d]; // subdomains to go, the short way round when periodic
+        if (dom->periodic[d] && 2 * hop > dom->P[d]) hop -= dom->P[d];
+        if (dom->periodic[d] && 2 * hop < -dom->P[d]) hop += dom->P[d];
+        if (!hop || (side == 1) != (hop > 0)) {
           i++;
           continue;
         }
-        PetscCheck(hop == 1 || hop == dom->P[d] - 1, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " moved more than one subdomain in one step", p->id[i]);
+        PetscCheck(hop == 1 || hop == -1, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " moved more than one subdomain in one step", p->id[i]);
         PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, k + MIGRATE_FIXED + 4 * (size_t)p->nhist[i]));
         {
           PetscReal *b = dom->sendbuf + k;
