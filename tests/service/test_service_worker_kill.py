@@ -175,3 +175,33 @@ def test_queued_job_whose_message_was_lost_still_runs(client: Any, redis_server:
         "queued without a message; requeued"
         in (BASE / "worker2.log").read_text() + (BASE / "worker1.log").read_text()
     )
+
+
+def test_broken_job_folder_fails_with_the_reason(client: Any, redis_server: Any) -> None:
+    from datetime import UTC, datetime
+
+    from lbdem.config import settings
+    from lbdem.jobs import JobRecord, JobStore
+    from lbdem.worker.tasks import run_job
+
+    store = JobStore(settings.data_dir)
+    job_id = store.new_id()
+    t = datetime.now(UTC)
+    store.create(
+        JobRecord(
+            id=job_id,
+            seq=int(redis_server.incr("lbdem:seq")),
+            name="broken",
+            status="queued",
+            created_at=t,
+            updated_at=t,
+            owner="anonymous",
+        ),
+        {"case.yaml": b"name: broken\nnot: a case\n"},
+    )
+    run_job.apply_async((job_id,), queue=settings.queue)
+    job = wait_job(client, job_id, timeout=30)
+    assert job["status"] == "failed"
+    assert job["message"].startswith("worker error: CaseError(")
+    assert "domain" in job["message"] and "not" in job["message"]
+    assert [a["outcome"] for a in job["attempts"]] == ["failed"]

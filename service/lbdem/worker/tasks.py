@@ -100,6 +100,9 @@ def run_job(self: Any, job_id: str) -> str:
         return _execute(store, coord, job_id, token, self.request.hostname or "worker")
     except _Skip as skip:
         return str(skip)
+    except Exception as exc:  # a bug or a broken job folder: end the job with the reason
+        logger.exception("job %s: worker error", job_id)
+        return _finish(store, job_id, "failed", f"worker error: {exc!r}", None)
     finally:
         coord.release(job_id, token)
 
