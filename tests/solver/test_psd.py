@@ -59,7 +59,7 @@ def test_weibull_discretisation_counts_and_moments(tmp_path):
     assert n == report["particle_count"]
     for j in range(k):
         assert sp["radius"][j] == pytest.approx(amin + j * step, rel=1e-12)
-        assert abs(counts[j] - want[j] * n) <= 1.0 + 1e-9 * n or j == 0  # rounding; species 0 absorbs the volume
+        assert abs(counts[j] - want[j] * n) <= 1.5  # rounding, with the volume error carried down the species
     vol = [4 / 3 * math.pi * a**3 for a in sp["radius"]]
     built = sum(c * v for c, v in zip(counts, vol, strict=True))
     assert abs(built - phi * size**3) <= 0.5 * vol[0] * (1 + 1e-9)  # the target, to half a smallest particle

@@ -28,32 +28,15 @@ static PetscReal Volume(PetscReal a) { return 4.0 / 3.0 * PETSC_PI * a * a * a; 
 
 void PsdCounts(Psd *p, PetscReal phi, PetscReal V)
 {
-  PetscReal mean = 0, built = 0, rem[PSD_MAX_SPECIES];
-  PetscInt  N, sum = 0;
+  PetscReal mean = 0, carry = 0;
 
+  /* Error diffusion from the largest species down: each rounds its share of the volume plus what
+     the larger ones left over, so the smallest species ends within half of its own volume. */
   for (PetscInt j = 0; j < p->K; j++) mean += p->fraction[j] * Volume(p->radius[j]);
-  N = (PetscInt)llround(phi * V / mean);
-  for (PetscInt j = 0; j < p->K; j++) {
-    const PetscReal want = p->fraction[j] * N;
-    p->count[j]          = (PetscInt)floor(want);
-    rem[j]               = want - p->count[j];
-    sum += p->count[j];
-  }
-  /* Largest remainders first; ties go to the smaller species. */
-  while (sum < N) {
-    PetscInt best = 0;
-    for (PetscInt j = 1; j < p->K; j++)
-      if (rem[j] > rem[best]) best = j;
-    p->count[best]++;
-    rem[best] = -1;
-    sum++;
-  }
-  for (PetscInt j = 0; j < p->K; j++) built += p->count[j] * Volume(p->radius[j]);
-  {
-    PetscInt s = 0; // smallest species present
-    while (s < p->K - 1 && p->fraction[s] == 0) s++;
-    const PetscInt fix = (PetscInt)llround((phi * V - built) / Volume(p->radius[s]));
-    p->count[s] = PetscMax(0, p->count[s] + fix);
+  for (PetscInt j = p->K - 1; j >= 0; j--) {
+    const PetscReal want = phi * V * p->fraction[j] * Volume(p->radius[j]) / mean + carry, v = Volume(p->radius[j]);
+    p->count[j]          = p->fraction[j] > 0 || want > 0.5 * v ? (PetscInt)PetscMax(0, llround(want / v)) : 0;
+    carry                = want - p->count[j] * v;
   }
   p->N   = 0;
   p->phi = 0;

@@ -42,9 +42,10 @@ PetscBool PsdSolveMoments(PetscReal M1, PetscReal M2, PetscReal M3, PetscReal *a
    discretised in K bins of width step centred on a_min + j step, truncated at the last bin. */
 void PsdWeibullFractions(PetscReal l1, PetscReal l2, PetscReal step, PetscInt K, PetscReal fraction[]);
 
-/* Counts for a bulk volume fraction phi over the volume V (m^3): the largest-remainder rounding of
-   the number fractions, then the smallest species corrected so that the volume built is within half
-   a smallest particle of phi V. Fills count, number_fraction, bulk_volume_fraction, phi. */
+/* Counts for a bulk volume fraction phi over the volume V (m^3): each species' share of the volume,
+   rounded from the largest species down with the rounding error carried to the next, so that the
+   volume built is within half a smallest particle of phi V and each count within about one particle
+   of its number fraction. Fills count, number_fraction, bulk_volume_fraction, phi. */
 void PsdCounts(Psd *, PetscReal phi, PetscReal V);
 
 /* Moments M1, M2, M3 and phi_rcp (2.13) of the counts. */

@@ -213,7 +213,8 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
   dtmax = 0.25;
   PetscCall(BuildList(&k, x));
   Forces(&k, x, F, &U, &worst);
-  for (it = 0; it < PACKING_MAX_ITERATIONS && worst >= tol; it++) {
+  /* to a quarter of the bound: the final clamp into the channel may add up to the wall overlap */
+  for (it = 0; it < PACKING_MAX_ITERATIONS && worst >= 0.25 * tol; it++) {
     PetscReal P = 0, vv = 0, ff = 0, moved = 0;
     for (PetscInt q = 0; q < 3 * n; q++) {
       v[q] += dt * F[q];

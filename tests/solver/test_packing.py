@@ -1,0 +1,65 @@
+"""The random initial packing (DESIGN.md 4): the paper's Weibull P2 (a_max/a_min = 3.9) and its
+bidisperse equivalent B2 at phi = 0.3 to 0.55 between rough walls: the bulk fraction built, the
+largest overlap checked independently (every pair, minimum image) against 1% of the smaller
+radius, every sphere inside the channel, and the same configuration on 1 and 2 ranks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import run_case
+from dem_cases import dry_case, snapshots
+
+X, W, Z = 24e-6, 40e-6, 20e-6  # a smaller box than the paper's (64, 100, 38 um); bench/dem.py packs that one
+PSDS = {
+    "weibull": {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6},
+    "bidisperse": {"type": "bidisperse", "small_radius": 1.47e-6, "large_radius": 2.88e-6, "small_number_fraction": 0.71},
+}
+
+
+def packing_case(psd, phi, seed=1):
+    case = dry_case(X, W, Z, walls="rough", volume_fraction=phi, seed=seed, psd=psd)
+    case["dem"]["dt"] = 1e-9
+    case["run"]["steps"] = 1
+    case["output"] = {"series_interval": 1, "snapshot_interval": 1}
+    return case
+
+
+def largest_overlap(x, a):
+    """max over pairs of (a_i + a_j - r_ij) / min(a_i, a_j), periodic in x and z."""
+    worst = 0.0
+    for i in range(len(a) - 1):
+        d = x[i + 1 :] - x[i]
+        d[:, 0] -= X * np.round(d[:, 0] / X)
+        d[:, 2] -= Z * np.round(d[:, 2] / Z)
+        r = np.sqrt((d * d).sum(axis=1))
+        worst = max(worst, float(np.max((a[i] + a[i + 1 :] - r) / np.minimum(a[i], a[i + 1 :]))))
+    return worst
+
+
+@pytest.mark.parametrize("phi", [0.3, 0.4, 0.5, 0.55])
+@pytest.mark.parametrize("kind", list(PSDS))
+def test_packing(tmp_path, kind, phi):
+    run = run_case(packing_case(PSDS[kind], phi), tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr
+    start = run.events()[0]
+    snap = snapshots(run.result)
+    x, a = snap["position"][0], snap["radius"]
+    assert len(a) == start["particles"]
+    v = 4 / 3 * np.pi * a**3
+    assert abs(v.sum() - phi * X * W * Z) <= 0.5 * v.min() * (1 + 1e-9)  # the target, to half a smallest particle
+    assert largest_overlap(x, a) < 0.01
+    assert np.all(x[:, 1] - a >= -1e-12 * W) and np.all(x[:, 1] + a <= W * (1 + 1e-12))  # inside the channel
+    assert np.all((x[:, 0] >= 0) & (x[:, 0] < X) & (x[:, 2] >= 0) & (x[:, 2] < Z))
+    assert start["packing_seconds"] < 60
+
+
+def test_packing_rank_independent_and_seeded(tmp_path):
+    runs = {}
+    for ranks, seed in ((1, 1), (2, 1), (1, 2)):
+        run = run_case(packing_case(PSDS["weibull"], 0.5, seed), tmp_path / f"r{ranks}s{seed}", ranks=ranks)
+        assert run.returncode == 0, run.stderr
+        runs[ranks, seed] = snapshots(run.result)["position"][0]
+    assert np.array_equal(runs[1, 1], runs[2, 1])
+    assert not np.array_equal(runs[1, 1], runs[1, 2])
