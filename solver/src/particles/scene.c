@@ -4,6 +4,7 @@
 #include "dem.h"
 #include "packing.h"
 #include "../results/output.h"
+#include "../results/dispersion.h"
 #include "../log.h"
 
 #define PACKING_TOLERANCE 0.002 // largest overlap left by the packing, of the smaller radius
@@ -160,8 +161,50 @@ static PetscErrorCode Snapshot(DEM *dem, const Units *u, Result *r, PetscInt ste
   PetscFunctionReturn(0);
 }
 
-static PetscErrorCode SeriesRowDEM(DEM *dem, const Units *u, Result *r, PetscInt step, PetscReal time, PetscReal wall, DEMTotals *t)
+/* Owned particles in SI across the channel: centre y, radius, species. */
+static PetscErrorCode ParticlesAcross(const DEM *dem, const Units *u, PetscReal **y, PetscReal **a)
 {
+  const Particles *p = &dem->p;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscMalloc2(p->nlocal + 1, y, p->nlocal + 1, a));
+  for (PetscInt i = 0; i < p->nlocal; i++) {
+    (*y)[i] = p->x[3 * i + 1] * u->L;
+    (*a)[i] = p->radius[i] * u->L;
+  }
+  PetscFunctionReturn(0);
+}
+
+static void DispersionSetup(const Case *c, DispersionParams *d)
+{
+  d->species   = c->psd.K;
+  d->phi_bulk  = c->psd.bulk_volume_fraction;
+  d->width     = c->width;
+  d->slab_area = c->length * c->depth;
+  d->bins      = c->profile_bins;
+}
+
+/* A row of phi and phi_j across y (exact sphere-slab volumes). */
+static PetscErrorCode ProfileRowDEM(DEM *dem, const Case *c, const Units *u, Result *r, PetscInt step)
+{
+  DispersionParams d;
+  PetscReal       *y, *a, *phi, *phi_j;
+
+  PetscFunctionBeginUser;
+  DispersionSetup(c, &d);
+  PetscCall(ParticlesAcross(dem, u, &y, &a));
+  PetscCall(PetscMalloc2(d.bins, &phi, d.bins * d.species, &phi_j));
+  PetscCall(DispersionProfiles(dem->comm, &d, dem->p.nlocal, y, a, dem->p.species, phi, phi_j));
+  PetscCall(ResultAppendParticleProfile(r, step, phi, phi_j));
+  PetscCall(PetscFree2(phi, phi_j));
+  PetscCall(PetscFree2(y, a));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode SeriesRowDEM(DEM *dem, const Case *c, const Units *u, Result *r, PetscInt step, PetscReal time, PetscReal wall, DEMTotals *t)
+{
+  DispersionParams d;
+  PetscReal       *y, *a, *Cj, C, Csigma;
   const PetscReal E = u->M * u->L * u->L / (u->T * u->T), P = u->M * u->L / u->T;
   PetscReal       v[PSERIES_N];
   SeriesRow       row;
@@ -180,6 +223,13 @@ static PetscErrorCode SeriesRowDEM(DEM *dem, const Units *u, Result *r, PetscInt
   row.step                    = step;
   row.value[SERIES_TIME]      = time;
   row.value[SERIES_WALL_TIME] = wall;
+  DispersionSetup(c, &d);
+  PetscCall(ParticlesAcross(dem, u, &y, &a));
+  PetscCall(PetscMalloc1(d.species, &Cj));
+  PetscCall(DispersionSeries(dem->comm, &d, dem->p.nlocal, y, dem->p.species, Cj, &C, &Csigma));
+  PetscCall(ResultAppendDispersion(r, Cj, C, Csigma));
+  PetscCall(PetscFree(Cj));
+  PetscCall(PetscFree2(y, a));
   PetscCall(ResultAppendParticleSeries(r, v));
   PetscCall(ResultAppendSeries(r, &row));
   PetscFunctionReturn(0);
@@ -197,7 +247,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   PackingInfo     info;
   DEMTotals       t;
   PetscBool       created;
-  PetscInt        step = 0, last_series = -1, last_snapshot = -1, N;
+  PetscInt        step = 0, last_series = -1, last_snapshot = -1, last_profile = -1, N;
   double          start, last_progress;
   const char     *modules[8], *const status_name[3] = {"completed", "unstable", "stopped"};
   int             status = 0;
@@ -248,7 +298,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
   }
   PrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, size, list, c->nx, c->ny, c->nz, N, dem.substeps, (double)info.seconds, info.iterations, (double)info.max_overlap);
-  PetscCall(SeriesRowDEM(&dem, &u, &result, 0, 0, 0, &t));
+  PetscCall(SeriesRowDEM(&dem, c, &u, &result, 0, 0, 0, &t));
   last_series = 0;
   if (c->snapshot_interval > 0) {
     PetscCall(Snapshot(&dem, &u, &result, 0, N));
@@ -265,7 +315,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     step++;
     PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &stop, 1, MPIU_INT, MPI_MAX, comm));
     if (step % c->series_interval == 0 || stop) {
-      PetscCall(SeriesRowDEM(&dem, &u, &result, step, step * c->dt, MPI_Wtime() - start, &t));
+      PetscCall(SeriesRowDEM(&dem, c, &u, &result, step, step * c->dt, MPI_Wtime() - start, &t));
       last_series = step;
       /* guards (DESIGN.md 5): non-finite state, overlaps above the bound, particles outside */
       if (!isfinite(t.kinetic) || !isfinite(t.max_overlap)) {
@@ -279,6 +329,10 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
         PetscCall(PetscSNPrintf(message, sizeof(message), "%" PetscInt_FMT " particles outside the walls at step %" PetscInt_FMT " (t = %g s)", t.outside, step, step * (double)c->dt));
       }
       if (status) break;
+    }
+    if (step % c->profile_interval == 0) {
+      PetscCall(ProfileRowDEM(&dem, c, &u, &result, step));
+      last_profile = step;
     }
     if (c->snapshot_interval > 0 && step % c->snapshot_interval == 0) {
       PetscCall(Snapshot(&dem, &u, &result, step, N));
@@ -294,7 +348,8 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
       break;
     }
   }
-  if (!status && last_series != step) PetscCall(SeriesRowDEM(&dem, &u, &result, step, step * c->dt, MPI_Wtime() - start, &t));
+  if (!status && last_series != step) PetscCall(SeriesRowDEM(&dem, c, &u, &result, step, step * c->dt, MPI_Wtime() - start, &t));
+  if (!status && last_profile != step) PetscCall(ProfileRowDEM(&dem, c, &u, &result, step));
   if (!status && c->snapshot_interval > 0 && last_snapshot != step) PetscCall(Snapshot(&dem, &u, &result, step, N));
   timing.total = MPI_Wtime() - start;
   PetscCall(PetscLogStagePop());

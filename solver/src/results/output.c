@@ -95,6 +95,97 @@ static PetscErrorCode WriteArray(hid_t group, const char *name, hsize_t n, const
 static const char *const PSERIES_NAME[PSERIES_N] = {"max_overlap", "contacts", "kinetic_energy", "rotational_energy", "elastic_energy", "total_energy", "momentum_x", "momentum_y", "momentum_z", "particles_outside"};
 static const char *const PSERIES_UNIT[PSERIES_N] = {"1", "1", "J", "J", "J", "J", "kg m/s", "kg m/s", "kg m/s", "1"};
 
+/* A growing dataset of rows x dims[0] x ... (rank - 1 fixed dimensions), chunked by row. */
+static PetscErrorCode CreateGrowingN(hid_t group, const char *name, int rank, const hsize_t dims[], const char *unit, hid_t *dset)
+{
+  hsize_t d[4] = {0}, maxd[4] = {H5S_UNLIMITED}, chunk[4] = {16};
+  hid_t   space, plist;
+
+  PetscFunctionBeginUser;
+  for (int k = 1; k < rank; k++) d[k] = maxd[k] = chunk[k] = dims[k - 1];
+  HCALL(space = H5Screate_simple(rank, d, maxd));
+  HCALL(plist = H5Pcreate(H5P_DATASET_CREATE));
+  HCALL(H5Pset_chunk(plist, rank, chunk));
+  HCALL(*dset = H5Dcreate2(group, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, plist, H5P_DEFAULT));
+  PetscCall(WriteStringAttribute(*dset, "unit", unit));
+  HCALL(H5Pclose(plist));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode AppendRowN(hid_t dset, hsize_t row, const double *values)
+{
+  hsize_t dims[4], start[4] = {row}, count[4] = {1};
+  hid_t   filespace, memspace;
+  int     rank;
+
+  PetscFunctionBeginUser;
+  HCALL(filespace = H5Dget_space(dset));
+  HCALL(rank = H5Sget_simple_extent_dims(filespace, dims, NULL));
+  HCALL(H5Sclose(filespace));
+  for (int k = 1; k < rank; k++) count[k] = dims[k];
+  dims[0] = row + 1;
+  HCALL(H5Dset_extent(dset, dims));
+  HCALL(filespace = H5Dget_space(dset));
+  HCALL(H5Sselect_hyperslab(filespace, H5S_SELECT_SET, start, NULL, count, NULL));
+  HCALL(memspace = H5Screate_simple(rank, count, NULL));
+  HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, memspace, filespace, H5P_DEFAULT, values));
+  HCALL(H5Sclose(memspace));
+  HCALL(H5Sclose(filespace));
+  HCALL(H5Dflush(dset));
+  PetscFunctionReturn(0);
+}
+
+/* The particle datasets of /series and /profiles: dispersion, segregation, solid fraction. */
+static PetscErrorCode CreateDispersion(Result *r, const Case *c, hid_t series)
+{
+  const hsize_t K = (hsize_t)c->psd.K, one[1] = {K}, two[2] = {K, (hsize_t)c->profile_bins}, bins[1] = {(hsize_t)c->profile_bins};
+  hid_t         profiles;
+  PetscReal    *y;
+
+  PetscFunctionBeginUser;
+  r->species = K;
+  r->bins    = (hsize_t)c->profile_bins;
+  PetscCall(CreateGrowingN(series, "C_j", 2, one, "1", &r->cj));
+  PetscCall(CreateGrowingN(series, "C", 1, NULL, "1", &r->c));
+  if (K >= 2) PetscCall(CreateGrowingN(series, "C_sigma", 1, NULL, "1", &r->csigma)); // (3.3) needs two species
+  HCALL(profiles = H5Gcreate2(r->file, "profiles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  PetscCall(PetscMalloc1(c->profile_bins, &y));
+  for (PetscInt b = 0; b < c->profile_bins; b++) y[b] = (b + 0.5) * c->width / c->profile_bins;
+  PetscCall(WriteArray(profiles, "y", r->bins, y, "m"));
+  PetscCall(PetscFree(y));
+  PetscCall(CreateGrowing(profiles, "step", H5T_NATIVE_LLONG, 0, "1", &r->profile_step));
+  PetscCall(CreateGrowingN(profiles, "phi", 2, bins, "1", &r->phi));
+  PetscCall(CreateGrowingN(profiles, "phi_j", 3, two, "1", &r->phi_j));
+  HCALL(H5Gclose(profiles));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultAppendDispersion(Result *r, const PetscReal Cj[], PetscReal C, PetscReal Csigma)
+{
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(AppendRowN(r->cj, r->rows, Cj));
+  PetscCall(AppendRowN(r->c, r->rows, &C));
+  if (r->species >= 2) PetscCall(AppendRowN(r->csigma, r->rows, &Csigma));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultAppendParticleProfile(Result *r, PetscInt step, const PetscReal phi[], const PetscReal phi_j[])
+{
+  const long long s = step;
+
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCall(AppendRowN(r->phi, r->profile_rows, phi));
+  PetscCall(AppendRowN(r->phi_j, r->profile_rows, phi_j));
+  PetscCall(AppendRow(r->profile_step, H5T_NATIVE_LLONG, r->profile_rows, 0, &s)); // step last: the row is whole
+  r->profile_rows++;
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
 /* A growing S x N x 3 dataset. */
 static PetscErrorCode CreateGrowing3(hid_t group, const char *name, hsize_t n, const char *unit, hid_t *dset)
 {
@@ -195,8 +286,10 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   for (int k = 0; k < SERIES_N; k++) {
     if (r->has_series[k]) PetscCall(CreateGrowing(series, SERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, SERIES_UNIT[k], &r->series[k]));
   }
-  if (r->dry)
+  if (r->dry) {
     for (int k = 0; k < PSERIES_N; k++) PetscCall(CreateGrowing(series, PSERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, PSERIES_UNIT[k], &r->pseries[k]));
+    PetscCall(CreateDispersion(r, c, series));
+  }
   HCALL(H5Gclose(series));
   if (r->dry) {
     PetscCall(WriteSpecies(r, c));
@@ -224,7 +317,7 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
       HCALL(H5Gclose(pg));
       HCALL(H5Gclose(g));
     }
-    PetscFunctionReturn(0); // no fluid profiles
+    PetscFunctionReturn(0); // no fluid velocity profile
   }
 
   HCALL(profiles = H5Gcreate2(r->file, "profiles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
@@ -478,6 +571,12 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   HCALL(H5Dclose(r->step));
   if (r->dry) {
     for (int k = 0; k < PSERIES_N; k++) HCALL(H5Dclose(r->pseries[k]));
+    HCALL(H5Dclose(r->cj));
+    HCALL(H5Dclose(r->c));
+    if (r->species >= 2) HCALL(H5Dclose(r->csigma));
+    HCALL(H5Dclose(r->profile_step));
+    HCALL(H5Dclose(r->phi));
+    HCALL(H5Dclose(r->phi_j));
     if (r->snap_rows) {
       HCALL(H5Dclose(r->snap_step));
       HCALL(H5Dclose(r->snap_x));

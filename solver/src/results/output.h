@@ -38,6 +38,10 @@ typedef struct {
   hid_t       profile_step, profile_velocity;
   hsize_t     rows, profile_rows, bins;
   PetscInt    series_interval, profile_interval;
+  /* particle scenes: dispersion and segregation (3.1)-(3.3), solid fraction profiles */
+  hsize_t     species;
+  hid_t       cj, c, csigma; // csigma only with two species or more
+  hid_t       phi, phi_j;
 } Result;
 
 typedef struct {
@@ -51,6 +55,10 @@ PetscErrorCode ResultAppendProfile(Result *, PetscInt step, const PetscReal velo
 /* Dry scenes: one row of particle series, written before ResultAppendSeries for the same row
    (the step is written last, so a row counts once it is whole). */
 PetscErrorCode ResultAppendParticleSeries(Result *, const PetscReal values[PSERIES_N]);
+/* Particle scenes: C_j (K), C and C_Sigma of the row (before ResultAppendSeries), and a profile
+   row of phi (bins) and phi_j (K x bins) at a step. */
+PetscErrorCode ResultAppendDispersion(Result *, const PetscReal Cj[], PetscReal C, PetscReal Csigma);
+PetscErrorCode ResultAppendParticleProfile(Result *, PetscInt step, const PetscReal phi[], const PetscReal phi_j[]);
 /* A particle snapshot (rank 0 gives all n particles ordered by id; the id, radius and species
    datasets are written with the first one). */
 PetscErrorCode ResultAppendSnapshot(Result *, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
