@@ -63,3 +63,13 @@ def test_packing_rank_independent_and_seeded(tmp_path):
         runs[ranks, seed] = snapshots(run.result)["position"][0]
     assert np.array_equal(runs[1, 1], runs[2, 1])
     assert not np.array_equal(runs[1, 1], runs[1, 2])
+
+
+def test_packing_that_cannot_converge_is_refused(tmp_path):
+    case = packing_case(PSDS["bidisperse"], 0.5)
+    case["particles"]["packing_iterations"] = 5
+    run = run_case(case, tmp_path)
+    assert run.returncode == 2
+    assert not run.result.exists()
+    assert "particles.volume_fraction = 0.5: the random packing did not converge" in run.stderr
+    assert "after 5 iterations" in run.stderr and "above the 0.002 it must reach" in run.stderr

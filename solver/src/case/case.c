@@ -382,6 +382,7 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
   PetscCall(GetString("particles.hydrodynamic_torque", s, sizeof(s), &set));
   if (set) CaseError(c, "particles.hydrodynamic_torque = %s: a dry scene has no fluid, so no hydrodynamic torque", s);
   PetscCall(GetInt(c, "particles.seed", 1, &c->seed, NULL));
+  PetscCall(GetInt(c, "particles.packing_iterations", 400000, &c->packing_iterations, NULL));
   PetscCall(GetBool(c, "particles.fixed", PETSC_FALSE, &c->fixed));
   PetscCall(GetRealList(c, "particles.gravity", &n, &list, &set));
   if (set && n != 3) CaseError(c, "particles.gravity: %" PetscInt_FMT " values; give [gx, gy, gz] (m/s^2)", n);
@@ -413,6 +414,7 @@ static void ValidateParticles(Case *c)
   RequirePositive(c, "dem.dt", c->dem_dt);
   if (!c->dem_substeps_auto && c->dem_substeps < 1) CaseError(c, "dem.substeps = %" PetscInt_FMT ": must be at least 1, or auto", c->dem_substeps);
   RequirePositive(c, "stability.max_overlap", c->max_overlap);
+  if (c->packing_iterations < 1) CaseError(c, "particles.packing_iterations = %" PetscInt_FMT ": must be at least 1", c->packing_iterations);
   if (c->run_length_over_width > 0) CaseError(c, "run.length_over_width = %g: a dry scene has no flow; give run.steps or run.time", (double)c->run_length_over_width);
   if (c->psd.type == PSD_EXPLICIT) {
     Psd *p = &c->psd;

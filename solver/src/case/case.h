@@ -74,6 +74,7 @@ typedef struct {
   PetscReal  dem_dt_max, dem_dt_ratio; // (2.7) and dt_DEM / dt_max per substep
   PetscReal  max_overlap;              // stability.max_overlap: run-time guard, of the smaller radius
   PetscReal  min_radius, max_radius;   // of the particles (m)
+  PetscInt   packing_iterations;       // particles.packing_iterations: FIRE iterations allowed
 
   CaseMessages errors, warnings;
 } Case;

@@ -174,9 +174,8 @@ static void Forces(const Packer *k, const PetscReal *x, PetscReal *F, PetscReal 
 #define FIRE_FDEC   0.5
 #define FIRE_ALPHA0 0.1
 #define FIRE_FALPHA 0.99
-#define PACKING_MAX_ITERATIONS 400000
 
-static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal a[], PetscInt64 seed, PetscReal tol, PetscReal x[], PackingInfo *info)
+static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal a[], PetscInt64 seed, PetscReal tol, PetscInt max_iterations, PetscReal x[], PackingInfo *info)
 {
   Packer     k;
   Rng        rng;
@@ -214,7 +213,7 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
   PetscCall(BuildList(&k, x));
   Forces(&k, x, F, &U, &worst);
   /* to a quarter of the bound: the final clamp into the channel may add up to the wall overlap */
-  for (it = 0; it < PACKING_MAX_ITERATIONS && worst >= 0.25 * tol; it++) {
+  for (it = 0; it < max_iterations && worst >= 0.25 * tol; it++) {
     PetscReal P = 0, vv = 0, ff = 0, moved = 0;
     for (PetscInt q = 0; q < 3 * n; q++) {
       v[q] += dt * F[q];
@@ -263,7 +262,7 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode PackingRandom(MPI_Comm comm, const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal radius[], PetscInt64 seed, PetscReal tol, PetscReal x[], PackingInfo *info)
+PetscErrorCode PackingRandom(MPI_Comm comm, const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal radius[], PetscInt64 seed, PetscReal tol, PetscInt max_iterations, PetscReal x[], PackingInfo *info)
 {
   PetscMPIInt rank;
   double      start = MPI_Wtime(), buf[3];
@@ -272,7 +271,7 @@ PetscErrorCode PackingRandom(MPI_Comm comm, const PetscReal L[3], PetscBool wall
   PetscCall(PetscLogEventBegin(LOG_DEM_PACKING, 0, 0, 0, 0));
   PetscCallMPI(MPI_Comm_rank(comm, &rank));
   PetscCall(PetscMemzero(info, sizeof(*info)));
-  if (!rank && n > 0) PetscCall(Pack(L, walls, n, radius, seed, tol, x, info));
+  if (!rank && n > 0) PetscCall(Pack(L, walls, n, radius, seed, tol, max_iterations, x, info));
   buf[0] = (double)info->iterations;
   buf[1] = info->max_overlap;
   buf[2] = info->converged ? 1.0 : 0.0;

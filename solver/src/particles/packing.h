@@ -16,6 +16,6 @@ typedef struct {
   PetscBool converged;
 } PackingInfo;
 
-PetscErrorCode PackingRandom(MPI_Comm, const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal radius[], PetscInt64 seed, PetscReal tol, PetscReal x[], PackingInfo *);
+PetscErrorCode PackingRandom(MPI_Comm, const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal radius[], PetscInt64 seed, PetscReal tol, PetscInt max_iterations, PetscReal x[], PackingInfo *);
 
 #endif
