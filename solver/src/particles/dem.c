@@ -100,7 +100,7 @@ static PetscErrorCode BuildCells(DEM *dem)
   PetscFunctionBeginUser;
   for (int e = 0; e < 3; e++) {
     const PetscReal ext = dom->hi[e] - dom->lo[e] + 2 * dom->halo;
-    dem->nc[e]          = PetscMax(1, (PetscInt)floor(ext / (2 * dem->amax + 1e-6)));
+    dem->nc[e]          = PetscMax(1, (PetscInt)floor(ext / (dem->amax + 1e-6))); // cells of a_max: each particle searches a_i + a_max around it
     dem->cell_size[e]   = ext / dem->nc[e];
     dem->cell_lo[e]     = dom->lo[e] - dom->halo;
   }
@@ -159,15 +159,19 @@ PetscErrorCode DEMForces(DEM *dem)
     const PetscReal  ai = p->radius[i], *xi = &p->x[3 * i], *xbi = &p->xb[3 * i];
     const PetscInt64 idi = p->id[i];
     DEMCandidate    *cand = dem->cand;
-    PetscInt         nc = 0, ci[3], h = 0, nold = p->nhist[i];
+    const PetscReal  reach = ai + dem->amax + 1e-6; // the farthest centre that can touch i
+    PetscInt         nc = 0, clo[3], chi[3], h = 0, nold = p->nhist[i];
     PetscReal        F[3] = {0, 0, 0}, T[3] = {0, 0, 0};
     PetscReal        newhs[3 * PARTICLES_MAX_CONTACTS];
     PetscInt64       newkey[PARTICLES_MAX_CONTACTS];
 
-    for (int e = 0; e < 3; e++) ci[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-    for (PetscInt cz = PetscMax(ci[2] - 1, 0); cz <= PetscMin(ci[2] + 1, dem->nc[2] - 1); cz++)
-      for (PetscInt cy = PetscMax(ci[1] - 1, 0); cy <= PetscMin(ci[1] + 1, dem->nc[1] - 1); cy++)
-        for (PetscInt cx = PetscMax(ci[0] - 1, 0); cx <= PetscMin(ci[0] + 1, dem->nc[0] - 1); cx++)
+    for (int e = 0; e < 3; e++) {
+      clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
+      chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
+    }
+    for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
+      for (PetscInt cy = clo[1]; cy <= chi[1]; cy++)
+        for (PetscInt cx = clo[0]; cx <= chi[0]; cx++)
           for (PetscInt j = dem->head[(cz * dem->nc[1] + cy) * dem->nc[0] + cx]; j >= 0; j = dem->next[ncell + j]) {
             const PetscBool  wall = (PetscBool)(j >= p->n);
             const PetscReal  aj = wall ? dem->wall_radius : p->radius[j];
