@@ -239,3 +239,33 @@ def test_schema_takes_every_section_the_solver_reads() -> None:
     assert validate_case(dry).particles is not None
     with pytest.raises(CaseError, match="Input should be 'rest' or 'shear_wave'"):
         validate_case(tiny_case(fluid={"initial": {"type": "vortex"}}))
+
+
+def test_next_attempt_ends_the_tree_a_lost_attempt_left(tmp_path: Path) -> None:
+    from lbdem.schema import Attempt
+    from lbdem.solver import Run, session_members
+    from lbdem.worker import tasks
+
+    # A process tree in its own session, as a solver run leaves it when its worker dies: a
+    # parent that ignores SIGTERM and a child.
+    tree = (
+        "import signal, subprocess, time; signal.signal(signal.SIGTERM, signal.SIG_IGN); "
+        "subprocess.Popen(['sleep', '60']); time.sleep(60)"
+    )
+    run = Run([sys.executable, "-c", tree], cwd=tmp_path, log_path=tmp_path / "solver.log")
+    run.start()
+    time.sleep(0.5)
+    assert len(session_members(run.pid)) == 2
+    store = JobStore(tmp_path)
+    job_id = store.new_id()
+    lost = record(job_id, 1)
+    lost.status, lost.solver_pid, lost.solver_start_ticks = "running", run.pid, run.start_ticks
+    lost.attempts = [Attempt(attempt=1, worker="w", pid=1, started_at=datetime.now(UTC))]
+    store.create(lost, {})
+    begun = tasks._begin(store, job_id, "w2")
+    assert session_members(run.pid) == []  # SIGTERM ignored: SIGKILL after the grace period
+    assert run.wait() == -9
+    assert [a.outcome for a in begun.attempts] == ["worker lost", None]
+    assert begun.status == "running" and begun.solver_pid is None
+    log = (store.folder(job_id) / "solver.log").read_text()
+    assert "ended the solver left by a lost attempt: True" in log

@@ -84,7 +84,9 @@ def check_recovered(job: dict[str, Any], reference: Path, sampler: SessionSample
     assert sampler.samples > 50 and sampler.max_sessions == 1
     folder = job_folder(job["id"])
     log = (folder / "solver.log").read_text()
-    assert "ended the solver left by a lost attempt: True" in log
+    # The lost attempt's solver either ended by itself (mpirun aborts once the pipe to its dead
+    # worker breaks) or was ended by the next attempt before it started its own.
+    assert "ended the solver left by a lost attempt: False" not in log
     assert log.count('"event": "start"') == 2
     result = folder / "result.h5"
     assert read_attributes(result)["status"] == "completed"
