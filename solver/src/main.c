@@ -71,6 +71,25 @@ static PetscErrorCode Refuse(MPI_Comm comm, const Case *c)
 }
 
 /* The step loop: stream and collide, guards, series rows, profiles, progress, stop rules. */
+/* A snapshot of the fluid fields (SI) into the result file, gathered on rank 0. */
+static PetscErrorCode SnapshotFields(const Case *c, const Fluid *fl, Result *result, PetscInt step)
+{
+  PetscReal  *u, *rho;
+  const size_t n = (size_t)fl->nx * fl->ny * fl->nz;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCall(FluidGatherFields(fl, &u, &rho));
+  if (u) {
+    for (size_t k = 0; k < 3 * n; k++) u[k] *= c->dx / c->dt;
+    for (size_t k = 0; k < n; k++) rho[k] *= c->density;
+  }
+  PetscCall(ResultAppendFields(result, step, u, rho));
+  if (u) PetscCall(PetscFree2(u, rho));
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
 /* The state a checkpoint holds, from the run as it stands. */
 static PetscErrorCode Snapshot(const Fluid *fl, const Diagnostics *d, PetscInt step, double wall, CheckpointState *s)
 {
@@ -142,6 +161,7 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, const CheckpointState *r
   PrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, size, list, c->nx, c->ny, c->nz);
   PetscCall(PetscLogStagePop());
 
+  if (c->snapshot_interval > 0 && !restart) PetscCall(SnapshotFields(c, &fl, &result, 0));
   PetscCall(PetscLogStagePush(LOG_STAGE_STEPPING));
   run_start = MPI_Wtime();
   start = last_progress = run_start - wall0; // the wall_time column runs on across restarts
@@ -169,6 +189,7 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, const CheckpointState *r
       PetscCall(ResultAppendProfile(&result, step, velocity));
       last_profile = step;
     }
+    if (c->snapshot_interval > 0 && step % c->snapshot_interval == 0) PetscCall(SnapshotFields(c, &fl, &result, step));
     if (MPI_Wtime() - last_progress >= progress_interval) {
       last_progress = MPI_Wtime();
       PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, last_progress - start,

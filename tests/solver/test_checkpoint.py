@@ -144,3 +144,18 @@ def test_restart_refuses_damaged_and_foreign_checkpoints(tmp_path):
     wider["domain"]["width"] = 20 * 0.4e-6
     assert "lattice 4 x 16 x 4, this case has 4 x 20 x 4" in refused_restart(tmp_path, checkpoint, wider)
     assert "cannot be read" in refused_restart(tmp_path, tmp_path / "absent.h5")
+
+
+def test_restart_keeps_the_snapshots_taken_before(tmp_path):
+    case = case_for(steps=2000, checkpoint_interval=500, snapshot_interval=400)
+    whole = run_case(case, tmp_path / "whole")
+    assert whole.returncode == 0, whole.stderr
+    part = tmp_path / "part"
+    assert run_case(case, part, args=("-run_steps", "1300")).returncode == 0
+    resumed = run_case(case, part, ranks=2, mpirun=True, args=("-restart", str(part / "case.h5.checkpoint.h5")))
+    assert resumed.returncode == 0, resumed.stderr
+    with h5py.File(whole.result, "r") as a, h5py.File(resumed.result, "r") as b:
+        assert list(b["snapshots/step"][...]) == [0, 400, 800, 1200, 1600, 2000]
+        for name in ("velocity", "density"):
+            assert np.array_equal(a["snapshots/fields"][name][...], b["snapshots/fields"][name][...])
+    assert "case.h5:/snapshots/fields/velocity" in (part / "case.xdmf").read_text()

@@ -598,7 +598,6 @@ static void ValidateRanges(Case *c)
   if (c->profile_interval < 1) CaseError(c, "output.profile_interval = %" PetscInt_FMT ": must be at least 1", c->profile_interval);
   if (c->ny > 0 && (c->profile_bins < 1 || c->profile_bins > c->ny)) CaseError(c, "output.profile_bins = %" PetscInt_FMT ": must be between 1 and the %" PetscInt_FMT " nodes across the channel", c->profile_bins, c->ny);
   if (c->snapshot_interval < 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": must be 0 or positive", c->snapshot_interval);
-  else if (c->snapshot_interval > 0 && !(c->has_particles && !c->has_fluid)) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": snapshots are not available in this version (use 0)", c->snapshot_interval);
   if (c->checkpoint_interval < 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": must be 0 or positive", c->checkpoint_interval);
   if (c->has_particles && !c->has_fluid && c->checkpoint_interval > 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": dry DEM scenes do not write checkpoints in this version (use 0)", c->checkpoint_interval);
   if (c->has_particles && !c->has_fluid && c->restart[0]) CaseError(c, "-restart %s: dry DEM scenes cannot restart in this version", c->restart);

@@ -226,6 +226,59 @@ PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3]
   PetscFunctionReturn(0);
 }
 
+PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscReal **density)
+{
+  const double *f = fl->f[fl->cur];
+  const size_t  n = (size_t)fl->lx * fl->ly * fl->lz;
+  double       *mine;
+  PetscInt      box[4] = {fl->ys, fl->ly, fl->zs, fl->lz}, *boxes = NULL;
+  PetscMPIInt   rank, size, *counts = NULL, *displs = NULL;
+  double       *all = NULL;
+
+  PetscFunctionBeginUser;
+  PetscCallMPI(MPI_Comm_rank(fl->comm, &rank));
+  PetscCallMPI(MPI_Comm_size(fl->comm, &size));
+  PetscCall(PetscMalloc1(4 * n, &mine));
+  for (PetscInt z = 0, k = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++)
+      for (PetscInt x = 0; x < fl->lx; x++, k++) {
+        double d = 0, j[3] = {0, 0, 0};
+        for (int i = 0; i < LATTICE_Q; i++) {
+          const double g = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+          d += g;
+          for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
+        }
+        for (int e = 0; e < 3; e++) mine[4 * k + e] = (j[e] - 0.5 * fl->kp.force[e]) / (1.0 + d); // post-collision, less half the force
+        mine[4 * k + 3] = 1.0 + d;
+      }
+  if (!rank) PetscCall(PetscMalloc4(4 * size, &boxes, size, &counts, size, &displs, 4 * (size_t)fl->nx * fl->ny * fl->nz, &all));
+  PetscCallMPI(MPI_Gather(box, 4, MPIU_INT, boxes, 4, MPIU_INT, 0, fl->comm));
+  if (!rank)
+    for (PetscMPIInt r = 0, off = 0; r < size; r++) {
+      counts[r] = (PetscMPIInt)(4 * fl->nx * boxes[4 * r + 1] * boxes[4 * r + 3]);
+      displs[r] = off;
+      off += counts[r];
+    }
+  PetscCallMPI(MPI_Gatherv(mine, (PetscMPIInt)(4 * n), MPI_DOUBLE, all, counts, displs, MPI_DOUBLE, 0, fl->comm));
+  *velocity = *density = NULL;
+  if (!rank) {
+    PetscCall(PetscMalloc2(3 * (size_t)fl->nx * fl->ny * fl->nz, velocity, (size_t)fl->nx * fl->ny * fl->nz, density));
+    for (PetscMPIInt r = 0; r < size; r++) { // each rank's block holds whole rows along x
+      const double *b = all + displs[r];
+      for (PetscInt z = 0, k = 0; z < boxes[4 * r + 3]; z++)
+        for (PetscInt y = 0; y < boxes[4 * r + 1]; y++)
+          for (PetscInt x = 0; x < fl->nx; x++, k++) {
+            const size_t g = ((size_t)(boxes[4 * r + 2] + z) * fl->ny + boxes[4 * r] + y) * fl->nx + x;
+            for (int e = 0; e < 3; e++) (*velocity)[3 * g + e] = b[4 * k + e];
+            (*density)[g] = b[4 * k + 3];
+          }
+    }
+    PetscCall(PetscFree4(boxes, counts, displs, all));
+  }
+  PetscCall(PetscFree(mine));
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode FluidDestroy(Fluid *fl)
 {
   PetscFunctionBeginUser;

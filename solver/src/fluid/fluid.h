@@ -39,6 +39,9 @@ typedef struct {
 PetscErrorCode FluidCreate(MPI_Comm, const Case *, Fluid *);
 PetscErrorCode FluidStep(Fluid *);
 PetscErrorCode FluidTotals(const Fluid *, ExactInt *mass, ExactInt momentum[3]);
+/* The velocity (3 per node) and density of every node, in lattice units and natural order
+   (z, y, x), gathered on rank 0 (NULL elsewhere); the caller frees them with PetscFree2. */
+PetscErrorCode FluidGatherFields(const Fluid *, PetscReal **velocity, PetscReal **density);
 PetscErrorCode FluidDestroy(Fluid *);
 
 #endif

@@ -2,6 +2,7 @@
 #include "output.h"
 #include <stdlib.h>
 #include "../log.h"
+#include "xdmf.h"
 
 #define SOLVER_VERSION "0.1.0"
 #define HCALL(call) PetscCheck((call) >= 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "HDF5 call failed: %s", #call)
@@ -96,9 +97,9 @@ static const char *const PSERIES_NAME[PSERIES_N] = {"max_overlap", "contacts", "
 static const char *const PSERIES_UNIT[PSERIES_N] = {"1", "1", "J", "J", "J", "J", "kg m/s", "kg m/s", "kg m/s", "1"};
 
 /* A growing dataset of rows x dims[0] x ... (rank - 1 fixed dimensions), chunked by row. */
-static PetscErrorCode CreateGrowingN(hid_t group, const char *name, int rank, const hsize_t dims[], const char *unit, hid_t *dset)
+static PetscErrorCode CreateGrowingChunked(hid_t group, const char *name, int rank, const hsize_t dims[], hsize_t chunk_rows, const char *unit, hid_t *dset)
 {
-  hsize_t d[4] = {0}, maxd[4] = {H5S_UNLIMITED}, chunk[4] = {16};
+  hsize_t d[5] = {0}, maxd[5] = {H5S_UNLIMITED}, chunk[5] = {chunk_rows};
   hid_t   space, plist;
 
   PetscFunctionBeginUser;
@@ -113,9 +114,16 @@ static PetscErrorCode CreateGrowingN(hid_t group, const char *name, int rank, co
   PetscFunctionReturn(0);
 }
 
+static PetscErrorCode CreateGrowingN(hid_t group, const char *name, int rank, const hsize_t dims[], const char *unit, hid_t *dset)
+{
+  PetscFunctionBeginUser;
+  PetscCall(CreateGrowingChunked(group, name, rank, dims, 16, unit, dset));
+  PetscFunctionReturn(0);
+}
+
 static PetscErrorCode AppendRowN(hid_t dset, hsize_t row, const double *values)
 {
-  hsize_t dims[4], start[4] = {row}, count[4] = {1};
+  hsize_t dims[5], start[5] = {row}, count[5] = {1};
   hid_t   filespace, memspace;
   int     rank;
 
@@ -329,6 +337,60 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   PetscCall(CreateGrowing(profiles, "step", H5T_NATIVE_LLONG, 0, "1", &r->profile_step));
   PetscCall(CreateGrowing(profiles, "velocity", H5T_NATIVE_DOUBLE, r->bins, "m/s", &r->profile_velocity));
   HCALL(H5Gclose(profiles));
+  if (c->snapshot_interval > 0) { // fields of every node, one chunk a snapshot
+    const hsize_t vec[4] = {(hsize_t)c->nz, (hsize_t)c->ny, (hsize_t)c->nx, 3};
+    hid_t         g, fg;
+    HCALL(g = H5Gcreate2(r->file, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    PetscCall(CreateGrowing(g, "step", H5T_NATIVE_LLONG, 0, "1", &r->snap_step));
+    HCALL(fg = H5Gcreate2(g, "fields", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    PetscCall(CreateGrowingChunked(fg, "velocity", 5, vec, 1, "m/s", &r->snap_velocity));
+    PetscCall(CreateGrowingChunked(fg, "density", 4, vec, 1, "kg/m^3", &r->snap_density));
+    HCALL(H5Gclose(fg));
+    HCALL(H5Gclose(g));
+    r->fields = PETSC_TRUE;
+  }
+  PetscFunctionReturn(0);
+}
+
+/* The XDMF file beside the result (result.h5 -> result.xdmf), for ParaView. */
+static PetscErrorCode WriteXdmf(Result *r)
+{
+  char        path[PETSC_MAX_PATH_LEN], *dot;
+  const char *base = strrchr(r->path, '/');
+  XdmfLayout  l;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscStrncpy(path, r->path, sizeof(path)));
+  dot = strrchr(path, '.');
+  if (dot && !strchr(dot, '/')) *dot = 0;
+  PetscCall(PetscStrlcat(path, ".xdmf", sizeof(path)));
+  l = (XdmfLayout){base ? base + 1 : r->path, r->fields ? r->nx : 0, r->ny, r->nz, r->dx, (PetscInt)r->snap_n, 0, (PetscInt)r->snap_rows, r->snap_time};
+  PetscCall(XdmfWrite(path, &l));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode RecordSnapshotTime(Result *r, PetscInt step)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscRealloc(sizeof(PetscReal) * (r->snap_rows + 1), &r->snap_time));
+  r->snap_time[r->snap_rows] = step * r->dt;
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultAppendFields(Result *r, PetscInt step, const PetscReal velocity[], const PetscReal density[])
+{
+  const long long s = step;
+
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCall(AppendRowN(r->snap_velocity, r->snap_rows, velocity));
+  PetscCall(AppendRowN(r->snap_density, r->snap_rows, density));
+  PetscCall(AppendRow(r->snap_step, H5T_NATIVE_LLONG, r->snap_rows, 0, &s)); // step last: the snapshot is whole
+  PetscCall(RecordSnapshotTime(r, step));
+  r->snap_rows++;
+  PetscCall(WriteXdmf(r));
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
 
@@ -413,6 +475,51 @@ static void FreeKept(KeptRows *k)
   for (int c = 0; c < SERIES_N; c++) free(k->series[c]);
 }
 
+/* The fluid snapshots of the run being continued, up to `step` and on the interval, copied one
+   at a time from the old file (still in place) into the new one. */
+static PetscErrorCode CopySnapshots(Result *r, PetscInt step, PetscInt interval)
+{
+  const size_t n = (size_t)r->nx * r->ny * r->nz;
+  hid_t        fapl, file, dset[2];
+  hsize_t      rows = 0;
+  long long   *steps = NULL;
+  PetscReal   *u, *rho;
+
+  PetscFunctionBeginUser;
+  HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
+  HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST));
+  HCALL(file = H5Fopen(r->path, H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl));
+  HCALL(H5Pclose(fapl));
+  if (H5Lexists(file, "snapshots", H5P_DEFAULT) <= 0 || H5Lexists(file, "snapshots/fields", H5P_DEFAULT) <= 0) { // the earlier run took none
+    HCALL(H5Fclose(file));
+    PetscFunctionReturn(0);
+  }
+  HCALL(ReadWhole(file, "snapshots/step", H5T_NATIVE_LLONG, &rows, (void **)&steps, sizeof(long long)));
+  HCALL(dset[0] = H5Dopen2(file, "snapshots/fields/velocity", H5P_DEFAULT));
+  HCALL(dset[1] = H5Dopen2(file, "snapshots/fields/density", H5P_DEFAULT));
+  PetscCall(PetscMalloc2(3 * n, &u, n, &rho));
+  for (hsize_t i = 0; i < rows; i++) {
+    if (steps[i] > step || steps[i] % interval) continue;
+    for (int k = 0; k < 2; k++) {
+      hsize_t start[5] = {i}, count[5] = {1, (hsize_t)r->nz, (hsize_t)r->ny, (hsize_t)r->nx, 3};
+      hid_t   fs, ms;
+      HCALL(fs = H5Dget_space(dset[k]));
+      HCALL(H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL));
+      HCALL(ms = H5Screate_simple(k ? 4 : 5, count, NULL));
+      HCALL(H5Dread(dset[k], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, k ? rho : u));
+      HCALL(H5Sclose(ms));
+      HCALL(H5Sclose(fs));
+    }
+    PetscCall(ResultAppendFields(r, (PetscInt)steps[i], u, rho));
+  }
+  PetscCall(PetscFree2(u, rho));
+  free(steps);
+  HCALL(H5Dclose(dset[0]));
+  HCALL(H5Dclose(dset[1]));
+  HCALL(H5Fclose(file));
+  PetscFunctionReturn(0);
+}
+
 static PetscErrorCode AppendKept(Result *r, const KeptRows *k)
 {
   SeriesRow row;
@@ -445,6 +552,11 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
   r->dry              = (PetscBool)(c->has_particles && !c->has_fluid);
   r->series_interval  = c->series_interval;
   r->profile_interval = c->profile_interval;
+  r->nx               = c->nx;
+  r->ny               = c->ny;
+  r->nz               = c->nz;
+  r->dx               = c->dx;
+  r->dt               = c->dt;
   for (int k = 0; k < SERIES_N; k++) {
     r->has_series[k] = (PetscBool) !((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c)); // Re_c (2.14) and eta_s divide by G
     if (r->dry) r->has_series[k] = (PetscBool)(k == SERIES_TIME || k == SERIES_WALL_TIME);       // no fluid
@@ -465,6 +577,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
       PetscCall(WriteLayout(r, c, size));
       if (restart_step >= 0) {
         PetscCall(AppendKept(r, &kept));
+        if (r->fields) PetscCall(CopySnapshots(r, restart_step, c->snapshot_interval));
         HCALL(H5Fflush(r->file, H5F_SCOPE_GLOBAL));
         ok = !rename(tmp, r->path);
       }
@@ -554,7 +667,9 @@ PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt step, PetscInt n, const 
   PetscCall(AppendRow3(r->snap_v, r->snap_rows, r->snap_n, v));
   PetscCall(AppendRow3(r->snap_w, r->snap_rows, r->snap_n, w));
   PetscCall(AppendRow(r->snap_step, H5T_NATIVE_LLONG, r->snap_rows, 0, &s));
+  PetscCall(RecordSnapshotTime(r, step));
   r->snap_rows++;
+  PetscCall(WriteXdmf(r));
   PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -586,7 +701,13 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   } else {
     HCALL(H5Dclose(r->profile_step));
     HCALL(H5Dclose(r->profile_velocity));
+    if (r->fields) {
+      HCALL(H5Dclose(r->snap_step));
+      HCALL(H5Dclose(r->snap_velocity));
+      HCALL(H5Dclose(r->snap_density));
+    }
   }
+  PetscCall(PetscFree(r->snap_time));
   HCALL(H5Fclose(r->file));
   HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
   PetscCall(WriteStringAttribute(r->file, "status", status));

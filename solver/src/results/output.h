@@ -42,6 +42,12 @@ typedef struct {
   hsize_t     species;
   hid_t       cj, c, csigma; // csigma only with two species or more
   hid_t       phi, phi_j;
+  /* snapshots: fluid fields, and the times of all snapshots for the XDMF file */
+  PetscBool   fields;
+  hid_t       snap_velocity, snap_density;
+  PetscReal  *snap_time;
+  PetscInt    nx, ny, nz;
+  PetscReal   dx, dt;
 } Result;
 
 typedef struct {
@@ -59,6 +65,9 @@ PetscErrorCode ResultAppendParticleSeries(Result *, const PetscReal values[PSERI
    row of phi (bins) and phi_j (K x bins) at a step. */
 PetscErrorCode ResultAppendDispersion(Result *, const PetscReal Cj[], PetscReal C, PetscReal Csigma);
 PetscErrorCode ResultAppendParticleProfile(Result *, PetscInt step, const PetscReal phi[], const PetscReal phi_j[]);
+/* A fluid snapshot: rank 0 gives the velocity (nz x ny x nx x 3, m/s) and density (kg/m^3) of
+   every node in natural order; the XDMF file beside the result is rewritten. */
+PetscErrorCode ResultAppendFields(Result *, PetscInt step, const PetscReal velocity[], const PetscReal density[]);
 /* A particle snapshot (rank 0 gives all n particles ordered by id; the id, radius and species
    datasets are written with the first one). */
 PetscErrorCode ResultAppendSnapshot(Result *, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
