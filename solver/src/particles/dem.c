@@ -83,7 +83,7 @@ PetscErrorCode DEMDestroy(DEM *dem)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscFree3(dem->wall_key, dem->wall_x, dem->wall_xb));
-  PetscCall(PetscFree2(dem->head, dem->next));
+  PetscCall(PetscFree3(dem->start, dem->order, dem->sorted));
   PetscCall(PetscFree(dem->cand));
   PetscCall(ParticlesDestroy(&dem->p));
   PetscCall(DEMDomainDestroy(&dem->dom));
@@ -105,21 +105,34 @@ static PetscErrorCode BuildCells(DEM *dem)
     dem->cell_lo[e]     = dom->lo[e] - dom->halo;
   }
   ncell = dem->nc[0] * dem->nc[1] * dem->nc[2];
-  if (ncell + n > dem->ncap) {
-    PetscCall(PetscFree2(dem->head, dem->next));
-    dem->ncap = 2 * (ncell + n);
-    PetscCall(PetscMalloc2(dem->ncap, &dem->head, dem->ncap, &dem->next));
+  if (ncell + n + 1 > dem->ncap) {
+    PetscCall(PetscFree3(dem->start, dem->order, dem->sorted));
+    dem->ncap = 2 * (ncell + n + 1);
+    PetscCall(PetscMalloc3(dem->ncap, &dem->start, dem->ncap, &dem->order, 4 * dem->ncap, &dem->sorted));
   }
-  for (PetscInt c = 0; c < ncell; c++) dem->head[c] = -1;
-  for (PetscInt j = n - 1; j >= 0; j--) {
+  /* counting sort of the particles, then the wall spheres, by cell: each cell row is contiguous */
+  for (PetscInt c = 0; c <= ncell; c++) dem->start[c] = 0;
+  for (PetscInt j = 0; j < n; j++) {
     const PetscReal *xb = j < p->n ? &p->xb[3 * j] : &dem->wall_xb[3 * (j - p->n)];
     PetscInt         c[3];
     for (int e = 0; e < 3; e++) c[e] = PetscMin(PetscMax((PetscInt)floor((xb[e] - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-    {
-      const PetscInt cell = (c[2] * dem->nc[1] + c[1]) * dem->nc[0] + c[0];
-      dem->next[ncell + j] = dem->head[cell];
-      dem->head[cell]      = j;
+    dem->order[j] = (c[2] * dem->nc[1] + c[1]) * dem->nc[0] + c[0]; // the cell, for now
+    dem->start[dem->order[j] + 1]++;
+  }
+  for (PetscInt c = 0; c < ncell; c++) dem->start[c + 1] += dem->start[c];
+  {
+    PetscInt *fill, *cell; // next free slot of each cell; the cell of each item
+    PetscCall(PetscMalloc2(ncell + 1, &fill, n + 1, &cell));
+    PetscCall(PetscArraycpy(cell, dem->order, n));
+    PetscCall(PetscArraycpy(fill, dem->start, ncell));
+    for (PetscInt j = 0; j < n; j++) {
+      const PetscInt   k  = fill[cell[j]]++;
+      const PetscReal *xb = j < p->n ? &p->xb[3 * j] : &dem->wall_xb[3 * (j - p->n)];
+      dem->order[k]       = j;
+      for (int e = 0; e < 3; e++) dem->sorted[4 * k + e] = xb[e];
+      dem->sorted[4 * k + 3] = j < p->n ? p->radius[j] : dem->wall_radius;
     }
+    PetscCall(PetscFree2(fill, cell));
   }
   PetscFunctionReturn(0);
 }
@@ -143,12 +156,10 @@ PetscErrorCode DEMForces(DEM *dem)
   const DEMDomain *dom = &dem->dom;
   const PetscInt  MC      = PARTICLES_MAX_CONTACTS;
   const PetscReal zero[3] = {0, 0, 0};
-  PetscInt        ncell;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_FORCE, 0, 0, 0, 0));
   PetscCall(BuildCells(dem));
-  ncell = dem->nc[0] * dem->nc[1] * dem->nc[2];
   if (!dem->cand) {
     dem->ncand_cap = 4 * MC;
     PetscCall(PetscMalloc1(dem->ncand_cap, &dem->cand));
@@ -170,17 +181,19 @@ PetscErrorCode DEMForces(DEM *dem)
       chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
     }
     for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
-      for (PetscInt cy = clo[1]; cy <= chi[1]; cy++)
-        for (PetscInt cx = clo[0]; cx <= chi[0]; cx++)
-          for (PetscInt j = dem->head[(cz * dem->nc[1] + cy) * dem->nc[0] + cx]; j >= 0; j = dem->next[ncell + j]) {
+      for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
+        const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0];
+        for (PetscInt k = dem->start[row + clo[0]]; k < dem->start[row + chi[0] + 1]; k++) {
+          const PetscReal *q = &dem->sorted[4 * k];
+          const PetscReal  db[3] = {q[0] - xbi[0], q[1] - xbi[1], q[2] - xbi[2]}, cut = ai + q[3] + 1e-6;
+          if (db[0] * db[0] + db[1] * db[1] + db[2] * db[2] >= cut * cut) continue;
+          {
+            const PetscInt   j    = dem->order[k];
             const PetscBool  wall = (PetscBool)(j >= p->n);
-            const PetscReal  aj = wall ? dem->wall_radius : p->radius[j];
-            const PetscReal *xbj = wall ? &dem->wall_xb[3 * (j - p->n)] : &p->xb[3 * j], *xj = wall ? &dem->wall_x[3 * (j - p->n)] : &p->x[3 * j];
-            const PetscReal  cut = ai + aj + 1e-6;
-            PetscReal        db[3], d[3], r2;
+            const PetscReal  aj   = q[3];
+            const PetscReal *xj   = wall ? &dem->wall_x[3 * (j - p->n)] : &p->x[3 * j];
+            PetscReal        d[3], r2;
             if (j == i) continue;
-            for (int e = 0; e < 3; e++) db[e] = xbj[e] - xbi[e];
-            if (db[0] * db[0] + db[1] * db[1] + db[2] * db[2] >= cut * cut) continue;
             /* canonical separation B - A, A the smaller id (a wall is always B) */
             if (!wall && p->id[j] < idi)
               for (int e = 0; e < 3; e++) d[e] = xi[e] - xj[e];
@@ -195,6 +208,8 @@ PetscErrorCode DEMForces(DEM *dem)
             for (int e = 0; e < 3; e++) cand[nc].d[e] = d[e];
             nc++;
           }
+        }
+      }
     if (dem->walls == DEM_WALLS_PLANES) {
       if (xi[1] < ai) {
         cand[nc].key = KEY_PLANE_LOWER;

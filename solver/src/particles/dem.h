@@ -51,7 +51,8 @@ typedef struct {
   /* linked cells over the owned box and the halo */
   PetscInt   nc[3];
   PetscReal  cell_lo[3], cell_size[3];
-  PetscInt  *head, *next, ncap;
+  PetscInt  *start, *order, ncap; // items of cell c: order[start[c] .. start[c + 1]), sorted by cell
+  PetscReal *sorted;               // xb and radius of each item in that order (4 values)
   DEMCandidate *cand;
   PetscInt      ncand_cap;
   DEMPassStats  stats;
