@@ -18,8 +18,20 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 SOLVER = REPO / "solver" / "build" / "lbdem"
-ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1", "OMPI_MCA_rmaps_base_oversubscribe": "1"}
-P2 = {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6}
+ENV = {
+    **os.environ,
+    "OMPI_ALLOW_RUN_AS_ROOT": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+    "OMPI_MCA_rmaps_base_oversubscribe": "1",
+}
+P2 = {
+    "type": "weibull",
+    "shape": 1.0,
+    "scale": 1.3e-6,
+    "min_radius": 1.0e-6,
+    "max_radius": 3.9e-6,
+    "radius_step": 0.1e-6,
+}
 
 
 def case(length: float, width: float, depth: float, phi: float, steps: int, gravity: float) -> dict:
@@ -33,7 +45,12 @@ def case(length: float, width: float, depth: float, phi: float, steps: int, grav
             "volume_fraction": phi,
             "seed": 1,
             "psd": P2,
-            "contact": {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5},
+            "contact": {
+                "young_modulus": 1.0e7,
+                "poisson_ratio": 0.3,
+                "restitution": 0.8,
+                "friction": 0.5,
+            },
             "gravity": [0.0, -gravity, 0.0],
         },
         "dem": {"dt": 2.667e-8},
@@ -46,7 +63,17 @@ def run(c: dict, ranks: int, workdir: Path) -> dict:
     path = workdir / f"{c['name']}{ranks}.yaml"
     path.write_text(yaml.safe_dump(c))
     output = workdir / f"{c['name']}{ranks}.h5"
-    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(SOLVER), str(path), "-output", str(output)]
+    cmd = [
+        "mpirun",
+        "--bind-to",
+        "core",
+        "-n",
+        str(ranks),
+        str(SOLVER),
+        str(path),
+        "-output",
+        str(output),
+    ]
     proc = subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, text=True, check=True)
     start = json.loads(next(line for line in proc.stdout.splitlines() if '"start"' in line))
     with h5py.File(output, "r") as f:
@@ -66,18 +93,29 @@ def run(c: dict, ranks: int, workdir: Path) -> dict:
 
 
 def main() -> int:
-    dense = case(128e-6, 100e-6, 76e-6, 0.5, 400, 2.0e4)  # 1e4 particles, gravity brings them into contact
+    dense = case(
+        128e-6, 100e-6, 76e-6, 0.5, 400, 2.0e4
+    )  # 1e4 particles, gravity brings them into contact
     paper = case(64e-6, 100e-6, 38e-6, 0.55, 1, 0.0)
     with tempfile.TemporaryDirectory() as tmp:
-        one = max((run(dense, 1, Path(tmp)) for _ in range(2)), key=lambda r: r["particle_steps_per_second"])
-        two = max((run(dense, 2, Path(tmp)) for _ in range(2)), key=lambda r: r["particle_steps_per_second"])
+        one = max(
+            (run(dense, 1, Path(tmp)) for _ in range(2)),
+            key=lambda r: r["particle_steps_per_second"],
+        )
+        two = max(
+            (run(dense, 2, Path(tmp)) for _ in range(2)),
+            key=lambda r: r["particle_steps_per_second"],
+        )
         pack = run(paper, 1, Path(tmp))
     report = {
         "scene": "dry, Weibull P2 (1-3.9 um), phi = 0.5, rough walls, dt = 2.667e-8 s",
         "one_rank": one,
         "two_ranks": two,
         "two_over_one_ranks": two["particle_steps_per_second"] / one["particle_steps_per_second"],
-        "packing_paper_domain_phi_055": {"particles": pack["particles"], "seconds": pack["packing_seconds"]},
+        "packing_paper_domain_phi_055": {
+            "particles": pack["particles"],
+            "seconds": pack["packing_seconds"],
+        },
     }
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,6 @@ from typing import Any
 
 import h5py
 import numpy as np
-
 from conftest import MPI_ENV, SOLVER, write_case
 
 DX = 0.4e-6
@@ -20,7 +19,9 @@ E_YOUNG = 1.0e7
 NU = 0.3
 
 
-def dry_case(length: float, width: float, depth: float, walls: str = "none", **particles: Any) -> dict[str, Any]:
+def dry_case(
+    length: float, width: float, depth: float, walls: str = "none", **particles: Any
+) -> dict[str, Any]:
     """A dry scene (particles, no fluid) in SI units; particles keys go into the particles block."""
     contact = particles.pop("contact", {})
     case: dict[str, Any] = {
@@ -31,7 +32,13 @@ def dry_case(length: float, width: float, depth: float, walls: str = "none", **p
         "particles": {
             "density": RHO,
             **particles,
-            "contact": {"young_modulus": E_YOUNG, "poisson_ratio": NU, "restitution": 0.8, "friction": 0.5, **contact},
+            "contact": {
+                "young_modulus": E_YOUNG,
+                "poisson_ratio": NU,
+                "restitution": 0.8,
+                "friction": 0.5,
+                **contact,
+            },
         },
         "dem": {"dt": 1.0e-10},
         "run": {"steps": 100},
@@ -45,7 +52,9 @@ def check(case: dict[str, Any], workdir: Path, ranks: int = 1) -> tuple[int, dic
     workdir.mkdir(parents=True, exist_ok=True)
     path = write_case(case, workdir / "check.yaml")
     cmd = ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-check"]
-    proc = subprocess.run(cmd, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        cmd, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=120
+    )
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     return proc.returncode, json.loads(lines[0]) if lines else {}, proc.stderr
 

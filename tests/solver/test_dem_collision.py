@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import run_case
 from dem_cases import dry_case, hertz_duration, hertz_peak_overlap, mass, series, snapshots
 
@@ -21,7 +20,15 @@ BOX = 12.0e-6
 
 
 def head_on(restitution: float, steps: int = 5000, interval: int = 1000) -> dict:
-    case = dry_case(BOX, BOX, BOX, walls="none", positions=[4e-6, 6e-6, 6e-6, A, 6e-6 + GAP, 6e-6, 6e-6, A], velocities=[V, 0, 0, -V, 0, 0], contact={"restitution": restitution})
+    case = dry_case(
+        BOX,
+        BOX,
+        BOX,
+        walls="none",
+        positions=[4e-6, 6e-6, 6e-6, A, 6e-6 + GAP, 6e-6, 6e-6, A],
+        velocities=[V, 0, 0, -V, 0, 0],
+        contact={"restitution": restitution},
+    )
     case["dem"]["dt"] = DT
     case["run"]["steps"] = steps
     case["output"] = {"series_interval": 1, "snapshot_interval": interval}
@@ -30,7 +37,15 @@ def head_on(restitution: float, steps: int = 5000, interval: int = 1000) -> dict
 
 def on_wall_sphere(restitution: float, steps: int = 5000) -> dict:
     # wall spheres of radius A on y = -A spaced 2 A: one sits under (5 um, 5 um)
-    case = dry_case(BOX, BOX, BOX, walls="rough", positions=[5e-6, A + GAP / 10, 5e-6, A], velocities=[0, -V, 0], contact={"restitution": restitution})
+    case = dry_case(
+        BOX,
+        BOX,
+        BOX,
+        walls="rough",
+        positions=[5e-6, A + GAP / 10, 5e-6, A],
+        velocities=[0, -V, 0],
+        contact={"restitution": restitution},
+    )
     case["walls"]["sphere_radius"] = A
     case["dem"]["dt"] = DT
     case["run"]["steps"] = steps
@@ -65,7 +80,9 @@ def test_duration_and_peak_overlap_sphere_sphere(tmp_path):
     mstar, rstar = mass(A) / 2, A / 2
     duration = np.count_nonzero(s["contacts"]) * DT
     assert duration == pytest.approx(hertz_duration(mstar, rstar, 2 * V), rel=0.02)
-    assert s["max_overlap"].max() * A == pytest.approx(hertz_peak_overlap(mstar, rstar, 2 * V), rel=0.02)
+    assert s["max_overlap"].max() * A == pytest.approx(
+        hertz_peak_overlap(mstar, rstar, 2 * V), rel=0.02
+    )
 
 
 def test_duration_and_peak_overlap_sphere_wall_sphere(tmp_path):
@@ -75,7 +92,9 @@ def test_duration_and_peak_overlap_sphere_wall_sphere(tmp_path):
     mstar, rstar = mass(A), A / 2  # a fixed wall sphere: m* = m
     duration = np.count_nonzero(s["contacts"]) * DT
     assert duration == pytest.approx(hertz_duration(mstar, rstar, V), rel=0.02)
-    assert s["max_overlap"].max() * A == pytest.approx(hertz_peak_overlap(mstar, rstar, V), rel=0.02)
+    assert s["max_overlap"].max() * A == pytest.approx(
+        hertz_peak_overlap(mstar, rstar, V), rel=0.02
+    )
 
 
 def hertz_mindlin_plane(vt0, vn0, e, mu, dt, steps):
@@ -99,7 +118,9 @@ def hertz_mindlin_plane(vt0, vn0, e, mu, dt, steps):
         gt = -2 * math.sqrt(5 / 6) * beta * math.sqrt(st * m)
         # wall (B) relative to sphere (A) at the contact, n = (0, -1): v_B - v_A - a w x n
         vrel_n = vy  # (0 - vy) . (0, -1)
-        vrel_t = -(vx + A * w)  # tangential, along x (contact point speed of the sphere is vx + a w)
+        vrel_t = -(
+            vx + A * w
+        )  # tangential, along x (contact point speed of the sphere is vx + a w)
         fn = kn * d - gn * vrel_n
         s_new = s + vrel_t * dt
         ft = -st * s_new
@@ -128,7 +149,15 @@ def hertz_mindlin_plane(vt0, vn0, e, mu, dt, steps):
 
 
 def oblique(tmp_path, vt0, vn0, e, mu, steps=5000):
-    case = dry_case(BOX, BOX, BOX, walls="smooth", positions=[6e-6, A + GAP / 10, 6e-6, A], velocities=[vt0, -vn0, 0], contact={"restitution": e, "friction": mu})
+    case = dry_case(
+        BOX,
+        BOX,
+        BOX,
+        walls="smooth",
+        positions=[6e-6, A + GAP / 10, 6e-6, A],
+        velocities=[vt0, -vn0, 0],
+        contact={"restitution": e, "friction": mu},
+    )
     case["dem"]["dt"] = DT
     case["run"]["steps"] = steps
     case["output"] = {"series_interval": 100, "snapshot_interval": steps}
@@ -147,7 +176,9 @@ def test_oblique_sliding_matches_coulomb_impact(tmp_path):
     assert v[0] == pytest.approx(vt0 - mu * (1 + e) * vn0, rel=0.01)
     assert w[2] == pytest.approx(-5 * mu * (1 + e) * vn0 / (2 * A), rel=0.02)
     rebound = math.degrees(math.atan2(v[0], v[1]))
-    assert rebound == pytest.approx(math.degrees(math.atan2(vt0 - mu * (1 + e) * vn0, e * vn0)), abs=0.3)
+    assert rebound == pytest.approx(
+        math.degrees(math.atan2(vt0 - mu * (1 + e) * vn0, e * vn0)), abs=0.3
+    )
 
 
 def test_oblique_sticking_matches_independent_integration(tmp_path):

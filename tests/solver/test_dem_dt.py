@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from conftest import run_case
-from dem_cases import dry_case, estar, mass, snapshots, check
+from dem_cases import check, dry_case, estar, mass, snapshots
 
 A = 1.0e-6
 REFUSED = 2
@@ -25,7 +24,14 @@ def dt_max_reference(rstar, m, overlap, e):
 
 
 def mono(walls="smooth", dt=1e-9, **extra):
-    case = dry_case(16e-6, 16e-6, 16e-6, walls=walls, volume_fraction=0.2, psd={"type": "monodisperse", "radius": A})
+    case = dry_case(
+        16e-6,
+        16e-6,
+        16e-6,
+        walls=walls,
+        volume_fraction=0.2,
+        psd={"type": "monodisperse", "radius": A},
+    )
     case["dem"]["dt"] = dt
     case["dem"].update(extra)
     return case
@@ -48,7 +54,9 @@ def test_criterion_paper_setting(tmp_path):
     case["stability"] = {"max_overlap": 0.01}
     code, report, err = check(case, tmp_path)
     assert code == 0, err
-    assert report["dem_dt_max"] == pytest.approx(dt_max_reference(A / 2, mass(A), 0.01 * A, 0.8), rel=1e-12)
+    assert report["dem_dt_max"] == pytest.approx(
+        dt_max_reference(A / 2, mass(A), 0.01 * A, 0.8), rel=1e-12
+    )
     assert 0.13 < report["dem_dt_ratio"] < 0.25
 
 
@@ -70,7 +78,11 @@ def test_too_large_dt_refused_with_the_substeps_that_work(tmp_path):
     assert run.returncode == REFUSED
     assert not run.result.exists()
     msg = run.stderr
-    assert "dem.dt = 1e-07" in msg and f"dt_DEM/dt_max = {ratio:.4g}" in msg and "stability.max_dem_dt_ratio = 0.5" in msg
+    assert (
+        "dem.dt = 1e-07" in msg
+        and f"dt_DEM/dt_max = {ratio:.4g}" in msg
+        and "stability.max_dem_dt_ratio = 0.5" in msg
+    )
     assert f"dem.substeps: {need} (or auto)" in msg
 
 
@@ -78,7 +90,15 @@ def test_substeps_give_the_same_collision(tmp_path):
     """A head-on collision at dem.dt = 2e-8 s with auto substeps: the restitution and the rebound
     speed come out as with a fine step."""
     v = 0.05
-    case = dry_case(12e-6, 12e-6, 12e-6, walls="none", positions=[4e-6, 6e-6, 6e-6, A, 6.002e-6, 6e-6, 6e-6, A], velocities=[v, 0, 0, -v, 0, 0], contact={"restitution": 0.8})
+    case = dry_case(
+        12e-6,
+        12e-6,
+        12e-6,
+        walls="none",
+        positions=[4e-6, 6e-6, 6e-6, A, 6.002e-6, 6e-6, 6e-6, A],
+        velocities=[v, 0, 0, -v, 0, 0],
+        contact={"restitution": 0.8},
+    )
     case["dem"] = {"dt": 2e-8, "substeps": "auto"}
     case["stability"] = {"max_dem_dt_ratio": 0.05}
     case["run"]["steps"] = 30

@@ -6,7 +6,6 @@ with opposite signs)."""
 from __future__ import annotations
 
 import numpy as np
-
 from conftest import run_case
 from dem_cases import dry_case, mass, series
 
@@ -24,7 +23,15 @@ def test_energy_and_momentum_dense_box(tmp_path):
     centres += rng.uniform(-0.05e-6, 0.05e-6, centres.shape)
     velocities = rng.normal(0.0, 0.05, centres.shape)
     positions = np.hstack([centres, np.full((len(centres), 1), A)])
-    case = dry_case(box, box, box, walls="none", positions=positions.ravel().tolist(), velocities=velocities.ravel().tolist(), contact={"restitution": 1.0, "friction": 0.0})
+    case = dry_case(
+        box,
+        box,
+        box,
+        walls="none",
+        positions=positions.ravel().tolist(),
+        velocities=velocities.ravel().tolist(),
+        contact={"restitution": 1.0, "friction": 0.0},
+    )
     case["dem"]["dt"] = 2.0e-9
     case["run"]["steps"] = STEPS
     case["output"] = {"series_interval": 1000}
@@ -32,10 +39,14 @@ def test_energy_and_momentum_dense_box(tmp_path):
     assert run.returncode == 0, run.stderr
     s = series(run.result)
     assert s["step"][-1] == STEPS
-    assert s["contacts"].max() > 0 and np.count_nonzero(s["contacts"]) > len(s["contacts"]) // 2  # a dense, colliding box
+    assert (
+        s["contacts"].max() > 0 and np.count_nonzero(s["contacts"]) > len(s["contacts"]) // 2
+    )  # a dense, colliding box
     energy = s["total_energy"]
     e0 = 0.5 * mass(A) * np.sum(velocities**2)
-    assert energy[0] == np.float64(energy[0]) and abs(energy[0] - e0) <= 1e-12 * e0  # the initial row is the input
+    assert (
+        energy[0] == np.float64(energy[0]) and abs(energy[0] - e0) <= 1e-12 * e0
+    )  # the initial row is the input
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
     assert drift < 1e-4, drift
     assert np.all(s["rotational_energy"] == 0)  # frictionless: no torque

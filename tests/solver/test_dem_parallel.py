@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import run_case
 from dem_cases import dry_case, series, snapshots
 
@@ -14,7 +13,21 @@ STEPS = 3000
 
 
 def falling_case():
-    case = dry_case(8e-6, 12e-6, 12e-6, walls="smooth", volume_fraction=0.35, seed=3, psd={"type": "bidisperse", "small_radius": 0.8e-6, "large_radius": 1.2e-6, "small_number_fraction": 0.6}, contact={"restitution": 0.8, "friction": 0.5})
+    case = dry_case(
+        8e-6,
+        12e-6,
+        12e-6,
+        walls="smooth",
+        volume_fraction=0.35,
+        seed=3,
+        psd={
+            "type": "bidisperse",
+            "small_radius": 0.8e-6,
+            "large_radius": 1.2e-6,
+            "small_number_fraction": 0.6,
+        },
+        contact={"restitution": 0.8, "friction": 0.5},
+    )
     case["particles"]["gravity"] = [3000.0, -5000.0, 4000.0]
     case["dem"]["dt"] = 1e-8
     case["run"]["steps"] = STEPS
@@ -26,7 +39,9 @@ def falling_case():
 def runs(tmp_path_factory):
     out = {}
     for ranks in (1, 2, 3, 4):
-        run = run_case(falling_case(), tmp_path_factory.mktemp(f"r{ranks}"), ranks=ranks, timeout=300)
+        run = run_case(
+            falling_case(), tmp_path_factory.mktemp(f"r{ranks}"), ranks=ranks, timeout=300
+        )
         assert run.returncode == 0, run.stderr
         out[ranks] = (series(run.result), snapshots(run.result))
     return out
@@ -55,4 +70,8 @@ def test_particles_crossed_subdomains_and_touched(runs):
     moved_z = np.abs(np.diff(x[:, :, 2], axis=0))
     wrapped = np.count_nonzero(moved_z > depth / 2)  # crossings of the periodic z edge
     cross_z = np.count_nonzero(np.diff(np.sign(x[:, :, 2] - depth / 2), axis=0))
-    assert cross_y >= 10 and cross_z >= 10 and wrapped > 0, (cross_y, cross_z, wrapped)  # seen at the snapshots only
+    assert cross_y >= 10 and cross_z >= 10 and wrapped > 0, (
+        cross_y,
+        cross_z,
+        wrapped,
+    )  # seen at the snapshots only

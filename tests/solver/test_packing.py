@@ -7,14 +7,29 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from conftest import run_case
 from dem_cases import dry_case, snapshots
 
-X, W, Z = 24e-6, 40e-6, 20e-6  # a smaller box than the paper's (64, 100, 38 um); bench/dem.py packs that one
+X, W, Z = (
+    24e-6,
+    40e-6,
+    20e-6,
+)  # a smaller box than the paper's (64, 100, 38 um); bench/dem.py packs that one
 PSDS = {
-    "weibull": {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6},
-    "bidisperse": {"type": "bidisperse", "small_radius": 1.47e-6, "large_radius": 2.88e-6, "small_number_fraction": 0.71},
+    "weibull": {
+        "type": "weibull",
+        "shape": 1.0,
+        "scale": 1.3e-6,
+        "min_radius": 1.0e-6,
+        "max_radius": 3.9e-6,
+        "radius_step": 0.1e-6,
+    },
+    "bidisperse": {
+        "type": "bidisperse",
+        "small_radius": 1.47e-6,
+        "large_radius": 2.88e-6,
+        "small_number_fraction": 0.71,
+    },
 }
 
 
@@ -48,9 +63,13 @@ def test_packing(tmp_path, kind, phi):
     x, a = snap["position"][0], snap["radius"]
     assert len(a) == start["particles"]
     v = 4 / 3 * np.pi * a**3
-    assert abs(v.sum() - phi * X * W * Z) <= 0.5 * v.min() * (1 + 1e-9)  # the target, to half a smallest particle
+    assert abs(v.sum() - phi * X * W * Z) <= 0.5 * v.min() * (
+        1 + 1e-9
+    )  # the target, to half a smallest particle
     assert largest_overlap(x, a) < 0.01
-    assert np.all(x[:, 1] - a >= -1e-12 * W) and np.all(x[:, 1] + a <= W * (1 + 1e-12))  # inside the channel
+    assert np.all(x[:, 1] - a >= -1e-12 * W) and np.all(
+        x[:, 1] + a <= W * (1 + 1e-12)
+    )  # inside the channel
     assert np.all((x[:, 0] >= 0) & (x[:, 0] < X) & (x[:, 2] >= 0) & (x[:, 2] < Z))
     assert start["packing_seconds"] < 60
 
@@ -58,7 +77,9 @@ def test_packing(tmp_path, kind, phi):
 def test_packing_rank_independent_and_seeded(tmp_path):
     runs = {}
     for ranks, seed in ((1, 1), (2, 1), (1, 2)):
-        run = run_case(packing_case(PSDS["weibull"], 0.5, seed), tmp_path / f"r{ranks}s{seed}", ranks=ranks)
+        run = run_case(
+            packing_case(PSDS["weibull"], 0.5, seed), tmp_path / f"r{ranks}s{seed}", ranks=ranks
+        )
         assert run.returncode == 0, run.stderr
         runs[ranks, seed] = snapshots(run.result)["position"][0]
     assert np.array_equal(runs[1, 1], runs[2, 1])
