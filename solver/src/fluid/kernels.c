@@ -20,6 +20,20 @@ void KernelEquilibrium(double drho, const double u[3], double feq[])
    and relaxes them with BGK (2.2). The 27-loops are unrolled so the populations stay in
    registers, and the compiler vectorises across x; the row sums for the diagnostics are
    taken afterwards in a short scalar loop (a vector reduction would reorder the additions). */
+/* c . v for a lattice direction whose components are -1, 0 or 1, as adds and subtracts only.
+   The loops over directions are unrolled, so c is a constant and the zero terms vanish; without
+   -ffast-math a multiplication by 0.0 would not (0 x Inf is NaN), and the kernel would spend a
+   third of its instructions on them. -0.0 is the exact identity of addition. */
+static inline double Dot(const int c[3], double vx, double vy, double vz)
+{
+  double s = -0.0;
+
+  if (c[0]) s = c[0] > 0 ? s + vx : s - vx;
+  if (c[1]) s = c[1] > 0 ? s + vy : s - vy;
+  if (c[2]) s = c[2] > 0 ? s + vz : s - vz;
+  return s;
+}
+
 static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced)
 {
   double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq;
@@ -40,25 +54,42 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
   }
 #pragma GCC ivdep
   for (size_t x = 0; x < n; x++) { // the 27 rows in and out never overlap
-    double f[LATTICE_Q], d = 0, jx = 0, jy = 0, jz = 0;
+    double f[LATTICE_Q], d = 0, jx = -0.0, jy = -0.0, jz = -0.0;
 #pragma GCC unroll 27
     for (int i = 0; i < LATTICE_Q; i++) {
       f[i] = src[in[i] + (ptrdiff_t)x];
       d += f[i];
-      jx += LATTICE_C[i][0] * f[i];
-      jy += LATTICE_C[i][1] * f[i];
-      jz += LATTICE_C[i][2] * f[i];
+      if (LATTICE_C[i][0]) jx = LATTICE_C[i][0] > 0 ? jx + f[i] : jx - f[i];
+      if (LATTICE_C[i][1]) jy = LATTICE_C[i][1] > 0 ? jy + f[i] : jy - f[i];
+      if (LATTICE_C[i][2]) jz = LATTICE_C[i][2] > 0 ? jz + f[i] : jz - f[i];
     }
-    const double inv = 1.0 / (1.0 + d);
+    const double inv = 1.0 / (1.0 + d), a = 1.0 + d;
     const double vx = (jx + 0.5 * fx) * inv, vy = (jy + 0.5 * fy) * inv, vz = (jz + 0.5 * fz) * inv; // Guo's half-force velocity
-    const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz;
-#pragma GCC unroll 27
-    for (int i = 0; i < LATTICE_Q; i++) {
-      const double cu  = LATTICE_C[i][0] * vx + LATTICE_C[i][1] * vy + LATTICE_C[i][2] * vz;
-      const double feq = LATTICE_W[i] * (d + (1.0 + d) * (3.0 * cu + 4.5 * cu * cu - 1.5 * usq));
-      double       g   = f[i] - omega * (f[i] - feq);
-      if (forced) g += sa[i] + sb[i] * cu - sc[i] * uf;
-      dst[out[i] + (ptrdiff_t)x] = g;
+    const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz, b = -1.5 * usq;
+    /* The rest population, then the 13 pairs (i, -i) (LATTICE_OPP[i] = i + 1 for odd i): with
+       c_-i = -c_i, the equilibria are a symmetric part plus or minus an antisymmetric one,
+       w (rho - 1 + rho (9/2 (c.u)^2 - 3/2 u^2)) +- 3 w rho (c.u), and so is Guo's source,
+       (sb (c.u) - sc (u.F)) +- sa; each pair costs about one population and a half. */
+    {
+      const double feq = LATTICE_W[0] * (d + a * b);
+      double       g   = f[0] + omega * (feq - f[0]);
+      if (forced) g -= sc[0] * uf;
+      dst[out[0] + (ptrdiff_t)x] = g;
+    }
+#pragma GCC unroll 13
+    for (int i = 1; i < LATTICE_Q; i += 2) {
+      const double cu   = Dot(LATTICE_C[i], vx, vy, vz);
+      const double sym  = LATTICE_W[i] * (d + a * (4.5 * cu * cu + b));
+      const double asym = 3.0 * LATTICE_W[i] * a * cu;
+      double       gp   = f[i] + omega * (sym + asym - f[i]);
+      double       gm   = f[i + 1] + omega * (sym - asym - f[i + 1]);
+      if (forced) {
+        const double t = sb[i] * cu - sc[i] * uf;
+        gp += t + sa[i];
+        gm += t - sa[i];
+      }
+      dst[out[i] + (ptrdiff_t)x]     = gp;
+      dst[out[i + 1] + (ptrdiff_t)x] = gm;
     }
     rho[x] = d;
     ux[x]  = vx;
