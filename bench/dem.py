@@ -99,11 +99,11 @@ def main() -> int:
     paper = case(64e-6, 100e-6, 38e-6, 0.55, 1, 0.0)
     with tempfile.TemporaryDirectory() as tmp:
         one = max(
-            (run(dense, 1, Path(tmp)) for _ in range(2)),
+            (run(dense, 1, Path(tmp)) for _ in range(3)),
             key=lambda r: r["particle_steps_per_second"],
         )
         two = max(
-            (run(dense, 2, Path(tmp)) for _ in range(2)),
+            (run(dense, 2, Path(tmp)) for _ in range(3)),
             key=lambda r: r["particle_steps_per_second"],
         )
         pack = run(paper, 1, Path(tmp))

@@ -194,3 +194,16 @@ def test_oblique_sticking_matches_independent_integration(tmp_path):
     assert w[2] == pytest.approx(ref[2], rel=0.01)
     sliding_spin = 5 * mu * (1 + e) * vn0 / (2 * A)
     assert abs(w[2]) < 0.5 * sliding_spin
+
+
+def test_overlap_guard_stops_the_run_unstable(tmp_path):
+    """stability.max_overlap below the Hertz peak overlap of the impact (0.76% of a): the run stops
+    with status unstable and exit code 3, keeping the rows written so far."""
+    case = head_on(0.8)
+    case["stability"] = {"max_overlap": 0.005}
+    run = run_case(case, tmp_path)
+    assert run.returncode == 3, run.stderr
+    s = series(run.result)
+    assert s["max_overlap"][-1] > 0.005 and s["max_overlap"][:-1].max() <= 0.005
+    end = run.events()[-1]
+    assert end["status"] == "unstable" and "above stability.max_overlap = 0.005" in end["message"]
