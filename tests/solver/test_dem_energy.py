@@ -45,7 +45,7 @@ def test_energy_and_momentum_dense_box(tmp_path):
     energy = s["total_energy"]
     e0 = 0.5 * mass(A) * np.sum(velocities**2)
     assert (
-        energy[0] == np.float64(energy[0]) and abs(energy[0] - e0) <= 1e-12 * e0
+        abs(energy[0] - e0) <= 1e-12 * e0
     )  # the initial row is the input
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
     assert drift < 1e-4, drift
