@@ -94,3 +94,18 @@ def test_packing_that_cannot_converge_is_refused(tmp_path):
     assert not run.result.exists()
     assert "particles.volume_fraction = 0.5: the random packing did not converge" in run.stderr
     assert "after 5 iterations" in run.stderr and "above the 0.002 it must reach" in run.stderr
+
+
+def test_resolved_case_reruns_the_same_scene(tmp_path):
+    """The result's `case` attribute (the resolved case) runs again to the same particles."""
+    import h5py
+    import yaml
+
+    first = run_case(packing_case(PSDS["weibull"], 0.4), tmp_path / "a")
+    assert first.returncode == 0, first.stderr
+    with h5py.File(first.result, "r") as f:
+        resolved = yaml.safe_load(f.attrs["case"])
+    again = run_case(resolved, tmp_path / "b")
+    assert again.returncode == 0, again.stderr
+    a, b = snapshots(first.result), snapshots(again.result)
+    assert np.array_equal(a["radius"], b["radius"]) and np.array_equal(a["position"], b["position"])

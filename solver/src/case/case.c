@@ -759,7 +759,8 @@ static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
   k = strlen(s);
   k += snprintf(s + k, len - k, "  max_overlap: %.17g\nparticles:\n  density: %.17g\n", (double)c->max_overlap, (double)c->particle_density);
   if (!c->npositions) {
-    k += snprintf(s + k, len - k, "  volume_fraction: %.17g\n  seed: %" PetscInt_FMT "\n  psd:\n    type: %s\n    radius: [", (double)c->volume_fraction, c->seed, types[p->type]);
+    /* resolved as the species built from it, so that the file re-runs as it ran */
+    k += snprintf(s + k, len - k, "  volume_fraction: %.17g\n  seed: %" PetscInt_FMT "\n  packing_iterations: %" PetscInt_FMT "\n  psd: # %s\n    type: species\n    radius: [", (double)c->volume_fraction, c->seed, c->packing_iterations, types[p->type]);
     for (PetscInt j = 0; j < p->K; j++) k += snprintf(s + k, len - k, "%s%.17g", j ? ", " : "", (double)p->radius[j]);
     k += snprintf(s + k, len - k, "]\n    number_fraction: [");
     for (PetscInt j = 0; j < p->K; j++) k += snprintf(s + k, len - k, "%s%.17g", j ? ", " : "", (double)p->fraction[j]);
