@@ -75,3 +75,18 @@ def test_particles_crossed_subdomains_and_touched(runs):
         cross_z,
         wrapped,
     )  # seen at the snapshots only
+
+
+def test_ghosts_and_reverse_sums_check_out(runs, tmp_path):
+    """dem.check_exchange: every step a reverse sum of (1, x) over the ghosts must give each owner
+    its number of copies g and g x, and the copies must add up to the ghosts stored (else exit 1);
+    the check leaves the results bitwise as they were."""
+    case = falling_case()
+    case["dem"]["check_exchange"] = True
+    run = run_case(case, tmp_path, ranks=4, timeout=300)
+    assert run.returncode == 0, run.stderr
+    s1, _ = runs[1]
+    s = series(run.result)
+    for key in s1:
+        if key != "wall_time":
+            assert np.array_equal(s1[key], s[key]), key

@@ -396,6 +396,7 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
   c->dem_substeps = 1;
   if (set && !strcmp(s, "auto")) c->dem_substeps_auto = PETSC_TRUE;
   else PetscCall(GetInt(c, "dem.substeps", 1, &c->dem_substeps, NULL));
+  PetscCall(GetBool(c, "dem.check_exchange", PETSC_FALSE, &c->dem_check_exchange));
   PetscCall(GetReal(c, "stability.max_overlap", 0.1, &c->max_overlap, NULL));
   PetscFunctionReturn(0);
 }

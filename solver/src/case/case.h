@@ -75,6 +75,7 @@ typedef struct {
   PetscReal  max_overlap;              // stability.max_overlap: run-time guard, of the smaller radius
   PetscReal  min_radius, max_radius;   // of the particles (m)
   PetscInt   packing_iterations;       // particles.packing_iterations: FIRE iterations allowed
+  PetscBool  dem_check_exchange;       // dem.check_exchange: self-check of ghosts and reverse sums
 
   CaseMessages errors, warnings;
 } Case;

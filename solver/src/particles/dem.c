@@ -293,6 +293,31 @@ PetscErrorCode DEMForces(DEM *dem)
   PetscFunctionReturn(0);
 }
 
+PetscErrorCode DEMCheckExchange(DEM *dem)
+{
+  Particles *p = &dem->p;
+  PetscReal *field;
+  PetscInt64 count[2] = {p->n - p->nlocal, 0};
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscCalloc1(4 * (size_t)p->n + 4, &field));
+  for (PetscInt k = p->nlocal; k < p->n; k++) {
+    field[4 * k] = 1;
+    for (int e = 0; e < 3; e++) field[4 * k + 1 + e] = p->x[3 * k + e];
+  }
+  PetscCall(DEMReverseSum(&dem->dom, p, field, 4));
+  for (PetscInt i = 0; i < p->nlocal; i++) {
+    const PetscReal g = field[4 * i];
+    PetscCheck(g == floor(g) && g >= 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "exchange check: particle %" PetscInt64_FMT " has %g ghost copies", p->id[i], (double)g);
+    for (int e = 0; e < 3; e++) PetscCheck(fabs(field[4 * i + 1 + e] - g * p->x[3 * i + e]) <= 1e-12 * g * dem->dom.L[e], PETSC_COMM_SELF, PETSC_ERR_PLIB, "exchange check: the ghosts of particle %" PetscInt64_FMT " are not at its position", p->id[i]);
+    count[1] += (PetscInt64)g;
+  }
+  PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, count, 2, MPIU_INT64, MPI_SUM, dem->comm));
+  PetscCheck(count[0] == count[1], dem->comm, PETSC_ERR_PLIB, "exchange check: %" PetscInt64_FMT " ghosts stored, %" PetscInt64_FMT " counted back by their owners", count[0], count[1]);
+  PetscCall(PetscFree(field));
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode DEMSetUp(DEM *dem)
 {
   PetscFunctionBeginUser;
@@ -329,6 +354,7 @@ PetscErrorCode DEMStep(DEM *dem)
     }
     PetscCall(DEMMigrate(&dem->dom, p));
     PetscCall(DEMBorders(&dem->dom, p));
+    if (dem->check_exchange) PetscCall(DEMCheckExchange(dem));
     PetscCall(DEMForces(dem));
     if (!dem->fixed) HalfKick(dem);
   }

@@ -41,6 +41,7 @@ typedef struct {
   PetscReal  h; // substep, DEM units
   PetscReal  gravity[3];
   PetscBool  fixed;
+  PetscBool  check_exchange; // dem.check_exchange: verify ghosts and the reverse sum every step
   PetscReal  amax; // largest radius of any sphere, walls included
   /* walls across y */
   DEMWalls   walls;
@@ -65,6 +66,10 @@ PetscErrorCode DEMSetUp(DEM *);
 PetscErrorCode DEMStep(DEM *);
 /* Forces and torques on the owned particles from the current positions. */
 PetscErrorCode DEMForces(DEM *);
+/* Self-check of the exchange: a reverse sum of (1, x) from every ghost must give each owned
+   particle its number of ghost copies g and g x (the copies hold the owner's coordinates), and
+   the copies summed over all ranks must be the ghosts stored. */
+PetscErrorCode DEMCheckExchange(DEM *);
 
 /* Totals over all ranks, exact: kinetic (translation, rotation), elastic, momentum; the largest
    overlap and the contacts of the last pass; owned particles outside the walls. */

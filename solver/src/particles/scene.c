@@ -270,6 +270,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   dem.substeps = c->dem_substeps;
   dem.h        = 1.0 / c->dem_substeps;
   dem.fixed    = c->fixed;
+  dem.check_exchange = c->dem_check_exchange;
   for (int e = 0; e < 3; e++) dem.gravity[e] = c->gravity[e] * u.T * u.T / u.L;
   PetscCall(PlaceParticles(&dem, c, &u, &info, message, sizeof(message)));
   if (message[0]) { // a packing that cannot converge: refused, nothing written
