@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 from conftest import run_case
-from dem_cases import dry_case, hertz_duration, hertz_peak_overlap, mass, series, snapshots
+from dem_cases import dry_case, estar, hertz_duration, hertz_peak_overlap, mass, series, snapshots
 
 A = 1.0e-6
 V = 0.05  # each sphere, m/s
@@ -207,3 +207,26 @@ def test_overlap_guard_stops_the_run_unstable(tmp_path):
     assert s["max_overlap"][-1] > 0.005 and s["max_overlap"][:-1].max() <= 0.005
     end = run.events()[-1]
     assert end["status"] == "unstable" and "above stability.max_overlap = 0.005" in end["message"]
+
+
+@pytest.mark.parametrize("walls", ["smooth", "rough"])
+def test_resting_sphere_static_hertz_overlap(tmp_path, walls):
+    """A sphere settling under gravity on a plane (R* = a) or on top of a wall sphere (R* = a/2):
+    once the damped bounce has died out, m g = 4/3 E* sqrt(R* d) d, so
+    d = (3 m g / (4 E* sqrt(R*)))^(2/3)."""
+    g = 1.0e4
+    x = 6e-6 if walls == "smooth" else 5e-6  # on top of a wall sphere's centre (5 um, 5 um)
+    case = dry_case(
+        BOX, BOX, BOX, walls=walls, positions=[x, A, x, A], contact={"restitution": 0.5}
+    )
+    case["particles"]["gravity"] = [0.0, -g, 0.0]
+    case["dem"]["dt"] = 1e-9
+    case["run"]["steps"] = 20000
+    case["output"] = {"series_interval": 1000}
+    run = run_case(case, tmp_path)
+    assert run.returncode == 0, run.stderr
+    s = series(run.result)
+    rstar = A if walls == "smooth" else A / 2
+    d = (3 * mass(A) * g / (4 * estar() * math.sqrt(rstar))) ** (2 / 3)
+    assert s["max_overlap"][-1] * A == pytest.approx(d, rel=0.005)
+    assert s["kinetic_energy"][-1] < 1e-6 * mass(A) * g * d  # at rest
