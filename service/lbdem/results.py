@@ -1,13 +1,16 @@
-"""Reading result files (DESIGN.md 4b): NumPy arrays and plain objects, never h5py handles.
+"""Reading result files (DESIGN.md 4b, solver/RESULT.md): NumPy arrays and plain objects,
+never h5py handles.
 
 Files still being written can be read: the solver writes in HDF5's single-writer /
 multiple-reader mode, so files are opened as SWMR readers (plain read-only for files written
 otherwise), without file locking; a read that catches the writer mid-flush is retried, and
-series of unequal length (a row being appended) are cut to the rows every series has.
+datasets of unequal length (a row being appended) are cut to the rows every one of them has.
+A run killed with SIGKILL leaves a file that opens the same way, with status ``running``.
 """
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,11 +19,23 @@ from typing import Any, TypeVar
 
 import h5py
 import numpy as np
+import yaml
 
 T = TypeVar("T")
 
 #: Series that hold wall-clock measurements, not physics; comparisons leave them out.
 WALL_CLOCK_SERIES = frozenset({"wall_time"})
+
+
+class _CaseLoader(yaml.SafeLoader):
+    """YAML as the solver writes it: 1e-10 (no dot) is a float, as in YAML 1.2."""
+
+
+_CaseLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
 
 
 def _plain(value: Any) -> Any:
@@ -59,16 +74,45 @@ def _read(path: str | Path, reader: Callable[[h5py.File], T], attempts: int = 5)
     raise AssertionError("unreachable")
 
 
+def _attributes(f: h5py.File) -> dict[str, Any]:
+    attrs = {k: _plain(v) for k, v in f.attrs.items()}
+    if "lattice" in f:
+        attrs["lattice"] = {k: _plain(v) for k, v in f["lattice"].attrs.items()}
+    return attrs
+
+
 def read_attributes(path: str | Path) -> dict[str, Any]:
     """Root attributes plus ``lattice`` (the /lattice attributes)."""
+    return _read(path, _attributes)
 
-    def reader(f: h5py.File) -> dict[str, Any]:
-        attrs = {k: _plain(v) for k, v in f.attrs.items()}
-        if "lattice" in f:
-            attrs["lattice"] = {k: _plain(v) for k, v in f["lattice"].attrs.items()}
-        return attrs
 
-    return _read(path, reader)
+def parse_case(text: str) -> dict[str, Any]:
+    """The ``case`` attribute (the resolved case as YAML) as a mapping; {} when empty."""
+    case = yaml.load(text, Loader=_CaseLoader) if text else None  # noqa: S506 (a SafeLoader)
+    if case is None:
+        return {}
+    if not isinstance(case, dict):
+        raise ValueError("the result's case attribute is not a YAML mapping")
+    return case
+
+
+def read_case(path: str | Path) -> dict[str, Any]:
+    """The resolved case the solver ran (every key with the value it used)."""
+    return parse_case(str(read_attributes(path).get("case", "")))
+
+
+def read_status(path: str | Path) -> tuple[str, str]:
+    """(status, message): ``running`` while the run goes on and after a kill."""
+    attrs = read_attributes(path)
+    return str(attrs.get("status", "")), str(attrs.get("message", ""))
+
+
+def _unit(obj: h5py.Dataset | h5py.Group) -> str:
+    return str(_plain(obj.attrs.get("unit", "")))
+
+
+def _cut(data: dict[str, np.ndarray], rows: int, fixed: frozenset[str]) -> dict[str, np.ndarray]:
+    return {n: (a if n in fixed or a.ndim == 0 else a[:rows]) for n, a in data.items()}
 
 
 def _series(f: h5py.File, names: list[str] | None) -> tuple[dict[str, np.ndarray], dict[str, str]]:
@@ -77,10 +121,10 @@ def _series(f: h5py.File, names: list[str] | None) -> tuple[dict[str, np.ndarray
     group = f["series"]
     wanted = [n for n in group if names is None or n in names]
     data = {n: np.asarray(group[n][...]) for n in wanted}
-    units = {n: str(_plain(group[n].attrs.get("unit", ""))) for n in wanted}
+    units = {n: _unit(group[n]) for n in wanted}
     if data:
         rows = min(len(a) for a in data.values())
-        data = {n: a[:rows] for n, a in data.items()}
+        data = _cut(data, rows, frozenset())
     return data, units
 
 
@@ -91,49 +135,139 @@ def read_series(
     return _read(path, lambda f: _series(f, names))
 
 
+#: /profiles datasets with one value per bin, not one row per profile.
+_PROFILE_FIXED = frozenset({"y"})
+
+
+def _profiles(f: h5py.File) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    if "profiles" not in f:
+        return {}, {}
+    group = f["profiles"]
+    data = {n: np.asarray(group[n][...]) for n in group}
+    units = {n: _unit(group[n]) for n in group}
+    if "step" in data:
+        rows = min(len(a) for n, a in data.items() if n not in _PROFILE_FIXED and a.ndim >= 1)
+        data = _cut(data, rows, _PROFILE_FIXED)
+    return data, units
+
+
 def read_profiles(path: str | Path) -> dict[str, np.ndarray]:
-    """The /profiles datasets (y, step, velocity, ...), rows cut to what step has."""
+    """The /profiles datasets (y, step, velocity, phi, phi_j), rows cut to equal length."""
+    return _read(path, _profiles)[0]
 
-    def reader(f: h5py.File) -> dict[str, np.ndarray]:
-        if "profiles" not in f:
-            return {}
-        data = {n: np.asarray(f["profiles"][n][...]) for n in f["profiles"]}
-        if "step" in data:
-            rows = len(data["step"])
-            for name, array in data.items():
-                if name not in ("y", "step") and array.ndim >= 1:
-                    rows = min(rows, len(array))
-            data = {n: (a if n == "y" or a.ndim == 0 else a[:rows]) for n, a in data.items()}
-        return data
 
-    return _read(path, reader)
+def read_profile_units(path: str | Path) -> dict[str, str]:
+    """The unit of each /profiles dataset."""
+    return _read(path, _profiles)[1]
+
+
+def _species_units(text: str) -> dict[str, str]:
+    """The /species group's ``unit`` attribute, "M1: m, M2: m^2, M3 and phi_rcp: 1", as a map."""
+    out: dict[str, str] = {}
+    for part in text.split(","):
+        names, sep, unit = part.partition(":")
+        if sep:
+            for name in names.split(" and "):
+                out[name.strip()] = unit.strip()
+    return out
+
+
+def _species(f: h5py.File) -> dict[str, Any] | None:
+    if "species" not in f:
+        return None
+    group = f["species"]
+    out: dict[str, Any] = {n: np.asarray(group[n][...]) for n in group}
+    units = {n: _unit(group[n]) for n in group}
+    for key, value in group.attrs.items():
+        if key == "unit":
+            units.update(_species_units(str(_plain(value))))
+        else:
+            out[key] = _plain(value)
+    out["units"] = units
+    return out
 
 
 def read_species(path: str | Path) -> dict[str, Any] | None:
-    """The /species datasets and attributes (M1, M2, M3, phi_rcp), or None without particles."""
+    """The species table, or None without particles.
 
-    def reader(f: h5py.File) -> dict[str, Any] | None:
-        if "species" not in f:
-            return None
-        group = f["species"]
-        out: dict[str, Any] = {n: np.asarray(group[n][...]) for n in group}
-        out.update({k: _plain(v) for k, v in group.attrs.items()})
-        return out
+    ``radius`` (m), ``count``, ``number_fraction``, ``bulk_volume_fraction`` (K each),
+    ``M1`` (m), ``M2`` (m^2), ``M3``, ``phi_rcp``, ``volume_fraction``, and ``units`` (the
+    unit of each of them, as the file gives it).
+    """
+    return _read(path, _species)
 
-    return _read(path, reader)
+
+def _timing(f: h5py.File) -> dict[str, Any]:
+    if "timing" not in f:
+        return {}
+    group = f["timing"]
+    out: dict[str, Any] = {k: _plain(v) for k, v in group.attrs.items()}
+    for name in group:
+        if isinstance(group[name], h5py.Dataset):
+            out[name] = _plain(np.asarray(group[name][...]))
+    return out
 
 
 def read_timing(path: str | Path) -> dict[str, Any]:
     """The /timing datasets and attributes as plain values."""
+    return _read(path, _timing)
+
+
+def _snapshot_index(f: h5py.File) -> dict[str, Any]:
+    if "snapshots" not in f or "step" not in f["snapshots"]:
+        return {}
+    group = f["snapshots"]
+    steps = np.asarray(group["step"][...])
+    datasets: dict[str, tuple[int, ...]] = {}
+    units: dict[str, str] = {}
+
+    def visit(name: str, obj: Any) -> None:
+        if isinstance(obj, h5py.Dataset) and name != "step":
+            datasets[name] = tuple(int(n) for n in obj.shape)
+            units[name] = _unit(obj)
+
+    group.visititems(visit)
+    # A snapshot counts once every per-snapshot dataset has its row.
+    per_snapshot = [s[0] for n, s in datasets.items() if _per_snapshot(n) and s]
+    rows = min([len(steps), *per_snapshot])
+    return {"step": steps[:rows], "datasets": datasets, "units": units}
+
+
+def _per_snapshot(name: str) -> bool:
+    """Datasets with a row per snapshot (id, radius and species hold one value per particle)."""
+    return name.startswith("fields/") or name.split("/")[-1] in {
+        "position",
+        "velocity",
+        "angular_velocity",
+    }
+
+
+def read_snapshot_index(path: str | Path) -> dict[str, Any]:
+    """What /snapshots holds: ``step`` (S), ``datasets`` (name: shape), ``units``; {} if none."""
+    return _read(path, _snapshot_index)
+
+
+def read_particle_snapshot(path: str | Path, step: int | None = None) -> dict[str, Any]:
+    """One particle snapshot (the last, or the one at ``step``): ``step``, ``id``, ``radius``,
+    ``species`` (N), ``position``, ``velocity``, ``angular_velocity`` (N x 3), in particle id order.
+    """
 
     def reader(f: h5py.File) -> dict[str, Any]:
-        if "timing" not in f:
-            return {}
-        group = f["timing"]
-        out: dict[str, Any] = {k: _plain(v) for k, v in group.attrs.items()}
+        index = _snapshot_index(f)
+        if not index or "particles/position" not in index["datasets"]:
+            raise LookupError(f"{path}: the result has no particle snapshots")
+        steps = index["step"]
+        if len(steps) == 0:
+            raise LookupError(f"{path}: the result has no particle snapshot yet")
+        rows = np.nonzero(steps == step)[0] if step is not None else [len(steps) - 1]
+        if len(rows) == 0:
+            raise LookupError(f"{path}: no particle snapshot at step {step}")
+        row = int(rows[0])
+        group = f["snapshots/particles"]
+        out: dict[str, Any] = {"step": int(steps[row])}
         for name in group:
-            if isinstance(group[name], h5py.Dataset):
-                out[name] = _plain(np.asarray(group[name][...]))
+            ds = group[name]
+            out[name] = np.asarray(ds[row] if _per_snapshot(name) else ds[...])
         return out
 
     return _read(path, reader)
@@ -141,7 +275,7 @@ def read_timing(path: str | Path) -> dict[str, Any]:
 
 @dataclass
 class Result:
-    """Everything basic in one result file."""
+    """Everything but the snapshots' contents in one result file, read at one moment."""
 
     attributes: dict[str, Any]
     series: dict[str, np.ndarray]
@@ -149,19 +283,54 @@ class Result:
     profiles: dict[str, np.ndarray]
     species: dict[str, Any] | None
     timing: dict[str, Any] = field(default_factory=dict)
+    profile_units: dict[str, str] = field(default_factory=dict)
+    case: dict[str, Any] = field(default_factory=dict)
+    snapshots: dict[str, Any] = field(default_factory=dict)
+    path: Path | None = None
+
+    @property
+    def status(self) -> str:
+        """running (also after a kill), completed, stopped, unstable or failed."""
+        return str(self.attributes.get("status", ""))
+
+    @property
+    def message(self) -> str:
+        """What ended the run."""
+        return str(self.attributes.get("message", ""))
+
+    @property
+    def width(self) -> float:
+        """W (m): the case's domain.width, else the lattice's ny dx."""
+        width = self.case.get("domain", {}).get("width")
+        if width is None:
+            lattice = self.attributes.get("lattice", {})
+            if "ny" not in lattice or "dx" not in lattice:
+                raise LookupError("the result gives no channel width (case domain.width)")
+            width = lattice["ny"] * lattice["dx"]
+        return float(width)
 
 
 def read_result(path: str | Path) -> Result:
-    """Read attributes, series, profiles, species and timing of one file."""
-    series, units = read_series(path)
-    return Result(
-        attributes=read_attributes(path),
-        series=series,
-        units=units,
-        profiles=read_profiles(path),
-        species=read_species(path),
-        timing=read_timing(path),
-    )
+    """Read attributes, series, profiles, species, timing, case and snapshot index at once."""
+
+    def reader(f: h5py.File) -> Result:
+        attributes = _attributes(f)
+        series, units = _series(f, None)
+        profiles, profile_units = _profiles(f)
+        return Result(
+            attributes=attributes,
+            series=series,
+            units=units,
+            profiles=profiles,
+            species=_species(f),
+            timing=_timing(f),
+            profile_units=profile_units,
+            case=parse_case(str(attributes.get("case", ""))),
+            snapshots=_snapshot_index(f),
+            path=Path(path),
+        )
+
+    return _read(path, reader)
 
 
 @dataclass
