@@ -29,3 +29,15 @@ PetscErrorCode LogEventSeconds(PetscLogEvent event, PetscReal *seconds)
   *seconds = info.time;
   PetscFunctionReturn(0);
 }
+
+void LogPrintEvent(PetscMPIInt rank, const char *fmt, ...)
+{
+  va_list ap;
+
+  if (rank) return;
+  va_start(ap, fmt);
+  vfprintf(stdout, fmt, ap);
+  va_end(ap);
+  fputc('\n', stdout);
+  fflush(stdout);
+}

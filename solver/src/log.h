@@ -10,4 +10,7 @@ extern PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
 PetscErrorCode LogRegister(void);
 PetscErrorCode LogEventSeconds(PetscLogEvent, PetscReal *);
 
+/* One JSON progress line on stdout, from rank 0 only, flushed (DESIGN.md 6). */
+void LogPrintEvent(PetscMPIInt rank, const char *fmt, ...) PETSC_ATTRIBUTE_FORMAT(2, 3);
+
 #endif

@@ -39,18 +39,6 @@ static PetscErrorCode InstallSignalHandlers(void)
   PetscFunctionReturn(0);
 }
 
-static void PrintEvent(PetscMPIInt rank, const char *fmt, ...)
-{
-  va_list ap;
-
-  if (rank) return;
-  va_start(ap, fmt);
-  vfprintf(stdout, fmt, ap);
-  va_end(ap);
-  fputc('\n', stdout);
-  fflush(stdout);
-}
-
 static PetscBool StopRuleReached(const Case *c, PetscInt step, const Diagnostics *d)
 {
   if (c->run_steps > 0 && step >= c->run_steps) return PETSC_TRUE;
@@ -158,7 +146,7 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, const CheckpointState *r
     PetscCall(PetscStrlcat(list, modules[i], sizeof(list)));
     PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
   }
-  PrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, size, list, c->nx, c->ny, c->nz);
+  LogPrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, size, list, c->nx, c->ny, c->nz);
   PetscCall(PetscLogStagePop());
 
   if (c->snapshot_interval > 0 && !restart) PetscCall(SnapshotFields(c, &fl, &result, 0));
@@ -192,7 +180,7 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, const CheckpointState *r
     if (c->snapshot_interval > 0 && step % c->snapshot_interval == 0) PetscCall(SnapshotFields(c, &fl, &result, step));
     if (MPI_Wtime() - last_progress >= progress_interval) {
       last_progress = MPI_Wtime();
-      PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, last_progress - start,
+      LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, last_progress - start,
                  (double)fl.nx * fl.ny * fl.nz * (step - step0) / (last_progress - run_start) / 1e6);
     }
     if (c->checkpoint_interval > 0 && step % c->checkpoint_interval == 0 && !d.stop) {
@@ -228,8 +216,8 @@ static PetscErrorCode Run(MPI_Comm comm, const Case *c, const CheckpointState *r
   timing.mlups = timing.total > 0 ? (double)fl.nx * fl.ny * fl.nz * (step - step0) / timing.total / 1e6 : 0;
   if (!message[0]) PetscCall(PetscSNPrintf(message, sizeof(message), "completed %" PetscInt_FMT " steps, L/W = %.6g", step, (double)(d.length / c->ny)));
   PetscCall(ResultFinish(&result, status, message, &timing));
-  PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, (double)timing.total, (double)timing.mlups);
-  PrintEvent(rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", status, step, message);
+  LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, (double)(d.length / c->ny), step * (double)c->dt, (double)timing.total, (double)timing.mlups);
+  LogPrintEvent(rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", status, step, message);
   *code = !strcmp(status, "completed") ? EXIT_DONE : !strcmp(status, "unstable") ? EXIT_UNSTABLE : EXIT_STOPPED;
 
   PetscCall(PetscFree(velocity));

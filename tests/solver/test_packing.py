@@ -109,3 +109,35 @@ def test_resolved_case_reruns_the_same_scene(tmp_path):
     assert again.returncode == 0, again.stderr
     a, b = snapshots(first.result), snapshots(again.result)
     assert np.array_equal(a["radius"], b["radius"]) and np.array_equal(a["position"], b["position"])
+
+
+PAPER_WEIBULL = {"P1": (0.6, 1.0e-6), "P2": (1.0, 1.3e-6), "P3": (1.8, 2.0e-6), "P2,1": (1.2, 0.9e-6), "P2,2": (1.0, 1.7e-6)}
+
+
+@pytest.mark.parametrize("name", list(PAPER_WEIBULL))
+def test_packing_paper_domain_phi_055(tmp_path, name):
+    """The paper's five Weibull distributions (Table 1 parameters, 1 to 3.9 um in 0.1 um) at
+    phi = 0.55 in the paper's domain, 64 x 100 x 38 um, between rough walls."""
+    global X, W, Z
+    shape, scale = PAPER_WEIBULL[name]
+    psd = {**PSDS["weibull"], "shape": shape, "scale": scale}
+    case = dry_case(64e-6, 100e-6, 38e-6, walls="rough", volume_fraction=0.55, seed=1, psd=psd)
+    case["dem"]["dt"] = 1e-9
+    case["run"]["steps"] = 1
+    case["output"] = {"series_interval": 1, "snapshot_interval": 1}
+    run = run_case(case, tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr
+    start = run.events()[0]
+    snap = snapshots(run.result)
+    x, a = snap["position"][0], snap["radius"]
+    saved = X, W, Z
+    X, W, Z = 64e-6, 100e-6, 38e-6
+    try:
+        assert largest_overlap(x, a) < 0.01
+    finally:
+        X, W, Z = saved
+    v = 4 / 3 * np.pi * a**3
+    assert abs(v.sum() - 0.55 * 64e-6 * 100e-6 * 38e-6) <= 0.5 * v.min() * (1 + 1e-9)
+    assert np.all(x[:, 1] >= a * (1 - 1e-12)) and np.all(x[:, 1] + a <= 100e-6 * (1 + 1e-12))
+    assert a.max() / a.min() == pytest.approx(3.9)
+    assert start["packing_seconds"] < 120  # minutes, not hours, on one core

@@ -15,18 +15,6 @@ typedef struct {
   PetscReal L, T, M; // SI size of the units
 } Units;
 
-static void PrintEvent(PetscMPIInt rank, const char *fmt, ...)
-{
-  va_list ap;
-
-  if (rank) return;
-  va_start(ap, fmt);
-  vfprintf(stdout, fmt, ap);
-  va_end(ap);
-  fputc('\n', stdout);
-  fflush(stdout);
-}
-
 static PetscInt SpeciesOf(const Psd *p, PetscReal a)
 {
   PetscInt best = 0;
@@ -298,7 +286,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     PetscCall(PetscStrlcat(list, modules[i], sizeof(list)));
     PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
   }
-  PrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, size, list, c->nx, c->ny, c->nz, N, dem.substeps, (double)info.seconds, info.iterations, (double)info.max_overlap);
+  LogPrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, size, list, c->nx, c->ny, c->nz, N, dem.substeps, (double)info.seconds, info.iterations, (double)info.max_overlap);
   PetscCall(SeriesRowDEM(&dem, c, &u, &result, 0, 0, 0, &t));
   last_series = 0;
   if (c->snapshot_interval > 0) {
@@ -341,7 +329,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     }
     if (MPI_Wtime() - last_progress >= PROGRESS_SECONDS) {
       last_progress = MPI_Wtime();
-      PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, last_progress - start, (double)N * step / (last_progress - start));
+      LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, last_progress - start, (double)N * step / (last_progress - start));
     }
     if (stop) {
       status = 2;
@@ -361,8 +349,8 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   timing.particle_steps_per_second = timing.total > 0 ? (double)N * step / timing.total : 0;
   if (!message[0]) PetscCall(PetscSNPrintf(message, sizeof(message), "completed %" PetscInt_FMT " steps of %" PetscInt_FMT " particles", step, N));
   PetscCall(ResultFinish(&result, status_name[status], message, &timing));
-  PrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, (double)timing.total, (double)timing.particle_steps_per_second);
-  PrintEvent(rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", status_name[status], step, message);
+  LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, (double)timing.total, (double)timing.particle_steps_per_second);
+  LogPrintEvent(rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", status_name[status], step, message);
   *code = status == 0 ? 0 : status == 1 ? 3 : 4;
   PetscCall(DEMDestroy(&dem));
   PetscCall(DMDestroy(&da));

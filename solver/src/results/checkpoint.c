@@ -3,6 +3,7 @@
 #include <hdf5.h>
 #include <petscviewerhdf5.h>
 #include "checkpoint.h"
+#include "output.h"
 #include "../fluid/lattice.h"
 #include "../log.h"
 
@@ -49,19 +50,6 @@ static PetscErrorCode CopyPopulations(const Fluid *fl, DM da27, Vec v, PetscBool
   PetscFunctionReturn(0);
 }
 
-static PetscErrorCode WriteScalarAttribute(hid_t obj, const char *name, hid_t type, const void *value)
-{
-  hid_t space, attr;
-
-  PetscFunctionBeginUser;
-  HCALL(space = H5Screate(H5S_SCALAR));
-  HCALL(attr = H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT));
-  HCALL(H5Awrite(attr, type, value));
-  HCALL(H5Aclose(attr));
-  HCALL(H5Sclose(space));
-  PetscFunctionReturn(0);
-}
-
 /* Exact sums as pairs of 64-bit halves. */
 static void SplitExact(const CheckpointState *s, long long v[14])
 {
@@ -87,37 +75,28 @@ static void JoinExact(const long long v[14], CheckpointState *s)
 
 static PetscErrorCode WriteState(const char *path, const Case *c, const CheckpointState *s)
 {
-  hid_t             file, type, space, attr, dset;
+  hid_t             file, space, dset;
   CheckpointLattice l;
   long long         exact[14];
   const hsize_t     n = 14;
-  const char       *format = CHECKPOINT_FORMAT;
   const long long   step = s->step;
 
   PetscFunctionBeginUser;
   LatticeOf(c, &l);
   SplitExact(s, exact);
   HCALL(file = H5Fopen(path, H5F_ACC_RDWR, H5P_DEFAULT));
-  HCALL(type = H5Tcopy(H5T_C_S1));
-  HCALL(H5Tset_size(type, H5T_VARIABLE));
-  HCALL(H5Tset_cset(type, H5T_CSET_UTF8)); // as the result file's text
-  HCALL(space = H5Screate(H5S_SCALAR));
-  HCALL(attr = H5Acreate2(file, "format", type, space, H5P_DEFAULT, H5P_DEFAULT));
-  HCALL(H5Awrite(attr, type, &format));
-  HCALL(H5Aclose(attr));
-  HCALL(H5Sclose(space));
-  HCALL(H5Tclose(type));
-  PetscCall(WriteScalarAttribute(file, "step", H5T_NATIVE_LLONG, &step));
-  PetscCall(WriteScalarAttribute(file, "length", H5T_NATIVE_DOUBLE, &s->length));
-  PetscCall(WriteScalarAttribute(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time));
-  PetscCall(WriteScalarAttribute(file, "nx", H5T_NATIVE_LLONG, &l.nx));
-  PetscCall(WriteScalarAttribute(file, "ny", H5T_NATIVE_LLONG, &l.ny));
-  PetscCall(WriteScalarAttribute(file, "nz", H5T_NATIVE_LLONG, &l.nz));
-  PetscCall(WriteScalarAttribute(file, "walls", H5T_NATIVE_LLONG, &l.walls));
-  PetscCall(WriteScalarAttribute(file, "dx", H5T_NATIVE_DOUBLE, &l.dx));
-  PetscCall(WriteScalarAttribute(file, "dt", H5T_NATIVE_DOUBLE, &l.dt));
-  PetscCall(WriteScalarAttribute(file, "tau", H5T_NATIVE_DOUBLE, &l.tau));
-  PetscCall(WriteScalarAttribute(file, "force", H5T_NATIVE_DOUBLE, &l.force));
+  PetscCall(ResultWriteTextAttribute_Private(file, "format", CHECKPOINT_FORMAT));
+  PetscCall(ResultWriteAttribute_Private(file, "step", H5T_NATIVE_LLONG, &step));
+  PetscCall(ResultWriteAttribute_Private(file, "length", H5T_NATIVE_DOUBLE, &s->length));
+  PetscCall(ResultWriteAttribute_Private(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time));
+  PetscCall(ResultWriteAttribute_Private(file, "nx", H5T_NATIVE_LLONG, &l.nx));
+  PetscCall(ResultWriteAttribute_Private(file, "ny", H5T_NATIVE_LLONG, &l.ny));
+  PetscCall(ResultWriteAttribute_Private(file, "nz", H5T_NATIVE_LLONG, &l.nz));
+  PetscCall(ResultWriteAttribute_Private(file, "walls", H5T_NATIVE_LLONG, &l.walls));
+  PetscCall(ResultWriteAttribute_Private(file, "dx", H5T_NATIVE_DOUBLE, &l.dx));
+  PetscCall(ResultWriteAttribute_Private(file, "dt", H5T_NATIVE_DOUBLE, &l.dt));
+  PetscCall(ResultWriteAttribute_Private(file, "tau", H5T_NATIVE_DOUBLE, &l.tau));
+  PetscCall(ResultWriteAttribute_Private(file, "force", H5T_NATIVE_DOUBLE, &l.force));
   HCALL(space = H5Screate_simple(1, &n, NULL));
   HCALL(dset = H5Dcreate2(file, "exact_sums", H5T_NATIVE_LLONG, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   HCALL(H5Dwrite(dset, H5T_NATIVE_LLONG, H5S_ALL, H5S_ALL, H5P_DEFAULT, exact));

@@ -10,7 +10,7 @@
 static const char *const SERIES_NAME[SERIES_N] = {"time", "L_over_W", "mean_velocity", "Re_c", "eta_s", "mass_error", "momentum_error", "max_mach", "wall_time"};
 static const char *const SERIES_UNIT[SERIES_N] = {"s", "1", "m/s", "1", "Pa s", "1", "1", "1", "s"};
 
-static PetscErrorCode WriteStringAttribute(hid_t obj, const char *name, const char *value)
+PetscErrorCode ResultWriteTextAttribute_Private(hid_t obj, const char *name, const char *value)
 {
   hid_t type, space, attr;
 
@@ -28,7 +28,7 @@ static PetscErrorCode WriteStringAttribute(hid_t obj, const char *name, const ch
   PetscFunctionReturn(0);
 }
 
-static PetscErrorCode WriteNumberAttribute(hid_t obj, const char *name, hid_t type, const void *value)
+PetscErrorCode ResultWriteAttribute_Private(hid_t obj, const char *name, hid_t type, const void *value)
 {
   hid_t space, attr;
 
@@ -54,7 +54,7 @@ static PetscErrorCode CreateGrowing(hid_t group, const char *name, hid_t type, h
   HCALL(plist = H5Pcreate(H5P_DATASET_CREATE));
   HCALL(H5Pset_chunk(plist, rank, chunk));
   HCALL(*dset = H5Dcreate2(group, name, type, space, H5P_DEFAULT, plist, H5P_DEFAULT));
-  PetscCall(WriteStringAttribute(*dset, "unit", unit));
+  PetscCall(ResultWriteTextAttribute_Private(*dset, "unit", unit));
   HCALL(H5Pclose(plist));
   HCALL(H5Sclose(space));
   PetscFunctionReturn(0);
@@ -87,7 +87,7 @@ static PetscErrorCode WriteArray(hid_t group, const char *name, hsize_t n, const
   HCALL(space = H5Screate_simple(1, &n, NULL));
   HCALL(dset = H5Dcreate2(group, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, values));
-  PetscCall(WriteStringAttribute(dset, "unit", unit));
+  PetscCall(ResultWriteTextAttribute_Private(dset, "unit", unit));
   HCALL(H5Dclose(dset));
   HCALL(H5Sclose(space));
   PetscFunctionReturn(0);
@@ -108,7 +108,7 @@ static PetscErrorCode CreateGrowingChunked(hid_t group, const char *name, int ra
   HCALL(plist = H5Pcreate(H5P_DATASET_CREATE));
   HCALL(H5Pset_chunk(plist, rank, chunk));
   HCALL(*dset = H5Dcreate2(group, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, plist, H5P_DEFAULT));
-  PetscCall(WriteStringAttribute(*dset, "unit", unit));
+  PetscCall(ResultWriteTextAttribute_Private(*dset, "unit", unit));
   HCALL(H5Pclose(plist));
   HCALL(H5Sclose(space));
   PetscFunctionReturn(0);
@@ -205,7 +205,7 @@ static PetscErrorCode CreateGrowing3(hid_t group, const char *name, hsize_t n, c
   HCALL(plist = H5Pcreate(H5P_DATASET_CREATE));
   HCALL(H5Pset_chunk(plist, 3, chunk));
   HCALL(*dset = H5Dcreate2(group, name, H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, plist, H5P_DEFAULT));
-  PetscCall(WriteStringAttribute(*dset, "unit", unit));
+  PetscCall(ResultWriteTextAttribute_Private(*dset, "unit", unit));
   HCALL(H5Pclose(plist));
   HCALL(H5Sclose(space));
   PetscFunctionReturn(0);
@@ -246,15 +246,15 @@ static PetscErrorCode WriteSpecies(Result *r, const Case *c)
   HCALL(space = H5Screate_simple(1, &K, NULL));
   HCALL(dset = H5Dcreate2(g, "count", H5T_NATIVE_LLONG, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   HCALL(H5Dwrite(dset, H5T_NATIVE_LLONG, H5S_ALL, H5S_ALL, H5P_DEFAULT, count));
-  PetscCall(WriteStringAttribute(dset, "unit", "1"));
+  PetscCall(ResultWriteTextAttribute_Private(dset, "unit", "1"));
   HCALL(H5Dclose(dset));
   HCALL(H5Sclose(space));
-  PetscCall(WriteNumberAttribute(g, "M1", H5T_NATIVE_DOUBLE, &p->M1));
-  PetscCall(WriteNumberAttribute(g, "M2", H5T_NATIVE_DOUBLE, &p->M2));
-  PetscCall(WriteNumberAttribute(g, "M3", H5T_NATIVE_DOUBLE, &p->M3));
-  PetscCall(WriteNumberAttribute(g, "phi_rcp", H5T_NATIVE_DOUBLE, &p->phi_rcp));
-  PetscCall(WriteNumberAttribute(g, "volume_fraction", H5T_NATIVE_DOUBLE, &phi));
-  PetscCall(WriteStringAttribute(g, "unit", "M1: m, M2: m^2, M3 and phi_rcp: 1"));
+  PetscCall(ResultWriteAttribute_Private(g, "M1", H5T_NATIVE_DOUBLE, &p->M1));
+  PetscCall(ResultWriteAttribute_Private(g, "M2", H5T_NATIVE_DOUBLE, &p->M2));
+  PetscCall(ResultWriteAttribute_Private(g, "M3", H5T_NATIVE_DOUBLE, &p->M3));
+  PetscCall(ResultWriteAttribute_Private(g, "phi_rcp", H5T_NATIVE_DOUBLE, &p->phi_rcp));
+  PetscCall(ResultWriteAttribute_Private(g, "volume_fraction", H5T_NATIVE_DOUBLE, &phi));
+  PetscCall(ResultWriteTextAttribute_Private(g, "unit", "M1: m, M2: m^2, M3 and phi_rcp: 1"));
   HCALL(H5Gclose(g));
   PetscFunctionReturn(0);
 }
@@ -267,25 +267,25 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   PetscReal  *y;
 
   PetscFunctionBeginUser;
-  PetscCall(WriteStringAttribute(r->file, "format", RESULT_FORMAT));
-  PetscCall(WriteStringAttribute(r->file, "solver_version", SOLVER_VERSION));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "format", RESULT_FORMAT));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "solver_version", SOLVER_VERSION));
   PetscCall(CaseResolvedYAML(c, &yaml));
-  PetscCall(WriteStringAttribute(r->file, "case", yaml));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "case", yaml));
   PetscCall(PetscFree(yaml));
-  PetscCall(WriteStringAttribute(r->file, "status", "running"));
-  PetscCall(WriteStringAttribute(r->file, "message", ""));
-  PetscCall(WriteNumberAttribute(r->file, "ranks", H5T_NATIVE_INT, &ranks));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "status", "running"));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "message", ""));
+  PetscCall(ResultWriteAttribute_Private(r->file, "ranks", H5T_NATIVE_INT, &ranks));
 
   HCALL(lattice = H5Gcreate2(r->file, "lattice", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   {
     const long long n[3] = {c->nx, c->ny, c->nz};
     const char     *nn[3] = {"nx", "ny", "nz"};
-    for (int e = 0; e < 3; e++) PetscCall(WriteNumberAttribute(lattice, nn[e], H5T_NATIVE_LLONG, &n[e]));
-    PetscCall(WriteNumberAttribute(lattice, "dx", H5T_NATIVE_DOUBLE, &c->dx));
-    PetscCall(WriteNumberAttribute(lattice, "dt", H5T_NATIVE_DOUBLE, &c->dt));
-    PetscCall(WriteNumberAttribute(lattice, "tau", H5T_NATIVE_DOUBLE, &c->tau));
-    PetscCall(WriteNumberAttribute(lattice, "viscosity", H5T_NATIVE_DOUBLE, &c->nu));
-    PetscCall(WriteNumberAttribute(lattice, "force", H5T_NATIVE_DOUBLE, &c->force));
+    for (int e = 0; e < 3; e++) PetscCall(ResultWriteAttribute_Private(lattice, nn[e], H5T_NATIVE_LLONG, &n[e]));
+    PetscCall(ResultWriteAttribute_Private(lattice, "dx", H5T_NATIVE_DOUBLE, &c->dx));
+    PetscCall(ResultWriteAttribute_Private(lattice, "dt", H5T_NATIVE_DOUBLE, &c->dt));
+    PetscCall(ResultWriteAttribute_Private(lattice, "tau", H5T_NATIVE_DOUBLE, &c->tau));
+    PetscCall(ResultWriteAttribute_Private(lattice, "viscosity", H5T_NATIVE_DOUBLE, &c->nu));
+    PetscCall(ResultWriteAttribute_Private(lattice, "force", H5T_NATIVE_DOUBLE, &c->force));
   }
   HCALL(H5Gclose(lattice));
 
@@ -312,7 +312,7 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
       for (int k = 0; k < 3; k++) {
         HCALL(space = H5Screate_simple(1, &N, NULL));
         HCALL(dset = H5Dcreate2(pg, k == 0 ? "id" : k == 1 ? "species" : "radius", k < 2 ? H5T_NATIVE_LLONG : H5T_NATIVE_DOUBLE, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-        PetscCall(WriteStringAttribute(dset, "unit", k < 2 ? "1" : "m"));
+        PetscCall(ResultWriteTextAttribute_Private(dset, "unit", k < 2 ? "1" : "m"));
         HCALL(H5Dclose(dset));
         HCALL(H5Sclose(space));
       }
@@ -710,22 +710,22 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   PetscCall(PetscFree(r->snap_time));
   HCALL(H5Fclose(r->file));
   HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
-  PetscCall(WriteStringAttribute(r->file, "status", status));
-  PetscCall(WriteStringAttribute(r->file, "message", message));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "status", status));
+  PetscCall(ResultWriteTextAttribute_Private(r->file, "message", message));
   HCALL(timing = H5Gcreate2(r->file, "timing", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT)); // a new file each run, restarts too
-  PetscCall(WriteNumberAttribute(timing, "collide_stream", H5T_NATIVE_DOUBLE, &t->collide_stream));
-  PetscCall(WriteNumberAttribute(timing, "halo", H5T_NATIVE_DOUBLE, &t->halo));
-  PetscCall(WriteNumberAttribute(timing, "diagnostics", H5T_NATIVE_DOUBLE, &t->diagnostics));
-  PetscCall(WriteNumberAttribute(timing, "output", H5T_NATIVE_DOUBLE, &t->output));
-  PetscCall(WriteNumberAttribute(timing, "total", H5T_NATIVE_DOUBLE, &t->total));
-  PetscCall(WriteNumberAttribute(timing, "mlups", H5T_NATIVE_DOUBLE, &t->mlups));
+  PetscCall(ResultWriteAttribute_Private(timing, "collide_stream", H5T_NATIVE_DOUBLE, &t->collide_stream));
+  PetscCall(ResultWriteAttribute_Private(timing, "halo", H5T_NATIVE_DOUBLE, &t->halo));
+  PetscCall(ResultWriteAttribute_Private(timing, "diagnostics", H5T_NATIVE_DOUBLE, &t->diagnostics));
+  PetscCall(ResultWriteAttribute_Private(timing, "output", H5T_NATIVE_DOUBLE, &t->output));
+  PetscCall(ResultWriteAttribute_Private(timing, "total", H5T_NATIVE_DOUBLE, &t->total));
+  PetscCall(ResultWriteAttribute_Private(timing, "mlups", H5T_NATIVE_DOUBLE, &t->mlups));
   if (r->dry) {
-    PetscCall(WriteNumberAttribute(timing, "dem_force", H5T_NATIVE_DOUBLE, &t->dem_force));
-    PetscCall(WriteNumberAttribute(timing, "dem_exchange", H5T_NATIVE_DOUBLE, &t->dem_exchange));
-    PetscCall(WriteNumberAttribute(timing, "packing", H5T_NATIVE_DOUBLE, &t->packing));
-    PetscCall(WriteNumberAttribute(timing, "particle_steps_per_second", H5T_NATIVE_DOUBLE, &t->particle_steps_per_second));
+    PetscCall(ResultWriteAttribute_Private(timing, "dem_force", H5T_NATIVE_DOUBLE, &t->dem_force));
+    PetscCall(ResultWriteAttribute_Private(timing, "dem_exchange", H5T_NATIVE_DOUBLE, &t->dem_exchange));
+    PetscCall(ResultWriteAttribute_Private(timing, "packing", H5T_NATIVE_DOUBLE, &t->packing));
+    PetscCall(ResultWriteAttribute_Private(timing, "particle_steps_per_second", H5T_NATIVE_DOUBLE, &t->particle_steps_per_second));
   }
-  PetscCall(WriteStringAttribute(timing, "unit", "s (mlups: million lattice updates per second)"));
+  PetscCall(ResultWriteTextAttribute_Private(timing, "unit", "s (mlups: million lattice updates per second)"));
   HCALL(H5Gclose(timing));
   HCALL(H5Fclose(r->file));
   PetscFunctionReturn(0);

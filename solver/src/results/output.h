@@ -71,6 +71,9 @@ PetscErrorCode ResultAppendFields(Result *, PetscInt step, const PetscReal veloc
 /* A particle snapshot (rank 0 gives all n particles ordered by id; the id, radius and species
    datasets are written with the first one). */
 PetscErrorCode ResultAppendSnapshot(Result *, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
+/* A scalar attribute (replaced if present), and a UTF-8 text one; shared with checkpoint.c. */
+PetscErrorCode ResultWriteAttribute_Private(hid_t obj, const char *name, hid_t type, const void *value);
+PetscErrorCode ResultWriteTextAttribute_Private(hid_t obj, const char *name, const char *value);
 PetscErrorCode ResultFinish(Result *, const char *status, const char *message, const ResultTiming *);
 
 #endif
