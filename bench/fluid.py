@@ -44,6 +44,16 @@ def bandwidth() -> dict[str, float]:
     }
 
 
+def bandwidth_two_cores() -> float:
+    """Two STREAM processes at once: the bandwidth two ranks share (best of three, triad or copy)."""
+    best = 0.0
+    for _ in range(3):
+        procs = [subprocess.Popen([str(STREAM)], stdout=subprocess.PIPE, text=True) for _ in range(2)]
+        runs = [json.loads(p.communicate()[0]) for p in procs]
+        best = max(best, sum(max(r["copy_GBps"], r["triad_GBps"]) for r in runs))
+    return best
+
+
 def fluid(ranks: int, workdir: Path) -> dict[str, float]:
     case = workdir / "bench.yaml"
     case.write_text(yaml.safe_dump(CASE))
@@ -66,10 +76,12 @@ def fluid(ranks: int, workdir: Path) -> dict[str, float]:
 def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         bw = bandwidth()
+        bw2 = bandwidth_two_cores()
         one = max((fluid(1, Path(tmp)) for _ in range(2)), key=lambda r: r["mlups"])
         two = max((fluid(2, Path(tmp)) for _ in range(2)), key=lambda r: r["mlups"])
     best = max(bw.values())
     roofline = best * 1e9 / BYTES_PER_UPDATE / 1e6
+    roofline2 = bw2 * 1e9 / BYTES_PER_UPDATE / 1e6
     report = {
         "lattice": [128, 128, 64],
         "tau": 1.0,
@@ -81,6 +93,9 @@ def main() -> int:
         "fraction_of_roofline_one_rank": one["mlups"] / roofline,
         "kernel_fraction_of_roofline_one_rank": one["kernel_mlups"] / roofline,
         "two_over_one_ranks": two["mlups"] / one["mlups"],
+        "bandwidth_two_cores_GBps": bw2,
+        "roofline_mlups_two_cores": roofline2,
+        "fraction_of_roofline_two_ranks": two["mlups"] / roofline2,
     }
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
