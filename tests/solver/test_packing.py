@@ -41,13 +41,13 @@ def packing_case(psd, phi, seed=1):
     return case
 
 
-def largest_overlap(x, a):
+def largest_overlap(x, a, lx=X, lz=Z):
     """max over pairs of (a_i + a_j - r_ij) / min(a_i, a_j), periodic in x and z."""
     worst = 0.0
     for i in range(len(a) - 1):
         d = x[i + 1 :] - x[i]
-        d[:, 0] -= X * np.round(d[:, 0] / X)
-        d[:, 2] -= Z * np.round(d[:, 2] / Z)
+        d[:, 0] -= lx * np.round(d[:, 0] / lx)
+        d[:, 2] -= lz * np.round(d[:, 2] / lz)
         r = np.sqrt((d * d).sum(axis=1))
         worst = max(worst, float(np.max((a[i] + a[i + 1 :] - r) / np.minimum(a[i], a[i + 1 :]))))
     return worst
@@ -111,14 +111,19 @@ def test_resolved_case_reruns_the_same_scene(tmp_path):
     assert np.array_equal(a["radius"], b["radius"]) and np.array_equal(a["position"], b["position"])
 
 
-PAPER_WEIBULL = {"P1": (0.6, 1.0e-6), "P2": (1.0, 1.3e-6), "P3": (1.8, 2.0e-6), "P2,1": (1.2, 0.9e-6), "P2,2": (1.0, 1.7e-6)}
+PAPER_WEIBULL = {
+    "P1": (0.6, 1.0e-6),
+    "P2": (1.0, 1.3e-6),
+    "P3": (1.8, 2.0e-6),
+    "P2,1": (1.2, 0.9e-6),
+    "P2,2": (1.0, 1.7e-6),
+}
 
 
 @pytest.mark.parametrize("name", list(PAPER_WEIBULL))
 def test_packing_paper_domain_phi_055(tmp_path, name):
     """The paper's five Weibull distributions (Table 1 parameters, 1 to 3.9 um in 0.1 um) at
     phi = 0.55 in the paper's domain, 64 x 100 x 38 um, between rough walls."""
-    global X, W, Z
     shape, scale = PAPER_WEIBULL[name]
     psd = {**PSDS["weibull"], "shape": shape, "scale": scale}
     case = dry_case(64e-6, 100e-6, 38e-6, walls="rough", volume_fraction=0.55, seed=1, psd=psd)
@@ -130,12 +135,7 @@ def test_packing_paper_domain_phi_055(tmp_path, name):
     start = run.events()[0]
     snap = snapshots(run.result)
     x, a = snap["position"][0], snap["radius"]
-    saved = X, W, Z
-    X, W, Z = 64e-6, 100e-6, 38e-6
-    try:
-        assert largest_overlap(x, a) < 0.01
-    finally:
-        X, W, Z = saved
+    assert largest_overlap(x, a, 64e-6, 38e-6) < 0.01
     v = 4 / 3 * np.pi * a**3
     assert abs(v.sum() - 0.55 * 64e-6 * 100e-6 * 38e-6) <= 0.5 * v.min() * (1 + 1e-9)
     assert np.all(x[:, 1] >= a * (1 - 1e-12)) and np.all(x[:, 1] + a <= 100e-6 * (1 + 1e-12))
