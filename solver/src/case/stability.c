@@ -146,7 +146,7 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
   if (c->has_particles && !c->has_fluid) {
     StabilityDEM(c, size);
     /* A dry scene allocates no populations: the particles with their contact history. */
-    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 64.0 * 32);
+    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 96.0 * 32);
     PetscFunctionReturn(0);
   }
   /* Two copies of 27 populations with a ghost layer, plus one row of scratch and row sums. */

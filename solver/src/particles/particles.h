@@ -12,7 +12,7 @@
    is always evaluated in one canonical frame, from the particle with the smaller id, so both
    owners of a pair hold the same bits and the list travels with its particle on migration. */
 
-#define PARTICLES_MAX_CONTACTS 64
+#define PARTICLES_MAX_CONTACTS 96 // a 3.9 um sphere among 1 um ones may touch some 60
 #define KEY_PLANE_LOWER        (-1)
 #define KEY_PLANE_UPPER        (-2)
 #define KEY_WALL_SPHERE(w)     (-3 - (PetscInt64)(w)) // fixed wall sphere w
