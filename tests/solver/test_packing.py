@@ -41,13 +41,15 @@ def packing_case(psd, phi, seed=1):
     return case
 
 
-def largest_overlap(x, a, lx=X, lz=Z):
+def largest_overlap(x, a, lx=X, lz=Z, ly=None):
     """max over pairs of (a_i + a_j - r_ij) / min(a_i, a_j), periodic in x and z."""
     worst = 0.0
     for i in range(len(a) - 1):
         d = x[i + 1 :] - x[i]
         d[:, 0] -= lx * np.round(d[:, 0] / lx)
         d[:, 2] -= lz * np.round(d[:, 2] / lz)
+        if ly:
+            d[:, 1] -= ly * np.round(d[:, 1] / ly)
         r = np.sqrt((d * d).sum(axis=1))
         worst = max(worst, float(np.max((a[i] + a[i + 1 :] - r) / np.minimum(a[i], a[i + 1 :]))))
     return worst
@@ -141,3 +143,16 @@ def test_packing_paper_domain_phi_055(tmp_path, name):
     assert np.all(x[:, 1] >= a * (1 - 1e-12)) and np.all(x[:, 1] + a <= 100e-6 * (1 + 1e-12))
     assert a.max() / a.min() == pytest.approx(3.9)
     assert start["packing_seconds"] < 120  # minutes, not hours, on one core
+
+
+def test_packing_periodic_box(tmp_path):
+    """walls: none: y is periodic too, and the packing wraps every centre into the box."""
+    case = packing_case(PSDS["bidisperse"], 0.5)
+    case["walls"] = {"type": "none"}
+    run = run_case(case, tmp_path)
+    assert run.returncode == 0, run.stderr
+    snap = snapshots(run.result)
+    x, a = snap["position"][0], snap["radius"]
+    assert largest_overlap(x, a, X, Z, W) < 0.01
+    assert np.all((x >= 0) & (x < np.array([X, W, Z])))
+    assert np.any(x[:, 1] - a < 0)  # spheres straddle the periodic y edge: no walls
