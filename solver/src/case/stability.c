@@ -104,7 +104,7 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
     PetscReal bestarea = PETSC_MAX_REAL;
     for (PetscInt py = 1; py <= r; py++) {
       const PetscInt pz = r / py;
-      if (py * pz != r || c->ny / py < halo || c->nz / pz < halo) continue;
+      if (py * pz != r || (py > 1 && c->ny / py < halo) || (pz > 1 && c->nz / pz < halo)) continue; // one rank across: no neighbour to reach
       if ((PetscReal)c->ny / py + (PetscReal)c->nz / pz < bestarea) {
         bestarea = (PetscReal)c->ny / py + (PetscReal)c->nz / pz;
         split[1] = py;
