@@ -202,7 +202,7 @@ PetscErrorCode DEMForces(DEM *dem)
             MinImage(dom, d);
             r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             if (r2 >= (ai + aj) * (ai + aj)) continue;
-            PetscCheck(nc < dem->ncand_cap, PETSC_COMM_SELF, PETSC_ERR_SUP, "particle %" PetscInt64_FMT " has more than %" PetscInt_FMT " contacts", idi, dem->ncand_cap);
+            PetscCheck(nc < dem->ncand_cap - 2, PETSC_COMM_SELF, PETSC_ERR_SUP, "particle %" PetscInt64_FMT " has more than %" PetscInt_FMT " contacts", idi, dem->ncand_cap);
             cand[nc].key = wall ? dem->wall_key[j - p->n] : p->id[j];
             cand[nc].j   = j;
             for (int e = 0; e < 3; e++) cand[nc].d[e] = d[e];
