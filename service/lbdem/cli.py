@@ -227,25 +227,39 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    """Write plots of a result file as PNG: the given kinds, or every basic one it has."""
-    from .plots import BASIC, PlotUnavailable, figure, png
+    """Write one PNG per view of a result file: the given kinds, or every view it has data for.
 
-    kinds = args.kind or list(BASIC)
+    A view the file lacks data for is skipped with a one-line note, or is an error (exit 2)
+    when it was asked for with --kind.
+    """
+    from .plots import DEFAULT, Options, PlotUnavailable, figure, png
+    from .results import read_result
+
+    kinds = [k.strip() for kind in args.kind or [] for k in kind.split(",") if k.strip()]
+    kinds = kinds or list(DEFAULT)
     out = Path(args.output) if args.output else Path.cwd()
-    if len(kinds) > 1 and not out.is_dir():
-        return _fail(f"--output {out}: a folder that exists, for more than one plot")
+    single = out.suffix.lower() == ".png"
+    if single and len(kinds) > 1:
+        return _fail(f"--out {out}: a folder, for more than one plot", 2)
+    try:
+        if not single:
+            out.mkdir(parents=True, exist_ok=True)
+        result = read_result(args.result)
+    except (OSError, ValueError) as exc:
+        return _fail(f"{args.result}: {exc}", 2)
+    options = Options(width=args.bin_width, at=args.at, step=args.step)
     written = 0
     for kind in kinds:
-        target = out / f"{Path(args.result).stem}-{kind}.png" if out.is_dir() else out
+        target = out if single else out / f"{Path(args.result).stem}-{kind}.png"
         try:
-            target.write_bytes(png(figure(args.result, kind)))
+            target.write_bytes(png(figure(result, kind, options)))
         except PlotUnavailable as exc:
             if args.kind:
-                return _fail(str(exc))
+                return _fail(f"{kind}: {exc}", 2)
             sys.stderr.write(f"lbdem: skipped {kind}: {exc}\n")
             continue
-        except OSError as exc:
-            return _fail(str(exc))
+        except (ValueError, OSError) as exc:
+            return _fail(f"{kind}: {exc}", 2)
         print(target)
         written += 1
     return 0 if written else _fail(f"{args.result}: nothing to plot")
@@ -323,14 +337,27 @@ def build_parser() -> argparse.ArgumentParser:
     service(p)
     p.set_defaults(func=cmd_cancel)
 
-    p = sub.add_parser("plot", help="plot a result file to PNG")
+    p = sub.add_parser("plot", help="plot the paper's views of a result file to PNG")
     p.add_argument("result")
     p.add_argument(
         "--kind",
         action="append",
-        help="C, velocity_profile or a series name; repeatable (default: every basic plot)",
+        help="dispersion, size_bins, bins_over_length, segregation, velocity_profile, "
+        "concentration_profile, or a series name; repeatable or comma-separated "
+        "(default: every view the file has data for)",
     )
-    p.add_argument("--output", "--out", "-o", help="a PNG file, or a folder (default: here)")
+    p.add_argument(
+        "--bin-width",
+        type=float,
+        default=0.4e-6,
+        help="radius bin width in m (default 0.4e-6, the paper's)",
+    )
+    row = p.add_mutually_exclusive_group()
+    row.add_argument("--at", type=float, help="size bins and profiles at the row nearest this L/W")
+    row.add_argument("--step", type=int, help="size bins and profiles at this step")
+    p.add_argument(
+        "--output", "--out", "-o", help="a folder (made if missing), or a .png for one view"
+    )
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("compare", help="compare the series and profiles of two results")

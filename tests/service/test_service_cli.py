@@ -138,6 +138,6 @@ def test_plot_files(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "a-velocity_profile.png").read_bytes()[:4] == b"\x89PNG"
     assert (tmp_path / "a-mean_velocity.png").read_bytes()[:4] == b"\x89PNG"
-    assert "skipped C" in r.stderr
+    assert "skipped dispersion" in r.stderr
     r = lbdem("plot", str(a), "--kind", "C", "-o", str(tmp_path / "c.png"), cwd=tmp_path)
-    assert r.returncode == 1 and "no series 'C'" in r.stderr
+    assert r.returncode == 2 and "no series 'C'" in r.stderr
