@@ -389,7 +389,7 @@ def series_figure(source: Source, name: str, x: str = "L_over_W") -> Figure:
     """One series against L/W (or another series; time where a dry scene has no L/W)."""
     r = _result(source)
     values = _series(r, name)
-    if x == "L_over_W" and x not in r.series:
+    if x == "L_over_W":
         xs, xlabel = _x(r)
     else:
         xs, xlabel = _series(r, x), _label(x, r.units.get(x, ""))
