@@ -404,16 +404,6 @@ def series_figure(source: Source, name: str, x: str = "L_over_W") -> Figure:
     return _done(fig, ax)
 
 
-def concentration_figure(path: Source) -> Figure:
-    """C (3.2) against L/W (kept for callers of the first plot set)."""
-    return dispersion(path)
-
-
-def velocity_profile_figure(path: Source, rows: int = 5) -> Figure:
-    """u_x across the channel at up to ``rows`` profile steps (kept for callers)."""
-    return velocity_profile(path, rows=rows)
-
-
 @dataclass(frozen=True)
 class Options:
     """What ``lbdem plot`` passes to every view: the bin width, and a row by L/W or step."""
@@ -437,12 +427,6 @@ VIEWS: dict[str, Callable[[Result, Options], Figure]] = {
 ALIASES = {"C": "dispersion", "C_sigma": "segregation"}
 #: What ``lbdem plot`` draws by default, where the result has the data.
 DEFAULT = (*VIEWS, "mean_velocity")
-BASIC = DEFAULT
-#: Kept for callers of the first plot set.
-PLOTS: dict[str, Callable[[Source], Figure]] = {
-    "C": dispersion,
-    "velocity_profile": velocity_profile,
-}
 
 
 def figure(source: Source, name: str, options: Options | None = None) -> Figure:
