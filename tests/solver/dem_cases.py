@@ -51,7 +51,12 @@ def check(case: dict[str, Any], workdir: Path, ranks: int = 1) -> tuple[int, dic
     """lbdem CASE -check: exit code, the JSON report and stderr."""
     workdir.mkdir(parents=True, exist_ok=True)
     path = write_case(case, workdir / "check.yaml")
-    cmd = ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-check"]
+    # one rank runs as an MPI singleton: mpirun spends two seconds on a non-zero exit
+    cmd = (
+        [str(SOLVER), str(path), "-check"]
+        if ranks == 1
+        else ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-check"]
+    )
     proc = subprocess.run(
         cmd, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=120
     )
