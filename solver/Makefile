@@ -6,18 +6,19 @@ PETSC_PC  ?= PETSc
 CC        := mpicc
 CPPFLAGS  += $(shell pkg-config --cflags $(PETSC_PC)) -I/usr/include/hdf5/openmpi
 CFLAGS    ?= -O3 -march=native
-CFLAGS    += -std=gnu11 -Wall -Wextra -Wno-unused-parameter -ffp-contract=off -fno-fast-math -MMD -MP
+# Always, after whatever CFLAGS the user gives (make CFLAGS=... replaces the line above only).
+LBDEM_CFLAGS := -std=gnu11 -Wall -Wextra -Wno-unused-parameter -ffp-contract=off -fno-fast-math -MMD -MP
 LDLIBS    += $(shell pkg-config --libs $(PETSC_PC)) -L/usr/lib/x86_64-linux-gnu/hdf5/openmpi -lhdf5 -lm
 
 SRC   := $(wildcard src/*.c src/*/*.c)
 OBJ   := $(SRC:src/%.c=build/obj/%.o)
 
 build/lbdem: $(OBJ)
-	$(CC) $(CFLAGS) -o $@ $^ $(LDLIBS)
+	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $^ $(LDLIBS)
 
 build/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)
-	$(CC) $(CPPFLAGS) $(CFLAGS) -c -o $@ $<
+	$(CC) $(CPPFLAGS) $(CFLAGS) $(LBDEM_CFLAGS) -c -o $@ $<
 
 clean:
 	rm -rf build
