@@ -1,5 +1,5 @@
 """DEM benchmark (`make bench`): particle-steps per second of a dense dry scene (phi = 0.5, about
-1e4 particles of the paper's Weibull P2, settling under gravity between rough walls) on one rank
+1e4 particles of the paper's Weibull P2, packed, then given random velocities, between rough walls) on one rank
 and on two, their ratio, and the time to pack the paper's domain (64 x 100 x 38 um) at
 phi = 0.55. Prints one JSON object and writes bench/results/dem.json.
 """
@@ -14,6 +14,7 @@ import tempfile
 from pathlib import Path
 
 import h5py
+import numpy as np
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
@@ -92,12 +93,42 @@ def run(c: dict, ranks: int, workdir: Path) -> dict:
     }
 
 
+def agitated(packed: dict, workdir: Path) -> dict:
+    """The packing of `packed` as explicit particles with random velocities (0.05 m/s rms per
+    component), so that the benchmark steps a dense scene full of collisions."""
+    c = {**packed, "output": {"series_interval": 1, "snapshot_interval": 1}}
+    c["run"] = {"steps": 1}
+    c["name"] = "bench-pack"
+    path = workdir / "pack.yaml"
+    path.write_text(yaml.safe_dump(c))
+    output = workdir / "pack.h5"
+    subprocess.run(
+        [str(SOLVER), str(path), "-output", str(output)],
+        cwd=workdir,
+        env=ENV,
+        capture_output=True,
+        check=True,
+    )
+    with h5py.File(output, "r") as f:
+        x = f["snapshots/particles/position"][0]
+        a = f["snapshots/particles/radius"][...]
+    rng = np.random.default_rng(1)
+    v = rng.normal(0.0, 0.05, x.shape)
+    d = {**packed, "name": "bench-dem"}
+    d["particles"] = {
+        k: w for k, w in packed["particles"].items() if k not in ("volume_fraction", "seed", "psd")
+    }
+    d["particles"]["positions"] = np.hstack([x, a[:, None]]).ravel().tolist()
+    d["particles"]["velocities"] = v.ravel().tolist()
+    return d
+
+
 def main() -> int:
-    dense = case(
-        128e-6, 100e-6, 76e-6, 0.5, 400, 2.0e4
-    )  # 1e4 particles, gravity brings them into contact
     paper = case(64e-6, 100e-6, 38e-6, 0.55, 1, 0.0)
     with tempfile.TemporaryDirectory() as tmp:
+        dense = agitated(
+            case(128e-6, 100e-6, 76e-6, 0.5, 400, 0.0), Path(tmp)
+        )  # about 1e4 particles
         one = max(
             (run(dense, 1, Path(tmp)) for _ in range(3)),
             key=lambda r: r["particle_steps_per_second"],
@@ -108,7 +139,7 @@ def main() -> int:
         )
         pack = run(paper, 1, Path(tmp))
     report = {
-        "scene": "dry, Weibull P2 (1-3.9 um), phi = 0.5, rough walls, dt = 2.667e-8 s",
+        "scene": "dry, Weibull P2 (1-3.9 um), phi = 0.5, rough walls, dt = 2.667e-8 s, random velocities 0.05 m/s",
         "one_rank": one,
         "two_ranks": two,
         "two_over_one_ranks": two["particle_steps_per_second"] / one["particle_steps_per_second"],
