@@ -40,6 +40,7 @@ demo: build
 
 bench: build solver/build/stream
 	$(PYTHON) bench/fluid.py
+	$(PYTHON) bench/dem.py
 
 solver/build/stream: bench/stream.c
 	mkdir -p solver/build
