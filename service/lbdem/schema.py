@@ -135,11 +135,13 @@ class Particles(_Strict):
     velocities: list[float] | None = Field(default=None, max_length=3_000_000)
     fixed: bool | None = None
     gravity: list[float] | None = Field(default=None, min_length=3, max_length=3)
+    packing_iterations: PositiveInt | None = None
 
 
 class Dem(_Strict):
     substeps: PositiveInt | Literal["auto"] | None = None
     dt: PositiveFloat | None = None
+    check_exchange: bool | None = None
 
 
 class Run(_Strict):
