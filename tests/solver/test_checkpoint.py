@@ -159,3 +159,23 @@ def test_restart_keeps_the_snapshots_taken_before(tmp_path):
         for name in ("velocity", "density"):
             assert np.array_equal(a["snapshots/fields"][name][...], b["snapshots/fields"][name][...])
     assert "case.h5:/snapshots/fields/velocity" in (part / "case.xdmf").read_text()
+
+
+def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
+    """The result takes its name only once it is in SWMR mode with its whole layout, so a kill
+    while the file is made leaves no file, or one that opens."""
+    rng = random.Random(7)
+    opened = 0
+    for trial in range(12):
+        work = tmp_path / f"early{trial}"
+        work.mkdir()
+        proc = start(work, case_for())
+        time.sleep(rng.uniform(0.0, 0.7))
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=60)
+        if (work / "case.h5").exists():
+            with h5py.File(work / "case.h5", "r", swmr=True) as f:
+                assert f.attrs["format"] == "lbdem-result/1"
+                assert f["series/time"].shape[0] - f["series/step"].shape[0] in (0, 1)  # step is written last
+            opened += 1
+    assert opened >= 3, "some kills must land after the file exists"

@@ -1,6 +1,7 @@
 #include <petscversion.h>
 #include "output.h"
 #include <stdlib.h>
+#include <unistd.h>
 #include "../log.h"
 #include "xdmf.h"
 
@@ -561,7 +562,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
     r->has_series[k] = (PetscBool) !((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c)); // Re_c (2.14) and eta_s divide by G
     if (r->dry) r->has_series[k] = (PetscBool)(k == SERIES_TIME || k == SERIES_WALL_TIME);       // no fluid
   }
-  PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s%s", r->path, restart_step >= 0 ? ".restart" : ""));
+  PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s%s", r->path, restart_step >= 0 ? ".restart" : ".new"));
   if (!r->rank) {
     hid_t fapl;
     if (restart_step >= 0) ok = KeepRows(r, restart_step, &kept);
@@ -578,10 +579,15 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
       if (restart_step >= 0) {
         PetscCall(AppendKept(r, &kept));
         if (r->fields) PetscCall(CopySnapshots(r, restart_step, c->snapshot_interval));
-        HCALL(H5Fflush(r->file, H5F_SCOPE_GLOBAL));
-        ok = !rename(tmp, r->path);
       }
+      /* Only a file in SWMR mode with its whole layout takes the result's name: a kill at any
+         moment leaves either the earlier file or one every reader can open. */
       HCALL(H5Fstart_swmr_write(r->file));
+      ok = !rename(tmp, r->path);
+      if (!ok) {
+        HCALL(H5Fclose(r->file));
+        (void)unlink(tmp);
+      }
     }
     if (restart_step >= 0) FreeKept(&kept);
   }
