@@ -185,7 +185,7 @@ async def get_profiles(job: JobDep, store: StoreDep) -> dict[str, Any]:
     responses={200: {"content": {"image/png": {}}}},
 )
 async def get_plot(job: JobDep, store: StoreDep, name: str) -> Response:
-    """A plot as PNG: 'C', 'velocity_profile', or any series name against L/W."""
+    """A plot as PNG: a view of the paper (plots.VIEWS, plots.ALIASES) or any series."""
     if not _NAME.match(name):
         raise HTTPException(status_code=404, detail="no such plot")
     path = _result_path(job, store, whole=False)
