@@ -600,8 +600,6 @@ static void ValidateRanges(Case *c)
   if (c->ny > 0 && (c->profile_bins < 1 || c->profile_bins > c->ny)) CaseError(c, "output.profile_bins = %" PetscInt_FMT ": must be between 1 and the %" PetscInt_FMT " nodes across the channel", c->profile_bins, c->ny);
   if (c->snapshot_interval < 0) CaseError(c, "output.snapshot_interval = %" PetscInt_FMT ": must be 0 or positive", c->snapshot_interval);
   if (c->checkpoint_interval < 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": must be 0 or positive", c->checkpoint_interval);
-  if (c->has_particles && !c->has_fluid && c->checkpoint_interval > 0) CaseError(c, "output.checkpoint_interval = %" PetscInt_FMT ": dry DEM scenes do not write checkpoints in this version (use 0)", c->checkpoint_interval);
-  if (c->has_particles && !c->has_fluid && c->restart[0]) CaseError(c, "-restart %s: dry DEM scenes cannot restart in this version", c->restart);
   if (c->tau <= 0.5) CaseError(c, "lattice.tau = %g: must exceed 0.5", (double)c->tau);
   RequirePositive(c, "stability.max_mach", c->max_mach);
   RequirePositive(c, "stability.max_dem_dt_ratio", c->max_dem_dt_ratio);

@@ -4,6 +4,7 @@
 #include "dem.h"
 #include "packing.h"
 #include "../results/output.h"
+#include "../results/checkpoint.h"
 #include "../results/dispersion.h"
 #include "../log.h"
 
@@ -235,8 +236,9 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   PackingInfo     info;
   DEMTotals       t;
   PetscBool       created;
-  PetscInt        step = 0, last_series = -1, last_snapshot = -1, last_profile = -1, N;
-  double          start, last_progress;
+  PetscInt        step = 0, step0 = 0, last_series = -1, last_snapshot = -1, last_profile = -1, N;
+  double          start, last_progress, wall0 = 0, run_start;
+  CheckpointDEMState restart;
   const char     *modules[8], *const status_name[3] = {"completed", "unstable", "stopped"};
   int             status = 0;
   char            message[1024] = "", list[256] = "";
@@ -260,8 +262,14 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   dem.fixed    = c->fixed;
   dem.check_exchange = c->dem_check_exchange;
   for (int e = 0; e < 3; e++) dem.gravity[e] = c->gravity[e] * u.T * u.T / u.L;
-  PetscCall(PlaceParticles(&dem, c, &u, &info, message, sizeof(message)));
-  if (message[0]) { // a packing that cannot converge: refused, nothing written
+  PetscCall(PetscMemzero(&restart, sizeof(restart)));
+  if (c->restart[0]) { // the particles of the checkpoint, checked against the case, instead of a packing
+    char why[512];
+    PetscCall(PetscMemzero(&info, sizeof(info)));
+    PetscCall(CheckpointReadDEM(comm, c, &dem.dom, c->restart, &dem.p, &restart, why, sizeof(why)));
+    if (why[0]) PetscCall(PetscSNPrintf(message, sizeof(message), "-restart %s: %s", c->restart, why));
+  } else PetscCall(PlaceParticles(&dem, c, &u, &info, message, sizeof(message)));
+  if (message[0]) { // a packing that cannot converge or a checkpoint that does not fit: refused, nothing written
     if (!rank) fprintf(stderr, "lbdem: error: %s\n", message);
     *code = 2;
     PetscCall(PetscLogStagePop());
@@ -270,16 +278,27 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     PetscFunctionReturn(0);
   }
   N = c->npositions ? c->npositions : c->psd.N;
-  PetscCall(ResultCreate(comm, c, -1, &result, &created));
+  PetscCall(ResultCreate(comm, c, c->restart[0] ? restart.step : -1, &result, &created));
   if (!created) {
-    if (!rank) fprintf(stderr, "lbdem: error: output.file = %s: cannot be created\n", c->output_file);
+    if (!rank) fprintf(stderr, "lbdem: error: output.file = %s: %s\n", c->output_file, c->restart[0] ? "the result file to continue cannot be read, or its copy cannot be written" : "cannot be created");
     *code = 2;
     PetscCall(PetscLogStagePop());
     PetscCall(DEMDestroy(&dem));
     PetscCall(DMDestroy(&da));
     PetscFunctionReturn(0);
   }
-  PetscCall(DEMSetUp(&dem));
+  if (c->restart[0]) { // the state after step restart.step: forces, torques and history as the run left them
+    step = step0 = restart.step;
+    wall0        = restart.wall_time;
+    /* rows at the checkpoint step are kept only on their interval (a stopped run's extra row is not) */
+    last_series            = step % c->series_interval ? -1 : step;
+    last_profile           = step % c->profile_interval ? -1 : step;
+    last_snapshot          = c->snapshot_interval > 0 && step % c->snapshot_interval == 0 ? step : -1;
+    dem.stats.max_overlap  = rank ? 0 : restart.max_overlap; // rank 0 carries the totals, the others add nothing
+    dem.stats.contacts     = rank ? 0 : restart.contacts;
+    dem.stats.elastic      = rank ? 0 : restart.elastic;
+    dem.dom.outside        = rank ? 0 : restart.outside;
+  } else PetscCall(DEMSetUp(&dem));
   PetscCall(CaseModules(c, modules, &nmod));
   for (PetscInt i = 0; i < nmod; i++) {
     PetscCall(PetscStrlcat(list, i ? ", \"" : "\"", sizeof(list)));
@@ -287,22 +306,27 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
   }
   LogPrintEvent(rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, size, list, c->nx, c->ny, c->nz, N, dem.substeps, (double)info.seconds, info.iterations, (double)info.max_overlap);
-  PetscCall(SeriesRowDEM(&dem, c, &u, &result, 0, 0, 0, &t));
-  last_series = 0;
-  if (c->snapshot_interval > 0) {
+  if (!c->restart[0]) {
+    PetscCall(SeriesRowDEM(&dem, c, &u, &result, 0, 0, 0, &t));
+    last_series = 0;
+  }
+  if (c->snapshot_interval > 0 && !c->restart[0]) {
     PetscCall(Snapshot(&dem, &u, &result, 0, N));
     last_snapshot = 0;
   }
   PetscCall(PetscLogStagePop());
 
   PetscCall(PetscLogStagePush(LOG_STAGE_STEPPING));
-  start = last_progress = MPI_Wtime();
+  run_start = MPI_Wtime();
+  start = last_progress = run_start - wall0; // the wall_time column runs on across restarts
   while (!((c->run_steps > 0 && step >= c->run_steps) || (c->run_time > 0 && step >= (PetscInt)ceil(c->run_time / c->dt - 1e-9)))) {
-    PetscInt stop = *stop_signal ? 1 : (c->run_max_wall_time > 0 && MPI_Wtime() - start > c->run_max_wall_time ? 2 : 0);
+    PetscInt  stop = *stop_signal ? 1 : (c->run_max_wall_time > 0 && MPI_Wtime() - run_start > c->run_max_wall_time ? 2 : 0); // run.max_wall_time is per run
+    PetscReal overlap;
 
     PetscCall(DEMStep(&dem));
     step++;
     PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &stop, 1, MPIU_INT, MPI_MAX, comm));
+    overlap = dem.stats.max_overlap; // before a stop row off the interval resets it
     if (step % c->series_interval == 0 || stop) {
       PetscCall(SeriesRowDEM(&dem, c, &u, &result, step, step * c->dt, MPI_Wtime() - start, &t));
       last_series = step;
@@ -329,24 +353,35 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
     }
     if (MPI_Wtime() - last_progress >= PROGRESS_SECONDS) {
       last_progress = MPI_Wtime();
-      LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, last_progress - start, (double)N * step / (last_progress - start));
+      LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, last_progress - start, (double)N * (step - step0) / (last_progress - run_start));
+    }
+    if ((c->checkpoint_interval > 0 && step % c->checkpoint_interval == 0) || stop) {
+      /* the largest overlap since the last row on the interval, carried into the next row */
+      CheckpointDEMState s     = {step, MPI_Wtime() - start, step % c->series_interval ? overlap : dem.stats.max_overlap, dem.stats.contacts, dem.dom.outside, dem.stats.elastic};
+      PetscInt           n[2] = {s.contacts, s.outside};
+      PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &s.max_overlap, 1, MPIU_REAL, MPI_MAX, comm));
+      PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, n, 2, MPIU_INT, MPI_SUM, comm));
+      PetscCall(ExactAllreduce(comm, &s.elastic, 1));
+      s.contacts = n[0];
+      s.outside  = n[1];
+      PetscCall(CheckpointWriteDEM(comm, c, &dem.p, &s));
     }
     if (stop) {
       status = 2;
-      PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT, stop == 2 ? "run.max_wall_time reached" : "stopped by a signal", step));
+      PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT "; checkpoint %s", stop == 2 ? "run.max_wall_time reached" : "stopped by a signal", step, c->checkpoint_file));
       break;
     }
   }
   if (!status && last_series != step) PetscCall(SeriesRowDEM(&dem, c, &u, &result, step, step * c->dt, MPI_Wtime() - start, &t));
   if (!status && last_profile != step) PetscCall(ProfileRowDEM(&dem, c, &u, &result, step));
   if (!status && c->snapshot_interval > 0 && last_snapshot != step) PetscCall(Snapshot(&dem, &u, &result, step, N));
-  timing.total = MPI_Wtime() - start;
+  timing.total = MPI_Wtime() - run_start;
   PetscCall(PetscLogStagePop());
   PetscCall(LogEventSeconds(LOG_DEM_FORCE, &timing.dem_force));
   PetscCall(LogEventSeconds(LOG_DEM_EXCHANGE, &timing.dem_exchange));
   PetscCall(LogEventSeconds(LOG_OUTPUT, &timing.output));
   timing.packing                   = info.seconds;
-  timing.particle_steps_per_second = timing.total > 0 ? (double)N * step / timing.total : 0;
+  timing.particle_steps_per_second = timing.total > 0 ? (double)N * (step - step0) / timing.total : 0;
   if (!message[0]) PetscCall(PetscSNPrintf(message, sizeof(message), "completed %" PetscInt_FMT " steps of %" PetscInt_FMT " particles", step, N));
   PetscCall(ResultFinish(&result, status_name[status], message, &timing));
   LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, (double)timing.total, (double)timing.particle_steps_per_second);

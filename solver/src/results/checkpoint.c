@@ -1,4 +1,6 @@
 #include <fcntl.h>
+#include <math.h>
+#include <stdlib.h>
 #include <unistd.h>
 #include <hdf5.h>
 #include <petscviewerhdf5.h>
@@ -86,6 +88,7 @@ static PetscErrorCode WriteState(const char *path, const Case *c, const Checkpoi
   SplitExact(s, exact);
   HCALL(file = H5Fopen(path, H5F_ACC_RDWR, H5P_DEFAULT));
   PetscCall(ResultWriteTextAttribute_Private(file, "format", CHECKPOINT_FORMAT));
+  PetscCall(ResultWriteTextAttribute_Private(file, "scene", "fluid"));
   PetscCall(ResultWriteAttribute_Private(file, "step", H5T_NATIVE_LLONG, &step));
   PetscCall(ResultWriteAttribute_Private(file, "length", H5T_NATIVE_DOUBLE, &s->length));
   PetscCall(ResultWriteAttribute_Private(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time));
@@ -155,7 +158,7 @@ static void ReadHeader(const char *path, const Case *c, CheckpointState *s, char
 {
   CheckpointLattice want, have;
   hid_t             file, type, dset;
-  char             *format = NULL;
+  char             *format = NULL, *scene = NULL;
   long long         step, exact[14];
   herr_t            err = 0;
 
@@ -177,6 +180,12 @@ static void ReadHeader(const char *path, const Case *c, CheckpointState *s, char
     H5Tset_cset(type, H5T_CSET_UTF8);
     if (ReadAttribute(file, "format", type, &format) < 0 || !format || strcmp(format, CHECKPOINT_FORMAT)) {
       snprintf(why, len, "not an lbdem checkpoint (format %s, expected %s)", format ? format : "missing", CHECKPOINT_FORMAT);
+      H5Tclose(type);
+      H5Fclose(file);
+      goto done;
+    }
+    if (ReadAttribute(file, "scene", type, &scene) >= 0 && scene && !strcmp(scene, "dry")) {
+      snprintf(why, len, "a checkpoint of a dry DEM scene (particles, no fluid); this case has a fluid");
       H5Tclose(type);
       H5Fclose(file);
       goto done;
@@ -210,6 +219,7 @@ static void ReadHeader(const char *path, const Case *c, CheckpointState *s, char
   }
 done:
   if (format) H5free_memory(format);
+  if (scene) H5free_memory(scene);
 }
 
 PetscErrorCode CheckpointReadState(MPI_Comm comm, const Case *c, const char *path, CheckpointState *s, char *why, size_t len)
@@ -241,5 +251,437 @@ PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *fl)
   PetscCall(CopyPopulations(fl, da27, v, PETSC_FALSE));
   PetscCall(VecDestroy(&v));
   PetscCall(DMDestroy(&da27));
+  PetscFunctionReturn(0);
+}
+
+/* Dry DEM scenes. One record per particle while it travels (gather, broadcast), DEM units. */
+#define DEM_RECORD 21 // id, species, radius, mass, inertia, x[3], v[3], w[3], f[3], t[3], contacts
+#define DEM_DOUBLE_N 13
+
+/* What must match for a dry checkpoint to belong to a case. */
+typedef struct {
+  long long nx, ny, nz, walls, particles, species, substeps, fixed;
+  double    v[DEM_DOUBLE_N]; // in the order of DEM_DOUBLE_NAME
+} CheckpointDEMCase;
+
+static const char *const DEM_DOUBLE_NAME[DEM_DOUBLE_N] = {"lattice.dx", "dem.dt", "particles.density", "particles.contact.young_modulus", "particles.contact.poisson_ratio", "particles.contact.restitution", "particles.contact.friction", "walls.sphere_radius", "gravity_x", "gravity_y", "gravity_z", "largest_radius", "smallest_radius"};
+
+static void DEMCaseOf(const Case *c, CheckpointDEMCase *l)
+{
+  const double v[DEM_DOUBLE_N] = {c->dx, c->dem_dt, c->particle_density, c->young_modulus, c->poisson_ratio, c->restitution, c->friction, c->wall_radius, c->gravity[0], c->gravity[1], c->gravity[2], c->max_radius, c->min_radius};
+
+  l->nx        = c->nx;
+  l->ny        = c->ny;
+  l->nz        = c->nz;
+  l->walls     = c->walls;
+  l->particles = c->npositions ? c->npositions : c->psd.N;
+  l->species   = c->psd.K;
+  l->substeps  = c->dem_substeps;
+  l->fixed     = c->fixed;
+  for (int k = 0; k < DEM_DOUBLE_N; k++) l->v[k] = v[k];
+}
+
+/* The radius and species the case gives particle id (as scene.c places them), DEM units. */
+static void CaseParticle(const Case *c, long long id, double *radius, long long *species)
+{
+  if (c->npositions) {
+    const PetscReal a = c->positions[4 * id + 3];
+    PetscInt        best = 0;
+    for (PetscInt j = 1; j < c->psd.K; j++)
+      if (fabs(c->psd.radius[j] - a) < fabs(c->psd.radius[best] - a)) best = j;
+    *radius  = a / c->dx;
+    *species = best;
+    return;
+  }
+  *species = 0;
+  for (long long first = 0; *species < c->psd.K - 1 && id >= first + c->psd.count[*species]; (*species)++) first += c->psd.count[*species];
+  *radius = c->psd.radius[*species] / c->dx;
+}
+
+static PetscErrorCode WriteDataset(hid_t file, const char *name, hid_t type, hsize_t n, hsize_t width, const void *data)
+{
+  const hsize_t dims[2] = {n, width};
+  hid_t         space, dset;
+
+  PetscFunctionBeginUser;
+  HCALL(space = H5Screate_simple(width ? 2 : 1, dims, NULL));
+  HCALL(dset = H5Dcreate2(file, name, type, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(H5Dwrite(dset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data));
+  HCALL(H5Dclose(dset));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
+/* Rank 0: the whole file from the gathered records (rec: N records ordered by id; hist: the
+   history of each in that order, key and s_t). */
+static PetscErrorCode WriteDEMFile(const char *path, const Case *c, const CheckpointDEMState *s, long long N, const PetscReal *rec, long long H, const PetscReal *hist)
+{
+  CheckpointDEMCase l;
+  hid_t             file;
+  const long long   step = s->step;
+  long long        *ll;
+  double           *d;
+  const char *const vec[5] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque"};
+
+  PetscFunctionBeginUser;
+  DEMCaseOf(c, &l);
+  HCALL(file = H5Fcreate(path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT));
+  PetscCall(ResultWriteTextAttribute_Private(file, "format", CHECKPOINT_FORMAT));
+  PetscCall(ResultWriteTextAttribute_Private(file, "scene", "dry"));
+  PetscCall(ResultWriteTextAttribute_Private(file, "units", "DEM units: length lattice.dx, time dem.dt, mass particles.density dx^3"));
+  PetscCall(ResultWriteAttribute_Private(file, "step", H5T_NATIVE_LLONG, &step));
+  PetscCall(ResultWriteAttribute_Private(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time));
+  PetscCall(ResultWriteAttribute_Private(file, "max_overlap", H5T_NATIVE_DOUBLE, &s->max_overlap));
+  {
+    const long long pass[4] = {s->contacts, s->outside, (long long)(s->elastic >> 64), (long long)(unsigned long long)(s->elastic & (ExactInt)0xFFFFFFFFFFFFFFFFull)};
+    const hsize_t   four    = 4;
+    hid_t           space, attr;
+    HCALL(space = H5Screate_simple(1, &four, NULL));
+    HCALL(attr = H5Acreate2(file, "last_pass", H5T_NATIVE_LLONG, space, H5P_DEFAULT, H5P_DEFAULT));
+    HCALL(H5Awrite(attr, H5T_NATIVE_LLONG, pass));
+    HCALL(H5Aclose(attr));
+    HCALL(H5Sclose(space));
+  }
+  PetscCall(ResultWriteAttribute_Private(file, "nx", H5T_NATIVE_LLONG, &l.nx));
+  PetscCall(ResultWriteAttribute_Private(file, "ny", H5T_NATIVE_LLONG, &l.ny));
+  PetscCall(ResultWriteAttribute_Private(file, "nz", H5T_NATIVE_LLONG, &l.nz));
+  PetscCall(ResultWriteAttribute_Private(file, "walls", H5T_NATIVE_LLONG, &l.walls));
+  PetscCall(ResultWriteAttribute_Private(file, "particles", H5T_NATIVE_LLONG, &l.particles));
+  PetscCall(ResultWriteAttribute_Private(file, "species", H5T_NATIVE_LLONG, &l.species));
+  PetscCall(ResultWriteAttribute_Private(file, "substeps", H5T_NATIVE_LLONG, &l.substeps));
+  PetscCall(ResultWriteAttribute_Private(file, "fixed", H5T_NATIVE_LLONG, &l.fixed));
+  for (int k = 0; k < DEM_DOUBLE_N; k++) PetscCall(ResultWriteAttribute_Private(file, DEM_DOUBLE_NAME[k], H5T_NATIVE_DOUBLE, &l.v[k]));
+  {
+    hid_t g;
+    HCALL(g = H5Gcreate2(file, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    HCALL(H5Gclose(g));
+  }
+  PetscCall(PetscMalloc2(N + H + 1, &ll, 3 * (N + H) + 1, &d));
+  for (int k = 0; k < 3; k++) { // id, species, contacts
+    const int col = k == 0 ? 0 : k == 1 ? 1 : 20;
+    for (long long i = 0; i < N; i++) ll[i] = (long long)rec[DEM_RECORD * i + col];
+    PetscCall(WriteDataset(file, k == 0 ? "particles/id" : k == 1 ? "particles/species" : "particles/contacts", H5T_NATIVE_LLONG, (hsize_t)N, 0, ll));
+  }
+  for (int k = 0; k < 3; k++) { // radius, mass, inertia
+    for (long long i = 0; i < N; i++) d[i] = rec[DEM_RECORD * i + 2 + k];
+    PetscCall(WriteDataset(file, k == 0 ? "particles/radius" : k == 1 ? "particles/mass" : "particles/inertia", H5T_NATIVE_DOUBLE, (hsize_t)N, 0, d));
+  }
+  for (int k = 0; k < 5; k++) {
+    for (long long i = 0; i < N; i++)
+      for (int e = 0; e < 3; e++) d[3 * i + e] = rec[DEM_RECORD * i + 5 + 3 * k + e];
+    PetscCall(WriteDataset(file, vec[k], H5T_NATIVE_DOUBLE, (hsize_t)N, 3, d));
+  }
+  for (long long h = 0; h < H; h++) {
+    ll[h] = (long long)hist[4 * h];
+    for (int e = 0; e < 3; e++) d[3 * h + e] = hist[4 * h + 1 + e];
+  }
+  PetscCall(WriteDataset(file, "particles/contact_key", H5T_NATIVE_LLONG, (hsize_t)H, 0, ll));
+  PetscCall(WriteDataset(file, "particles/contact_displacement", H5T_NATIVE_DOUBLE, (hsize_t)H, 3, d));
+  PetscCall(PetscFree2(ll, d));
+  HCALL(H5Fclose(file));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode CheckpointWriteDEM(MPI_Comm comm, const Case *c, const Particles *p, const CheckpointDEMState *s)
+{
+  const PetscInt MC = PARTICLES_MAX_CONTACTS;
+  char           tmp[PETSC_MAX_PATH_LEN + 8];
+  PetscMPIInt    rank, size, n[2], *counts = NULL, *displs = NULL;
+  PetscReal     *rec, *hist, *all = NULL, *allh = NULL, *byid = NULL, *histid = NULL;
+  PetscInt       nh = 0;
+  long long      N = 0, H = 0;
+  int            ok = 1;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCallMPI(MPI_Comm_rank(comm, &rank));
+  PetscCallMPI(MPI_Comm_size(comm, &size));
+  for (PetscInt i = 0; i < p->nlocal; i++) nh += p->nhist[i];
+  PetscCall(PetscMalloc2(DEM_RECORD * p->nlocal + 1, &rec, 4 * nh + 1, &hist));
+  nh = 0;
+  for (PetscInt i = 0; i < p->nlocal; i++) {
+    PetscReal *b = rec + DEM_RECORD * i;
+    b[0]         = (PetscReal)p->id[i];
+    b[1]         = p->species[i];
+    b[2]         = p->radius[i];
+    b[3]         = p->mass[i];
+    b[4]         = p->inertia[i];
+    for (int e = 0; e < 3; e++) {
+      b[5 + e]  = p->x[3 * i + e];
+      b[8 + e]  = p->v[3 * i + e];
+      b[11 + e] = p->w[3 * i + e];
+      b[14 + e] = p->f[3 * i + e];
+      b[17 + e] = p->t[3 * i + e];
+    }
+    b[20] = p->nhist[i];
+    for (PetscInt h = 0; h < p->nhist[i]; h++, nh++) {
+      hist[4 * nh] = (PetscReal)p->hkey[MC * i + h];
+      for (int e = 0; e < 3; e++) hist[4 * nh + 1 + e] = p->hs[3 * (MC * i + h) + e];
+    }
+  }
+  n[0] = (PetscMPIInt)(DEM_RECORD * p->nlocal);
+  n[1] = (PetscMPIInt)(4 * nh);
+  if (!rank) PetscCall(PetscMalloc2(2 * size, &counts, 2 * size, &displs));
+  PetscCallMPI(MPI_Gather(n, 2, MPI_INT, counts, 2, MPI_INT, 0, comm));
+  if (!rank) { // counts[2 q] records, counts[2 q + 1] history of rank q
+    for (PetscMPIInt q = 0; q < size; q++) {
+      N += counts[2 * q] / DEM_RECORD;
+      H += counts[2 * q + 1] / 4;
+    }
+    PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &all, 4 * H + 1, &allh));
+  }
+  for (int k = 0; k < 2; k++) {
+    PetscMPIInt *cnt = NULL, *dsp = NULL;
+    if (!rank) {
+      PetscCall(PetscMalloc2(size, &cnt, size, &dsp));
+      for (PetscMPIInt q = 0, off = 0; q < size; q++) {
+        cnt[q] = counts[2 * q + k];
+        dsp[q] = off;
+        off += cnt[q];
+      }
+    }
+    PetscCallMPI(MPI_Gatherv(k ? hist : rec, n[k], MPIU_REAL, k ? allh : all, cnt, dsp, MPIU_REAL, 0, comm));
+    if (!rank) PetscCall(PetscFree2(cnt, dsp));
+  }
+  PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s.tmp", c->checkpoint_file));
+  if (!rank) {
+    long long *first; // where the history of each gathered record starts
+    PetscCall(PetscMalloc3(N + 1, &first, DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
+    first[0] = 0;
+    for (long long q = 0; q < N; q++) first[q + 1] = first[q] + (long long)all[DEM_RECORD * q + 20];
+    PetscCheck(first[N] == H, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: %lld contacts gathered, %lld counted", H, first[N]);
+    { // ordered by id (ids are 0 .. N-1)
+      long long *at, h = 0;
+      PetscCall(PetscMalloc1(N + 1, &at));
+      for (long long q = 0; q < N; q++) at[q] = -1;
+      for (long long q = 0; q < N; q++) {
+        const long long id = (long long)all[DEM_RECORD * q];
+        PetscCheck(id >= 0 && id < N && at[id] < 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: particle id %lld out of 0 .. %lld or twice", id, N - 1);
+        at[id] = q;
+      }
+      for (long long i = 0; i < N; i++) {
+        const long long q = at[i];
+        PetscCall(PetscArraycpy(byid + DEM_RECORD * i, all + DEM_RECORD * q, DEM_RECORD));
+        PetscCall(PetscArraycpy(histid + 4 * h, allh + 4 * first[q], 4 * (first[q + 1] - first[q])));
+        h += first[q + 1] - first[q];
+      }
+      PetscCall(PetscFree(at));
+    }
+    PetscCall(WriteDEMFile(tmp, c, s, N, byid, H, histid));
+    int fd = open(tmp, O_RDONLY); // on disk before it replaces the previous checkpoint
+    if (fd < 0 || fsync(fd) || close(fd) || rename(tmp, c->checkpoint_file)) ok = 0;
+    PetscCall(PetscFree3(first, byid, histid));
+    PetscCall(PetscFree2(all, allh));
+    PetscCall(PetscFree2(counts, displs));
+  }
+  PetscCall(PetscFree2(rec, hist));
+  PetscCallMPI(MPI_Bcast(&ok, 1, MPI_INT, 0, comm));
+  PetscCheck(ok, comm, PETSC_ERR_FILE_WRITE, "cannot write the checkpoint %s", c->checkpoint_file);
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* A dataset of exactly n x width values, or -1. */
+static herr_t ReadDataset(hid_t file, const char *name, hid_t type, hsize_t n, hsize_t width, void *data)
+{
+  hid_t   dset, space;
+  hsize_t dims[2] = {0, 0};
+  int     r;
+  herr_t  err;
+
+  dset = H5Dopen2(file, name, H5P_DEFAULT);
+  if (dset < 0) return -1;
+  space = H5Dget_space(dset);
+  r     = H5Sget_simple_extent_ndims(space);
+  if (r == (width ? 2 : 1)) H5Sget_simple_extent_dims(space, dims, NULL);
+  H5Sclose(space);
+  err = r == (width ? 2 : 1) && dims[0] == n && (!width || dims[1] == width) ? H5Dread(dset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) : -1;
+  H5Dclose(dset);
+  return err;
+}
+
+/* Rank 0: read and check the whole dry checkpoint; on success *rec holds N records ordered by
+   id and *hist the contact history (key, s_t) in that order. *why is empty when it fits. */
+static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, long long *N, PetscReal **rec, long long *H, PetscReal **hist, char *why, size_t len)
+{
+  CheckpointDEMCase want, have;
+  hid_t             file, type;
+  char             *format = NULL, *scene = NULL;
+  long long         step, pass[4], *ll = NULL, *nh = NULL, *key = NULL;
+  double           *d = NULL, *st = NULL;
+  herr_t            err = 0;
+
+  why[0] = 0;
+  *rec = *hist = NULL;
+  *N = *H = 0;
+  DEMCaseOf(c, &want);
+  if (access(path, R_OK)) {
+    snprintf(why, len, "cannot be read");
+    return;
+  }
+  H5E_BEGIN_TRY
+  {
+    file = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (file < 0) {
+      snprintf(why, len, "not an HDF5 file, or damaged");
+      goto done;
+    }
+    type = H5Tcopy(H5T_C_S1);
+    H5Tset_size(type, H5T_VARIABLE);
+    H5Tset_cset(type, H5T_CSET_UTF8);
+    if (ReadAttribute(file, "format", type, &format) < 0 || !format || strcmp(format, CHECKPOINT_FORMAT)) snprintf(why, len, "not an lbdem checkpoint (format %s, expected %s)", format ? format : "missing", CHECKPOINT_FORMAT);
+    else if (ReadAttribute(file, "scene", type, &scene) < 0 || !scene || strcmp(scene, "dry")) snprintf(why, len, "a checkpoint of a scene with a fluid; this case is a dry DEM scene (particles, no fluid)");
+    H5Tclose(type);
+    if (why[0]) {
+      H5Fclose(file);
+      goto done;
+    }
+    err |= ReadAttribute(file, "step", H5T_NATIVE_LLONG, &step);
+    err |= ReadAttribute(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time);
+    err |= ReadAttribute(file, "max_overlap", H5T_NATIVE_DOUBLE, &s->max_overlap);
+    err |= ReadAttribute(file, "last_pass", H5T_NATIVE_LLONG, pass);
+    err |= ReadAttribute(file, "nx", H5T_NATIVE_LLONG, &have.nx);
+    err |= ReadAttribute(file, "ny", H5T_NATIVE_LLONG, &have.ny);
+    err |= ReadAttribute(file, "nz", H5T_NATIVE_LLONG, &have.nz);
+    err |= ReadAttribute(file, "walls", H5T_NATIVE_LLONG, &have.walls);
+    err |= ReadAttribute(file, "particles", H5T_NATIVE_LLONG, &have.particles);
+    err |= ReadAttribute(file, "species", H5T_NATIVE_LLONG, &have.species);
+    err |= ReadAttribute(file, "substeps", H5T_NATIVE_LLONG, &have.substeps);
+    err |= ReadAttribute(file, "fixed", H5T_NATIVE_LLONG, &have.fixed);
+    for (int k = 0; k < DEM_DOUBLE_N; k++) err |= ReadAttribute(file, DEM_DOUBLE_NAME[k], H5T_NATIVE_DOUBLE, &have.v[k]);
+    if (err < 0) snprintf(why, len, "damaged: a part of the checkpoint is missing or unreadable");
+    else if (have.nx != want.nx || have.ny != want.ny || have.nz != want.nz) snprintf(why, len, "belongs to another case: lattice %lld x %lld x %lld, this case has %lld x %lld x %lld", have.nx, have.ny, have.nz, want.nx, want.ny, want.nz);
+    else if (have.walls != want.walls || have.particles != want.particles || have.species != want.species || have.substeps != want.substeps || have.fixed != want.fixed)
+      snprintf(why, len, "belongs to another case: walls, particles (%lld vs %lld), species (%lld vs %lld), dem.substeps (%lld vs %lld) or particles.fixed differ", have.particles, want.particles, have.species, want.species, have.substeps, want.substeps);
+    else
+      for (int k = 0; k < DEM_DOUBLE_N && !why[0]; k++)
+        if (have.v[k] != want.v[k]) snprintf(why, len, "belongs to another case: %s is %.17g in the checkpoint, %.17g in this case", DEM_DOUBLE_NAME[k], have.v[k], want.v[k]);
+    if (!why[0]) {
+      const long long n = want.particles;
+      const char *const vec[5] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque"};
+      *rec = malloc((DEM_RECORD * n + 1) * sizeof(PetscReal));
+      ll   = malloc((n + 1) * sizeof(long long));
+      nh   = malloc((n + 1) * sizeof(long long));
+      d    = malloc((3 * n + 1) * sizeof(double));
+      err |= ReadDataset(file, "particles/contacts", H5T_NATIVE_LLONG, (hsize_t)n, 0, nh);
+      for (long long i = 0; i < n && err >= 0; i++) {
+        if (nh[i] < 0 || nh[i] > PARTICLES_MAX_CONTACTS) err = -1;
+        else *H += nh[i];
+      }
+      for (int k = 0; k < 2 && err >= 0; k++) {
+        err |= ReadDataset(file, k ? "particles/species" : "particles/id", H5T_NATIVE_LLONG, (hsize_t)n, 0, ll);
+        for (long long i = 0; i < n && err >= 0; i++) (*rec)[DEM_RECORD * i + k] = (PetscReal)ll[i];
+      }
+      for (int k = 0; k < 3 && err >= 0; k++) {
+        err |= ReadDataset(file, k == 0 ? "particles/radius" : k == 1 ? "particles/mass" : "particles/inertia", H5T_NATIVE_DOUBLE, (hsize_t)n, 0, d);
+        for (long long i = 0; i < n && err >= 0; i++) (*rec)[DEM_RECORD * i + 2 + k] = d[i];
+      }
+      for (int k = 0; k < 5 && err >= 0; k++) {
+        err |= ReadDataset(file, vec[k], H5T_NATIVE_DOUBLE, (hsize_t)n, 3, d);
+        for (long long i = 0; i < n && err >= 0; i++)
+          for (int e = 0; e < 3; e++) (*rec)[DEM_RECORD * i + 5 + 3 * k + e] = d[3 * i + e];
+      }
+      for (long long i = 0; i < n && err >= 0; i++) (*rec)[DEM_RECORD * i + 20] = (PetscReal)nh[i];
+      if (err >= 0) {
+        key = malloc((*H + 1) * sizeof(long long));
+        st  = malloc((3 * *H + 1) * sizeof(double));
+        err |= ReadDataset(file, "particles/contact_key", H5T_NATIVE_LLONG, (hsize_t)*H, 0, key);
+        err |= ReadDataset(file, "particles/contact_displacement", H5T_NATIVE_DOUBLE, (hsize_t)*H, 3, st);
+      }
+      if (err < 0) snprintf(why, len, "damaged: a part of the checkpoint is missing or unreadable");
+      else {
+        long long h = 0;
+        *hist = malloc((4 * *H + 1) * sizeof(PetscReal));
+        for (long long i = 0; i < n && !why[0]; i++) {
+          const PetscReal *b = *rec + DEM_RECORD * i;
+          double           a;
+          long long        sp;
+          CaseParticle(c, i, &a, &sp);
+          if (b[0] != (PetscReal)i) snprintf(why, len, "damaged: particle %lld has id %.17g", i, (double)b[0]);
+          else if (b[2] != a || (long long)b[1] != sp) snprintf(why, len, "belongs to another case: particle %lld has radius %.17g dx and species %lld, this case gives %.17g dx and species %lld", i, (double)b[2], (long long)b[1], a, sp);
+          for (long long k = 0; k < nh[i] && !why[0]; k++, h++) {
+            if (k && key[h] <= key[h - 1]) snprintf(why, len, "damaged: the contact history of particle %lld is not sorted by partner", i);
+            (*hist)[4 * h] = (PetscReal)key[h];
+            for (int e = 0; e < 3; e++) (*hist)[4 * h + 1 + e] = st[3 * h + e];
+          }
+        }
+        *N = n;
+      }
+    }
+    H5Fclose(file);
+  }
+  H5E_END_TRY;
+  if (!why[0]) {
+    s->step     = (PetscInt)step;
+    s->contacts = (PetscInt)pass[0];
+    s->outside  = (PetscInt)pass[1];
+    s->elastic  = ((ExactInt)pass[2] << 64) | (ExactInt)(unsigned long long)pass[3];
+  }
+done:
+  if (why[0]) {
+    free(*rec);
+    free(*hist);
+    *rec = *hist = NULL;
+    *N = *H = 0;
+  }
+  free(ll);
+  free(nh);
+  free(d);
+  free(key);
+  free(st);
+  if (format) H5free_memory(format);
+  if (scene) H5free_memory(scene);
+}
+
+PetscErrorCode CheckpointReadDEM(MPI_Comm comm, const Case *c, const DEMDomain *dom, const char *path, Particles *p, CheckpointDEMState *s, char *why, size_t len)
+{
+  const PetscInt MC = PARTICLES_MAX_CONTACTS;
+  PetscMPIInt    rank;
+  long long      n[2] = {0, 0};
+  PetscReal     *rec = NULL, *hist = NULL;
+
+  PetscFunctionBeginUser;
+  PetscCallMPI(MPI_Comm_rank(comm, &rank));
+  PetscCall(PetscMemzero(s, sizeof(*s)));
+  if (!rank) ReadDEMFile(path, c, s, &n[0], &rec, &n[1], &hist, why, len);
+  PetscCallMPI(MPI_Bcast(why, (PetscMPIInt)len, MPI_CHAR, 0, comm));
+  if (why[0]) PetscFunctionReturn(0);
+  PetscCallMPI(MPI_Bcast(s, sizeof(*s), MPI_BYTE, 0, comm));
+  PetscCallMPI(MPI_Bcast(n, 2, MPI_LONG_LONG, 0, comm));
+  PetscCheck(DEM_RECORD * n[0] < PETSC_MPI_INT_MAX && 4 * n[1] < PETSC_MPI_INT_MAX, comm, PETSC_ERR_SUP, "checkpoint: %lld particles with %lld contacts are too many to broadcast at once", n[0], n[1]);
+  if (rank) {
+    rec  = malloc((DEM_RECORD * n[0] + 1) * sizeof(PetscReal));
+    hist = malloc((4 * n[1] + 1) * sizeof(PetscReal));
+  }
+  PetscCallMPI(MPI_Bcast(rec, (PetscMPIInt)(DEM_RECORD * n[0]), MPIU_REAL, 0, comm));
+  PetscCallMPI(MPI_Bcast(hist, (PetscMPIInt)(4 * n[1]), MPIU_REAL, 0, comm));
+  for (long long q = 0, h = 0; q < n[0]; q++) {
+    const PetscReal *b  = rec + DEM_RECORD * q;
+    const PetscInt   nc = (PetscInt)b[20];
+    PetscBool        mine = PETSC_TRUE;
+    PetscInt         i;
+    for (int d = 0; d < 3; d++)
+      if (DEMDomainOwnerIndex(dom, d, b[5 + d]) != dom->coord[d]) mine = PETSC_FALSE;
+    if (!mine) {
+      h += nc;
+      continue;
+    }
+    i = p->nlocal;
+    PetscCall(ParticlesAddOwned(p, (PetscInt64)b[0], (PetscInt)b[1], b[2], 1.0, &b[5], &b[8]));
+    p->mass[i]    = b[3]; // the bits of the run, not recomputed
+    p->inertia[i] = b[4];
+    for (int e = 0; e < 3; e++) {
+      p->w[3 * i + e] = b[11 + e];
+      p->f[3 * i + e] = b[14 + e];
+      p->t[3 * i + e] = b[17 + e];
+    }
+    p->nhist[i] = nc;
+    for (PetscInt k = 0; k < nc; k++, h++) {
+      p->hkey[MC * i + k] = (PetscInt64)hist[4 * h];
+      for (int e = 0; e < 3; e++) p->hs[3 * (MC * i + k) + e] = hist[4 * h + 1 + e];
+    }
+  }
+  free(rec);
+  free(hist);
   PetscFunctionReturn(0);
 }

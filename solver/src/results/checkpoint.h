@@ -4,6 +4,7 @@
 #include "../case/case.h"
 #include "../fluid/fluid.h"
 #include "diagnostics.h"
+#include "../particles/exchange.h"
 
 /* Checkpoints: everything a run needs to go on bitwise as if it had never stopped. The
    populations go through a 27-field DMDA vector in natural order (PETSc's HDF5 viewer), so a
@@ -23,5 +24,26 @@ typedef struct {
 PetscErrorCode CheckpointWrite(const Case *, const Fluid *, const CheckpointState *);
 PetscErrorCode CheckpointReadState(MPI_Comm, const Case *, const char *path, CheckpointState *, char *why, size_t len);
 PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *);
+
+/* Dry DEM scenes (particles, no fluid): the same file format with the attribute scene = "dry".
+   Every particle in DEM units (length dx, time dem.dt, mass rho_p dx^3), bits as the run held
+   them, ordered by id: id, species, radius, mass, inertia, position, velocity, angular_velocity,
+   force and torque of the last force pass (the first half kick of the next step uses them), and
+   its contact history (partner keys and tangential displacements, `contacts` per particle).
+   Gathered on rank 0 and written there; read on rank 0, checked against the case, and each
+   rank keeps the particles its subdomain owns, so a restart works on any rank count. */
+typedef struct {
+  PetscInt  step;
+  PetscReal wall_time;   // seconds of stepping before this checkpoint
+  PetscReal max_overlap; // largest overlap since the last series row, all ranks (the next row reports it)
+  /* the last force pass and migration, all ranks: contacts, elastic energy, particles outside */
+  PetscInt  contacts, outside;
+  ExactInt  elastic;
+} CheckpointDEMState;
+
+PetscErrorCode CheckpointWriteDEM(MPI_Comm, const Case *, const Particles *, const CheckpointDEMState *);
+/* Checks the checkpoint against the case; *why is empty when it fits, and then the owned
+   particles of this rank are added to the (empty) storage. */
+PetscErrorCode CheckpointReadDEM(MPI_Comm, const Case *, const DEMDomain *, const char *path, Particles *, CheckpointDEMState *, char *why, size_t len);
 
 #endif

@@ -400,21 +400,25 @@ typedef struct {
   hsize_t    rows, profile_rows, bins;
   long long *step, *profile_step;
   double    *series[SERIES_N], *velocity;
+  /* dry scenes: particle series, C_j, C, C_sigma; phi and phi_j profiles */
+  double    *pseries[PSERIES_N], *cj, *c, *csigma, *phi, *phi_j;
+  hsize_t    species, bins_dry;
 } KeptRows;
 
 static herr_t ReadWhole(hid_t file, const char *name, hid_t type, hsize_t *n, void **data, size_t size)
 {
-  hid_t   dset, space;
-  hsize_t dims[2] = {0, 1};
-  int     rank;
+  hid_t    dset, space;
+  hsize_t  dims[H5S_MAX_RANK] = {0};
+  hssize_t points;
 
   dset = H5Dopen2(file, name, H5P_DEFAULT);
   if (dset < 0) return -1;
-  space = H5Dget_space(dset);
-  rank  = H5Sget_simple_extent_dims(space, dims, NULL);
+  space  = H5Dget_space(dset);
+  points = H5Sget_simple_extent_npoints(space);
+  H5Sget_simple_extent_dims(space, dims, NULL);
   H5Sclose(space);
   *n    = dims[0];
-  *data = malloc((dims[0] * (rank > 1 ? dims[1] : 1) + 1) * size);
+  *data = malloc(((size_t)(points > 0 ? points : 0) + 1) * size);
   if (H5Dread(dset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, *data) < 0) {
     H5Dclose(dset);
     return -1;
@@ -432,13 +436,15 @@ static void KeepOnInterval(const long long *steps, hsize_t *rows, PetscInt step,
 /* Read the rows of the result being continued whose step is at most `step` (a row counts once
    its step is there; a partial row of a killed run is dropped). Readable after any kill:
    the file is opened as an SWMR reader. */
-static PetscBool KeepRows(const Result *r, PetscInt step, KeptRows *k)
+static PetscBool KeepRows(const Result *r, const Case *cs, PetscInt step, KeptRows *k)
 {
   hid_t   fapl, file;
   hsize_t n;
   herr_t  err = 0;
 
   PetscMemzero(k, sizeof(*k));
+  k->species  = (hsize_t)cs->psd.K;
+  k->bins_dry = (hsize_t)cs->profile_bins;
   fapl = H5Pcreate(H5P_FILE_ACCESS);
   H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST);
   H5E_BEGIN_TRY
@@ -455,10 +461,24 @@ static PetscBool KeepRows(const Result *r, PetscInt step, KeptRows *k)
         err |= ReadWhole(file, name, H5T_NATIVE_DOUBLE, &n, (void **)&k->series[c], sizeof(double));
         if (n < k->rows) k->rows = n;
       }
+      if (r->dry) { // the particle series and the dispersion rows (written before their step)
+        for (int c = 0; c < PSERIES_N + 3 && !err; c++) {
+          char     name[64];
+          double **to = c < PSERIES_N ? &k->pseries[c] : c == PSERIES_N ? &k->cj : c == PSERIES_N + 1 ? &k->c : &k->csigma;
+          if (c == PSERIES_N + 2 && k->species < 2) continue; // C_sigma needs two species
+          snprintf(name, sizeof(name), "series/%s", c < PSERIES_N ? PSERIES_NAME[c] : c == PSERIES_N ? "C_j" : c == PSERIES_N + 1 ? "C" : "C_sigma");
+          err |= ReadWhole(file, name, H5T_NATIVE_DOUBLE, &n, (void **)to, sizeof(double));
+          if (n < k->rows) k->rows = n;
+        }
+      }
       err |= ReadWhole(file, "profiles/step", H5T_NATIVE_LLONG, &k->profile_rows, (void **)&k->profile_step, sizeof(long long));
       if (err) k->profile_rows = 0;
       KeepOnInterval(k->profile_step, &k->profile_rows, step, r->profile_interval);
-      err |= ReadWhole(file, "profiles/velocity", H5T_NATIVE_DOUBLE, &n, (void **)&k->velocity, sizeof(double));
+      if (r->dry) {
+        err |= ReadWhole(file, "profiles/phi", H5T_NATIVE_DOUBLE, &n, (void **)&k->phi, sizeof(double));
+        if (n < k->profile_rows) k->profile_rows = n;
+        err |= ReadWhole(file, "profiles/phi_j", H5T_NATIVE_DOUBLE, &n, (void **)&k->phi_j, sizeof(double));
+      } else err |= ReadWhole(file, "profiles/velocity", H5T_NATIVE_DOUBLE, &n, (void **)&k->velocity, sizeof(double));
       if (n < k->profile_rows) k->profile_rows = n;
       H5Fclose(file);
     }
@@ -474,6 +494,12 @@ static void FreeKept(KeptRows *k)
   free(k->profile_step);
   free(k->velocity);
   for (int c = 0; c < SERIES_N; c++) free(k->series[c]);
+  for (int c = 0; c < PSERIES_N; c++) free(k->pseries[c]);
+  free(k->cj);
+  free(k->c);
+  free(k->csigma);
+  free(k->phi);
+  free(k->phi_j);
 }
 
 /* The fluid snapshots of the run being continued, up to `step` and on the interval, copied one
@@ -521,6 +547,65 @@ static PetscErrorCode CopySnapshots(Result *r, PetscInt step, PetscInt interval)
   PetscFunctionReturn(0);
 }
 
+/* The particle snapshots of the run being continued, up to `step` and on the interval. */
+static PetscErrorCode CopyParticleSnapshots(Result *r, PetscInt step, PetscInt interval)
+{
+  const hsize_t N = r->snap_n;
+  hid_t         fapl, file, dset[3];
+  hsize_t       rows = 0, n;
+  long long    *steps = NULL, *id = NULL, *species = NULL;
+  PetscReal    *radius = NULL, *x, *v, *w;
+  PetscInt64   *id64;
+  PetscInt     *sp;
+
+  PetscFunctionBeginUser;
+  HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
+  HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST));
+  HCALL(file = H5Fopen(r->path, H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl));
+  HCALL(H5Pclose(fapl));
+  if (H5Lexists(file, "snapshots", H5P_DEFAULT) <= 0 || H5Lexists(file, "snapshots/particles", H5P_DEFAULT) <= 0) { // the earlier run took none
+    HCALL(H5Fclose(file));
+    PetscFunctionReturn(0);
+  }
+  HCALL(ReadWhole(file, "snapshots/step", H5T_NATIVE_LLONG, &rows, (void **)&steps, sizeof(long long)));
+  if (rows) {
+    HCALL(ReadWhole(file, "snapshots/particles/id", H5T_NATIVE_LLONG, &n, (void **)&id, sizeof(long long)));
+    PetscCheck(n == N, PETSC_COMM_SELF, PETSC_ERR_FILE_UNEXPECTED, "%s: snapshots of %llu particles, the case has %llu", r->path, (unsigned long long)n, (unsigned long long)N);
+    HCALL(ReadWhole(file, "snapshots/particles/species", H5T_NATIVE_LLONG, &n, (void **)&species, sizeof(long long)));
+    HCALL(ReadWhole(file, "snapshots/particles/radius", H5T_NATIVE_DOUBLE, &n, (void **)&radius, sizeof(double)));
+  }
+  HCALL(dset[0] = H5Dopen2(file, "snapshots/particles/position", H5P_DEFAULT));
+  HCALL(dset[1] = H5Dopen2(file, "snapshots/particles/velocity", H5P_DEFAULT));
+  HCALL(dset[2] = H5Dopen2(file, "snapshots/particles/angular_velocity", H5P_DEFAULT));
+  PetscCall(PetscMalloc5(3 * N + 1, &x, 3 * N + 1, &v, 3 * N + 1, &w, N + 1, &id64, N + 1, &sp));
+  for (hsize_t i = 0; i < N && rows; i++) {
+    id64[i] = id[i];
+    sp[i]   = (PetscInt)species[i];
+  }
+  for (hsize_t i = 0; i < rows; i++) {
+    if (steps[i] > step || steps[i] % interval) continue;
+    for (int k = 0; k < 3; k++) {
+      hsize_t start[3] = {i, 0, 0}, count[3] = {1, N, 3};
+      hid_t   fs, ms;
+      HCALL(fs = H5Dget_space(dset[k]));
+      HCALL(H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL));
+      HCALL(ms = H5Screate_simple(3, count, NULL));
+      HCALL(H5Dread(dset[k], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, k == 0 ? x : k == 1 ? v : w));
+      HCALL(H5Sclose(ms));
+      HCALL(H5Sclose(fs));
+    }
+    PetscCall(ResultAppendSnapshot(r, (PetscInt)steps[i], (PetscInt)N, id64, radius, sp, x, v, w));
+  }
+  PetscCall(PetscFree5(x, v, w, id64, sp));
+  free(steps);
+  free(id);
+  free(species);
+  free(radius);
+  for (int k = 0; k < 3; k++) HCALL(H5Dclose(dset[k]));
+  HCALL(H5Fclose(file));
+  PetscFunctionReturn(0);
+}
+
 static PetscErrorCode AppendKept(Result *r, const KeptRows *k)
 {
   SeriesRow row;
@@ -529,9 +614,18 @@ static PetscErrorCode AppendKept(Result *r, const KeptRows *k)
   for (hsize_t i = 0; i < k->rows; i++) {
     row.step = (PetscInt)k->step[i];
     for (int c = 0; c < SERIES_N; c++) row.value[c] = r->has_series[c] ? k->series[c][i] : 0;
+    if (r->dry) {
+      PetscReal v[PSERIES_N];
+      for (int c = 0; c < PSERIES_N; c++) v[c] = k->pseries[c][i];
+      PetscCall(ResultAppendParticleSeries(r, v));
+      PetscCall(ResultAppendDispersion(r, k->cj + i * k->species, k->c[i], k->species >= 2 ? k->csigma[i] : 0));
+    }
     PetscCall(ResultAppendSeries(r, &row));
   }
-  for (hsize_t i = 0; i < k->profile_rows; i++) PetscCall(ResultAppendProfile(r, (PetscInt)k->profile_step[i], k->velocity + i * r->bins));
+  for (hsize_t i = 0; i < k->profile_rows; i++) {
+    if (r->dry) PetscCall(ResultAppendParticleProfile(r, (PetscInt)k->profile_step[i], k->phi + i * k->bins_dry, k->phi_j + i * k->bins_dry * k->species));
+    else PetscCall(ResultAppendProfile(r, (PetscInt)k->profile_step[i], k->velocity + i * r->bins));
+  }
   PetscFunctionReturn(0);
 }
 
@@ -565,7 +659,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
   PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s%s", r->path, restart_step >= 0 ? ".restart" : ".new"));
   if (!r->rank) {
     hid_t fapl;
-    if (restart_step >= 0) ok = KeepRows(r, restart_step, &kept);
+    if (restart_step >= 0) ok = KeepRows(r, c, restart_step, &kept);
     HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
     HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST)); // needed for SWMR
     if (ok) {
@@ -579,6 +673,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
       if (restart_step >= 0) {
         PetscCall(AppendKept(r, &kept));
         if (r->fields) PetscCall(CopySnapshots(r, restart_step, c->snapshot_interval));
+        if (r->dry && r->snap_n) PetscCall(CopyParticleSnapshots(r, restart_step, c->snapshot_interval));
       }
       /* Only a file in SWMR mode with its whole layout takes the result's name: a kill at any
          moment leaves either the earlier file or one every reader can open. */
