@@ -749,11 +749,13 @@ PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt step, PetscInt n, const 
       HCALL(space = H5Screate_simple(1, &N, NULL));
       HCALL(dset = H5Dopen2(pg, k ? "species" : "id", H5P_DEFAULT));
       HCALL(H5Dwrite(dset, H5T_NATIVE_LLONG, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf));
+      HCALL(H5Dflush(dset)); // on disk before the first snapshot's step, as its rows
       HCALL(H5Dclose(dset));
       HCALL(H5Sclose(space));
     }
     HCALL(dset = H5Dopen2(pg, "radius", H5P_DEFAULT));
     HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, radius));
+    HCALL(H5Dflush(dset));
     HCALL(H5Dclose(dset));
     HCALL(r->snap_step = H5Dopen2(g, "step", H5P_DEFAULT));
     HCALL(r->snap_x = H5Dopen2(pg, "position", H5P_DEFAULT));
