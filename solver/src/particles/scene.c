@@ -239,6 +239,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   PetscInt        step = 0, step0 = 0, last_series = -1, last_snapshot = -1, last_profile = -1, N;
   double          start, last_progress, wall0 = 0, run_start;
   CheckpointDEMState restart;
+  PetscReal       progress_interval = PROGRESS_SECONDS;
   const char     *modules[8], *const status_name[3] = {"completed", "unstable", "stopped"};
   int             status = 0;
   char            message[1024] = "", list[256] = "";
@@ -249,6 +250,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
   PetscCall(PetscMemzero(&timing, sizeof(timing)));
   PetscCallMPI(MPI_Comm_rank(comm, &rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
+  PetscCall(PetscOptionsGetReal(NULL, NULL, "-progress_interval", &progress_interval, NULL));
   PetscCall(ParticlesLogRegister());
   PetscCall(PetscLogStagePush(LOG_STAGE_SETUP));
   PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, c->walls == WALLS_NONE ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &da));
@@ -351,7 +353,7 @@ PetscErrorCode RunDEM(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_
       PetscCall(Snapshot(&dem, &u, &result, step, N));
       last_snapshot = step;
     }
-    if (MPI_Wtime() - last_progress >= PROGRESS_SECONDS) {
+    if (MPI_Wtime() - last_progress >= progress_interval) {
       last_progress = MPI_Wtime();
       LogPrintEvent(rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": 0, \"time\": %.9g, \"wall\": %.3f, \"mlups\": 0, \"particle_steps_per_s\": %.4g}", step, c->steps, step * (double)c->dt, last_progress - start, (double)N * (step - step0) / (last_progress - run_start));
     }

@@ -551,11 +551,12 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
     for (int k = 0; k < DEM_DOUBLE_N; k++) err |= ReadAttribute(file, DEM_DOUBLE_NAME[k], H5T_NATIVE_DOUBLE, &have.v[k]);
     if (err < 0) snprintf(why, len, "damaged: a part of the checkpoint is missing or unreadable");
     else if (have.nx != want.nx || have.ny != want.ny || have.nz != want.nz) snprintf(why, len, "belongs to another case: lattice %lld x %lld x %lld, this case has %lld x %lld x %lld", have.nx, have.ny, have.nz, want.nx, want.ny, want.nz);
-    else if (have.walls != want.walls || have.particles != want.particles || have.species != want.species || have.substeps != want.substeps || have.fixed != want.fixed)
-      snprintf(why, len, "belongs to another case: walls, particles (%lld vs %lld), species (%lld vs %lld), dem.substeps (%lld vs %lld) or particles.fixed differ", have.particles, want.particles, have.species, want.species, have.substeps, want.substeps);
-    else
+    else {
       for (int k = 0; k < DEM_DOUBLE_N && !why[0]; k++)
         if (have.v[k] != want.v[k]) snprintf(why, len, "belongs to another case: %s is %.17g in the checkpoint, %.17g in this case", DEM_DOUBLE_NAME[k], have.v[k], want.v[k]);
+      if (!why[0] && (have.walls != want.walls || have.particles != want.particles || have.species != want.species || have.substeps != want.substeps || have.fixed != want.fixed))
+        snprintf(why, len, "belongs to another case: walls, particles (%lld vs %lld), species (%lld vs %lld), dem.substeps (%lld vs %lld) or particles.fixed differ", have.particles, want.particles, have.species, want.species, have.substeps, want.substeps);
+    }
     if (!why[0]) {
       const long long n = want.particles;
       const char *const vec[5] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque"};
