@@ -326,3 +326,22 @@ def test_refuses_damaged_foreign_and_fluid_checkpoints(tmp_path):
         "a checkpoint of a dry DEM scene (particles, no fluid); this case has a fluid"
         in refused(fluid_dir, checkpoint, fluid)
     )
+
+
+def test_restart_with_rough_walls_and_substeps(tmp_path):
+    """Rough walls (fixed wall spheres, rebuilt from the case) and two substeps a step, 3 -> 2
+    ranks: the history of wall-sphere contacts (keys -3 - w) goes along, the result is bitwise."""
+    case = falling_case(checkpoint_interval=500)
+    case["walls"] = {"type": "rough", "sphere_radius": 0.6e-6}
+    case["dem"]["substeps"] = 2
+    whole = run_case(case, tmp_path / "whole")
+    assert whole.returncode == 0, whole.stderr
+    part = tmp_path / "part"
+    assert run_case(case, part, ranks=3, args=("-run_steps", "1700")).returncode == 0
+    checkpoint = part / "case.h5.checkpoint.h5"
+    with h5py.File(checkpoint, "r") as f:
+        assert f.attrs["step"] == 1500 and f.attrs["substeps"] == 2
+        assert np.count_nonzero(f["particles/contact_key"][...] <= -3) >= 1
+    resumed = run_case(case, part, ranks=2, args=("-restart", str(checkpoint)))
+    assert resumed.returncode == 0, resumed.stderr
+    assert_same_result(datasets(whole.result), resumed.result)
