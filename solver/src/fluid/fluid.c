@@ -31,6 +31,7 @@ static PetscErrorCode FluidInitialState(Fluid *fl, const Case *c)
       if (fl->forced) KernelCollideStreamRow_BGKForced(pre + n, fl->f[0] + n, fl->slab, none, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
       else KernelCollideStreamRow_BGK(pre + n, fl->f[0] + n, fl->slab, none, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
     }
+  KernelStreamFence();
   fl->cur = 0;
   PetscFunctionReturn(0);
 }
@@ -82,13 +83,14 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   if (fl->wall_lower) fl->neighbour[1][0] = MPI_PROC_NULL;
   if (fl->wall_upper) fl->neighbour[1][1] = MPI_PROC_NULL;
 
-  fl->gx   = fl->lx + 2;
+  fl->gx   = (fl->lx + FLUID_XPAD + 1 + FLUID_XPAD - 1) / FLUID_XPAD * FLUID_XPAD; // pad, owned row, ghost
   fl->gy   = fl->ly + 2;
   fl->gz   = fl->lz + 2;
   fl->slab = (size_t)fl->gx * fl->gy * fl->gz;
   for (int i = 0; i < LATTICE_Q; i++) fl->pull[i] = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy);
   for (int k = 0; k < 2; k++) PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f[k]));
   PetscCall(PetscMalloc6(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.j[0], fl->lx, &fl->scratch.j[1], fl->lx, &fl->scratch.j[2], fl->lx, &fl->scratch.usq));
+  PetscCall(PetscMalloc1(LATTICE_Q * KernelBlock(), &fl->scratch.row));
   PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
   fl->buffer_len = 9 * (size_t)PetscMax(fl->gy * fl->gz, PetscMax(fl->gx * fl->gz, fl->gx * fl->gy));
   for (int k = 0; k < 2; k++) PetscCall(PetscMalloc1(fl->buffer_len, &fl->buffer[k]));
@@ -197,6 +199,7 @@ PetscErrorCode FluidStep(Fluid *fl)
       if (fl->forced) KernelCollideStreamRow_BGKForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
       else KernelCollideStreamRow_BGK(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
     }
+  KernelStreamFence();
   fl->cur = 1 - fl->cur;
   PetscCall(PetscLogFlops((fl->forced ? 420.0 : 330.0) * fl->lx * fl->ly * fl->lz));
   PetscCall(PetscLogEventEnd(LOG_COLLIDE_STREAM, 0, 0, 0, 0));
@@ -287,6 +290,7 @@ PetscErrorCode FluidDestroy(Fluid *fl)
     PetscCall(PetscFree(fl->buffer[k]));
   }
   PetscCall(PetscFree6(fl->scratch.rho, fl->scratch.ux, fl->scratch.j[0], fl->scratch.j[1], fl->scratch.j[2], fl->scratch.usq));
+  PetscCall(PetscFree(fl->scratch.row));
   PetscCall(PetscFree(fl->rows));
   PetscCall(DMDestroy(&fl->da));
   PetscFunctionReturn(0);

@@ -10,8 +10,12 @@
    stored here as structure of arrays (one contiguous block per population, each with a ghost
    layer), pulled by the kernel (STYLE.md rule 5). */
 
-/* Storage index of node (x, y, z) of the owned box, ghosts at -1 and l. */
-#define FLUID_NODE(fl, x, y, z) ((((size_t)((z) + 1)) * (size_t)(fl)->gy + (size_t)((y) + 1)) * (size_t)(fl)->gx + (size_t)((x) + 1))
+/* Storage index of node (x, y, z) of the owned box, ghosts at -1 and l. Each row along x starts
+   FLUID_XPAD doubles into its stride gx (a multiple of FLUID_XPAD), so the owned part of every
+   row is 64-byte aligned for the kernel's streaming stores; the ghost at x = -1 sits just
+   before it. */
+#define FLUID_XPAD 8
+#define FLUID_NODE(fl, x, y, z) ((((size_t)((z) + 1)) * (size_t)(fl)->gy + (size_t)((y) + 1)) * (size_t)(fl)->gx + (size_t)((x) + FLUID_XPAD))
 
 typedef struct {
   MPI_Comm      comm;
@@ -20,7 +24,7 @@ typedef struct {
   PetscInt      nx, ny, nz;     // global nodes
   PetscInt      xs, ys, zs;     // first owned node
   PetscInt      lx, ly, lz;     // owned nodes
-  PetscInt      gx, gy, gz;     // owned nodes plus the ghost layer
+  PetscInt      gx, gy, gz;     // strides: owned nodes plus the ghost layer (gx padded, see FLUID_NODE)
   size_t        slab;           // gx gy gz: doubles per population
   double       *f[2];           // post-collision populations, current and next
   PetscInt      cur;

@@ -1,5 +1,9 @@
 #include <math.h>
+#include <stdint.h>
+#include <immintrin.h>
 #include "kernels.h"
+
+#define KERNEL_BLOCK 64 // nodes per block: 27 x 64 new populations (14 KB) stay in L1
 #include "lattice.h"
 
 void KernelEquilibrium(double drho, const double u[3], double feq[])
@@ -20,6 +24,38 @@ void KernelEquilibrium(double drho, const double u[3], double feq[])
    and relaxes them with BGK (2.2). The 27-loops are unrolled so the populations stay in
    registers, and the compiler vectorises across x; the row sums for the diagnostics are
    taken afterwards in a short scalar loop (a vector reduction would reorder the additions). */
+/* Copy n doubles to memory with non-temporal (streaming) stores: the 27 output rows are not
+   read again this step, so writing them past the caches saves the read-for-ownership of every
+   line (a third of the traffic; 39 against 28 MLUPS for a plain copy of the 54 streams here).
+   Unaligned ends are stored normally. */
+static inline void StreamStore(double *restrict dst, const double *restrict src, size_t n)
+{
+  size_t x = 0;
+
+#if defined(__AVX512F__)
+  const size_t lane = 8;
+#elif defined(__AVX__)
+  const size_t lane = 4;
+#else
+  const size_t lane = 2;
+#endif
+  for (; x < n && ((uintptr_t)(dst + x) % (lane * sizeof(double))); x++) dst[x] = src[x];
+  for (; x + lane <= n; x += lane) {
+#if defined(__AVX512F__)
+    _mm512_stream_pd(dst + x, _mm512_loadu_pd(src + x));
+#elif defined(__AVX__)
+    _mm256_stream_pd(dst + x, _mm256_loadu_pd(src + x));
+#else
+    _mm_stream_pd(dst + x, _mm_loadu_pd(src + x));
+#endif
+  }
+  for (; x < n; x++) dst[x] = src[x];
+}
+
+void KernelStreamFence(void) { _mm_sfence(); }
+
+size_t KernelBlock(void) { return KERNEL_BLOCK; }
+
 /* c . v for a lattice direction whose components are -1, 0 or 1, as adds and subtracts only.
    The loops over directions are unrolled, so c is a constant and the zero terms vanish; without
    -ffast-math a multiplication by 0.0 would not (0 x Inf is NaN), and the kernel would spend a
@@ -36,7 +72,7 @@ static inline double Dot(const int c[3], double vx, double vy, double vz)
 
 static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced)
 {
-  double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq;
+  double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq, *restrict row = s->row;
   const double     omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
   const double     source = 1.0 - 0.5 * omega; // Guo's prefactor (1 - 1/(2 tau))
   ptrdiff_t              in[LATTICE_Q], out[LATTICE_Q];
@@ -46,57 +82,62 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
   for (int i = 0; i < LATTICE_Q; i++) {
     const double cf = LATTICE_C[i][0] * fx + LATTICE_C[i][1] * fy + LATTICE_C[i][2] * fz;
     in[i]           = (ptrdiff_t)(i * slab) + pull[i];
-    out[i]          = (ptrdiff_t)(i * slab);
+    out[i]          = (ptrdiff_t)(i * KERNEL_BLOCK); // into the block buffer, streamed out below
     /* S_i = (1 - 1/(2 tau)) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)] = sa_i + sb_i (c_i.u) - sc_i (u.F) */
     sa[i] = source * LATTICE_W[i] * 3.0 * cf;
     sb[i] = source * LATTICE_W[i] * 9.0 * cf;
     sc[i] = source * LATTICE_W[i] * 3.0;
   }
+  for (size_t x0 = 0; x0 < n; x0 += KERNEL_BLOCK) {
+    const size_t nb = n - x0 < KERNEL_BLOCK ? n - x0 : KERNEL_BLOCK;
 #pragma GCC ivdep
-  for (size_t x = 0; x < n; x++) { // the 27 rows in and out never overlap
-    double f[LATTICE_Q], d = 0, jx = -0.0, jy = -0.0, jz = -0.0;
+    for (size_t x = x0; x < x0 + nb; x++) { // the 27 rows in and out never overlap
+      const ptrdiff_t k = (ptrdiff_t)(x - x0); // place in the block buffer
+      double f[LATTICE_Q], d = 0, jx = -0.0, jy = -0.0, jz = -0.0;
 #pragma GCC unroll 27
-    for (int i = 0; i < LATTICE_Q; i++) {
-      f[i] = src[in[i] + (ptrdiff_t)x];
-      d += f[i];
-      if (LATTICE_C[i][0]) jx = LATTICE_C[i][0] > 0 ? jx + f[i] : jx - f[i];
-      if (LATTICE_C[i][1]) jy = LATTICE_C[i][1] > 0 ? jy + f[i] : jy - f[i];
-      if (LATTICE_C[i][2]) jz = LATTICE_C[i][2] > 0 ? jz + f[i] : jz - f[i];
-    }
-    const double inv = 1.0 / (1.0 + d), a = 1.0 + d;
-    const double vx = (jx + 0.5 * fx) * inv, vy = (jy + 0.5 * fy) * inv, vz = (jz + 0.5 * fz) * inv; // Guo's half-force velocity
-    const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz, b = -1.5 * usq;
-    /* The rest population, then the 13 pairs (i, -i) (LATTICE_OPP[i] = i + 1 for odd i): with
-       c_-i = -c_i, the equilibria are a symmetric part plus or minus an antisymmetric one,
-       w (rho - 1 + rho (9/2 (c.u)^2 - 3/2 u^2)) +- 3 w rho (c.u), and so is Guo's source,
-       (sb (c.u) - sc (u.F)) +- sa; each pair costs about one population and a half. */
-    {
-      const double feq = LATTICE_W[0] * (d + a * b);
-      double       g   = f[0] + omega * (feq - f[0]);
-      if (forced) g -= sc[0] * uf;
-      dst[out[0] + (ptrdiff_t)x] = g;
-    }
-#pragma GCC unroll 13
-    for (int i = 1; i < LATTICE_Q; i += 2) {
-      const double cu   = Dot(LATTICE_C[i], vx, vy, vz);
-      const double sym  = LATTICE_W[i] * (d + a * (4.5 * cu * cu + b));
-      const double asym = 3.0 * LATTICE_W[i] * a * cu;
-      double       gp   = f[i] + omega * (sym + asym - f[i]);
-      double       gm   = f[i + 1] + omega * (sym - asym - f[i + 1]);
-      if (forced) {
-        const double t = sb[i] * cu - sc[i] * uf;
-        gp += t + sa[i];
-        gm += t - sa[i];
+      for (int i = 0; i < LATTICE_Q; i++) {
+        f[i] = src[in[i] + (ptrdiff_t)x];
+        d += f[i];
+        if (LATTICE_C[i][0]) jx = LATTICE_C[i][0] > 0 ? jx + f[i] : jx - f[i];
+        if (LATTICE_C[i][1]) jy = LATTICE_C[i][1] > 0 ? jy + f[i] : jy - f[i];
+        if (LATTICE_C[i][2]) jz = LATTICE_C[i][2] > 0 ? jz + f[i] : jz - f[i];
       }
-      dst[out[i] + (ptrdiff_t)x]     = gp;
-      dst[out[i + 1] + (ptrdiff_t)x] = gm;
+      const double inv = 1.0 / (1.0 + d), a = 1.0 + d;
+      const double vx = (jx + 0.5 * fx) * inv, vy = (jy + 0.5 * fy) * inv, vz = (jz + 0.5 * fz) * inv; // Guo's half-force velocity
+      const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz, b = -1.5 * usq;
+      /* The rest population, then the 13 pairs (i, -i) (LATTICE_OPP[i] = i + 1 for odd i): with
+         c_-i = -c_i, the equilibria are a symmetric part plus or minus an antisymmetric one,
+         w (rho - 1 + rho (9/2 (c.u)^2 - 3/2 u^2)) +- 3 w rho (c.u), and so is Guo's source,
+         (sb (c.u) - sc (u.F)) +- sa; each pair costs about one population and a half. */
+      {
+        const double feq = LATTICE_W[0] * (d + a * b);
+        double       g   = f[0] + omega * (feq - f[0]);
+        if (forced) g -= sc[0] * uf;
+        row[out[0] + k] = g;
+      }
+#pragma GCC unroll 13
+      for (int i = 1; i < LATTICE_Q; i += 2) {
+        const double cu   = Dot(LATTICE_C[i], vx, vy, vz);
+        const double sym  = LATTICE_W[i] * (d + a * (4.5 * cu * cu + b));
+        const double asym = 3.0 * LATTICE_W[i] * a * cu;
+        double       gp   = f[i] + omega * (sym + asym - f[i]);
+        double       gm   = f[i + 1] + omega * (sym - asym - f[i + 1]);
+        if (forced) {
+          const double t = sb[i] * cu - sc[i] * uf;
+          gp += t + sa[i];
+          gm += t - sa[i];
+        }
+        row[out[i] + k]     = gp;
+        row[out[i + 1] + k] = gm;
+      }
+      rho[x] = d;
+      ux[x]  = vx;
+      jxs[x] = jx;
+      jys[x] = jy;
+      jzs[x] = jz;
+      u2[x]  = usq;
     }
-    rho[x] = d;
-    ux[x]  = vx;
-    jxs[x] = jx;
-    jys[x] = jy;
-    jzs[x] = jz;
-    u2[x]  = usq;
+    for (int i = 0; i < LATTICE_Q; i++) StreamStore(dst + i * slab + x0, row + i * KERNEL_BLOCK, nb);
   }
   for (size_t x = 0; x < n; x++) {
     srho += rho[x];

@@ -24,6 +24,7 @@ typedef struct {
 /* Scratch space for one row of n nodes. */
 typedef struct {
   double *rho, *ux, *j[3], *usq;
+  double *row; // 27 KernelBlock(): a block's new populations, before they are streamed out
 } KernelScratch;
 
 /* Populations are stored as deviations f_i - w_i from the fluid at rest (see kernels.c).
@@ -34,6 +35,12 @@ typedef struct {
    storage units). Fills *sums. */
 void KernelCollideStreamRow_BGK(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
+
+/* Nodes the kernel takes at a time: the scratch row buffer holds 27 of these. */
+size_t KernelBlock(void);
+
+/* Order the streaming stores of the rows before anything else reads the populations. */
+void KernelStreamFence(void);
 
 /* Equilibrium populations, as deviations f_i - w_i, for density 1 + drho and velocity u. */
 void KernelEquilibrium(double drho, const double u[3], double feq[]);
