@@ -153,44 +153,57 @@ static herr_t ReadAttribute(hid_t file, const char *name, hid_t type, void *valu
   return err;
 }
 
+/* Open a checkpoint of a dry DEM scene (dry) or of a fluid scene for reading; on a refusal,
+   -1 with *why saying why. A checkpoint without the scene attribute is one of a fluid. */
+static hid_t OpenCheckpoint(const char *path, PetscBool dry, char *why, size_t len)
+{
+  hid_t file = -1, type;
+  char *format = NULL, *scene = NULL;
+
+  why[0] = 0;
+  if (access(path, R_OK)) {
+    snprintf(why, len, "cannot be read");
+    return -1;
+  }
+  H5E_BEGIN_TRY
+  {
+    file = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
+    if (file < 0) snprintf(why, len, "not an HDF5 file, or damaged");
+    else {
+      PetscBool is_dry;
+      type = H5Tcopy(H5T_C_S1);
+      H5Tset_size(type, H5T_VARIABLE);
+      H5Tset_cset(type, H5T_CSET_UTF8);
+      is_dry = (PetscBool)(ReadAttribute(file, "scene", type, &scene) >= 0 && scene && !strcmp(scene, "dry"));
+      if (ReadAttribute(file, "format", type, &format) < 0 || !format || strcmp(format, CHECKPOINT_FORMAT)) snprintf(why, len, "not an lbdem checkpoint (format %s, expected %s)", format ? format : "missing", CHECKPOINT_FORMAT);
+      else if (dry && !is_dry) snprintf(why, len, "a checkpoint of a scene with a fluid; this case is a dry DEM scene (particles, no fluid)");
+      else if (!dry && is_dry) snprintf(why, len, "a checkpoint of a dry DEM scene (particles, no fluid); this case has a fluid");
+      H5Tclose(type);
+      if (why[0]) {
+        H5Fclose(file);
+        file = -1;
+      }
+    }
+  }
+  H5E_END_TRY;
+  if (format) H5free_memory(format);
+  if (scene) H5free_memory(scene);
+  return file;
+}
+
 /* Rank 0 reads the header and checks it against the case; *why is empty when it fits. */
 static void ReadHeader(const char *path, const Case *c, CheckpointState *s, char *why, size_t len)
 {
   CheckpointLattice want, have;
-  hid_t             file, type, dset;
-  char             *format = NULL, *scene = NULL;
+  hid_t             file, dset;
   long long         step, exact[14];
   herr_t            err = 0;
 
   why[0] = 0;
   LatticeOf(c, &want);
-  if (access(path, R_OK)) {
-    snprintf(why, len, "cannot be read");
-    return;
-  }
+  if ((file = OpenCheckpoint(path, PETSC_FALSE, why, len)) < 0) return;
   H5E_BEGIN_TRY
   {
-    file = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
-    if (file < 0) {
-      snprintf(why, len, "not an HDF5 file, or damaged");
-      goto done;
-    }
-    type = H5Tcopy(H5T_C_S1);
-    H5Tset_size(type, H5T_VARIABLE);
-    H5Tset_cset(type, H5T_CSET_UTF8);
-    if (ReadAttribute(file, "format", type, &format) < 0 || !format || strcmp(format, CHECKPOINT_FORMAT)) {
-      snprintf(why, len, "not an lbdem checkpoint (format %s, expected %s)", format ? format : "missing", CHECKPOINT_FORMAT);
-      H5Tclose(type);
-      H5Fclose(file);
-      goto done;
-    }
-    if (ReadAttribute(file, "scene", type, &scene) >= 0 && scene && !strcmp(scene, "dry")) {
-      snprintf(why, len, "a checkpoint of a dry DEM scene (particles, no fluid); this case has a fluid");
-      H5Tclose(type);
-      H5Fclose(file);
-      goto done;
-    }
-    H5Tclose(type);
     err |= ReadAttribute(file, "step", H5T_NATIVE_LLONG, &step);
     err |= ReadAttribute(file, "length", H5T_NATIVE_DOUBLE, &s->length);
     err |= ReadAttribute(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time);
@@ -217,9 +230,6 @@ static void ReadHeader(const char *path, const Case *c, CheckpointState *s, char
     s->step = (PetscInt)step;
     JoinExact(exact, s);
   }
-done:
-  if (format) H5free_memory(format);
-  if (scene) H5free_memory(scene);
 }
 
 PetscErrorCode CheckpointReadState(MPI_Comm comm, const Case *c, const char *path, CheckpointState *s, char *why, size_t len)
@@ -505,8 +515,7 @@ static herr_t ReadDataset(hid_t file, const char *name, hid_t type, hsize_t n, h
 static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, long long *N, PetscReal **rec, long long *H, PetscReal **hist, char *why, size_t len)
 {
   CheckpointDEMCase want, have;
-  hid_t             file, type;
-  char             *format = NULL, *scene = NULL;
+  hid_t             file;
   long long         step, pass[4], *ll = NULL, *nh = NULL, *key = NULL;
   double           *d = NULL, *st = NULL;
   herr_t            err = 0;
@@ -515,27 +524,9 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
   *rec = *hist = NULL;
   *N = *H = 0;
   DEMCaseOf(c, &want);
-  if (access(path, R_OK)) {
-    snprintf(why, len, "cannot be read");
-    return;
-  }
+  if ((file = OpenCheckpoint(path, PETSC_TRUE, why, len)) < 0) return;
   H5E_BEGIN_TRY
   {
-    file = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
-    if (file < 0) {
-      snprintf(why, len, "not an HDF5 file, or damaged");
-      goto done;
-    }
-    type = H5Tcopy(H5T_C_S1);
-    H5Tset_size(type, H5T_VARIABLE);
-    H5Tset_cset(type, H5T_CSET_UTF8);
-    if (ReadAttribute(file, "format", type, &format) < 0 || !format || strcmp(format, CHECKPOINT_FORMAT)) snprintf(why, len, "not an lbdem checkpoint (format %s, expected %s)", format ? format : "missing", CHECKPOINT_FORMAT);
-    else if (ReadAttribute(file, "scene", type, &scene) < 0 || !scene || strcmp(scene, "dry")) snprintf(why, len, "a checkpoint of a scene with a fluid; this case is a dry DEM scene (particles, no fluid)");
-    H5Tclose(type);
-    if (why[0]) {
-      H5Fclose(file);
-      goto done;
-    }
     err |= ReadAttribute(file, "step", H5T_NATIVE_LLONG, &step);
     err |= ReadAttribute(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time);
     err |= ReadAttribute(file, "max_overlap", H5T_NATIVE_DOUBLE, &s->max_overlap);
@@ -618,7 +609,6 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
     s->outside  = (PetscInt)pass[1];
     s->elastic  = ((ExactInt)pass[2] << 64) | (ExactInt)(unsigned long long)pass[3];
   }
-done:
   if (why[0]) {
     free(*rec);
     free(*hist);
@@ -630,8 +620,6 @@ done:
   free(d);
   free(key);
   free(st);
-  if (format) H5free_memory(format);
-  if (scene) H5free_memory(scene);
 }
 
 PetscErrorCode CheckpointReadDEM(MPI_Comm comm, const Case *c, const DEMDomain *dom, const char *path, Particles *p, CheckpointDEMState *s, char *why, size_t len)
