@@ -159,38 +159,73 @@ def _begin(store: JobStore, job_id: str, worker: str) -> JobRecord:
     return record
 
 
+class _LeaseKeeper:
+    """Renews the lease from a thread while the task does slow work before the monitor takes
+    over: ending the solver a lost attempt left (up to the cancel grace) and starting mpirun.
+    Without it the lease can lapse meanwhile, and another delivery would take the job and
+    count this live attempt as lost."""
+
+    def __init__(self, coord: Coordination, job_id: str, token: str) -> None:
+        self.coord, self.job_id, self.token = coord, job_id, token
+        self.lost = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.wait(settings.lease_ttl / 3):
+            try:
+                if not self.coord.renew(self.job_id, self.token, settings.lease_ttl):
+                    self.lost = True
+                    return
+            except Exception as exc:  # Redis away for a moment: try again
+                logger.warning("job %s: lease keeper: %s", self.job_id, exc)
+
+    def __enter__(self) -> _LeaseKeeper:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+
 def _execute(store: JobStore, coord: Coordination, job_id: str, token: str, worker: str) -> str:
-    record = _begin(store, job_id, worker)
-    folder = store.folder(job_id)
-    log_path = folder / LOG
-    attempt = len(record.attempts)
-    restart = _restart_file(folder) if attempt > 1 else None
-    if restart is None:
-        for name in (RESULT, CHECKPOINT, CHECKPOINT + ".tmp"):
-            (folder / name).unlink(missing_ok=True)
-    else:
-        _log(log_path, f"attempt {attempt}: resuming from {restart.name}")
-    case = read_case_file((folder / CASE).read_text())
-    limit = min(settings.max_wall_time, case.run.max_wall_time or settings.max_wall_time)
-    run = Run(
-        run_command(settings, record.ranks, CASE, RESULT, restart and restart.name),
-        cwd=folder,
-        log_path=log_path,
-    )
-    try:
-        run.start()
-    except OSError as exc:
-        return _finish(store, job_id, "failed", f"could not start mpirun: {exc}", None)
+    with _LeaseKeeper(coord, job_id, token) as keeper:  # until the monitor renews it
+        record = _begin(store, job_id, worker)
+        folder = store.folder(job_id)
+        log_path = folder / LOG
+        attempt = len(record.attempts)
+        restart = _restart_file(folder) if attempt > 1 else None
+        if restart is None:
+            for name in (RESULT, CHECKPOINT, CHECKPOINT + ".tmp"):
+                (folder / name).unlink(missing_ok=True)
+        else:
+            _log(log_path, f"attempt {attempt}: resuming from {restart.name}")
+        case = read_case_file((folder / CASE).read_text())
+        limit = min(settings.max_wall_time, case.run.max_wall_time or settings.max_wall_time)
+        if keeper.lost:
+            logger.error("job %s: lease lost while starting; leaving it to its holder", job_id)
+            return "lease lost"
+        run = Run(
+            run_command(settings, record.ranks, CASE, RESULT, restart and restart.name),
+            cwd=folder,
+            log_path=log_path,
+        )
+        try:
+            run.start()
+        except OSError as exc:
+            return _finish(store, job_id, "failed", f"could not start mpirun: {exc}", None)
 
-    def note_pid(rec: JobRecord) -> None:
-        rec.solver_pid, rec.solver_start_ticks = run.pid, run.start_ticks
+        def note_pid(rec: JobRecord) -> None:
+            rec.solver_pid, rec.solver_start_ticks = run.pid, run.start_ticks
 
-    store.update(job_id, note_pid)
-    watch = _Watch()
-    monitor = threading.Thread(
-        target=_monitor, args=(coord, job_id, token, run, watch, limit + settings.wall_time_slack)
-    )
-    monitor.start()
+        store.update(job_id, note_pid)
+        watch = _Watch()
+        monitor = threading.Thread(
+            target=_monitor,
+            args=(coord, job_id, token, run, watch, limit + settings.wall_time_slack),
+        )
+        monitor.start()
     end: dict[str, Any] = {}
     try:
         end = _follow(store, job_id, run)
