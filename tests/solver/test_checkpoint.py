@@ -179,3 +179,10 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
                 assert f["series/time"].shape[0] - f["series/step"].shape[0] in (0, 1)  # step is written last
             opened += 1
     assert opened >= 3, "some kills must land after the file exists"
+
+
+def test_restart_without_a_file_is_refused(tmp_path):
+    run = run_case(case_for(), tmp_path, args=("-restart",))
+    assert run.returncode == 2
+    assert "-restart: give the checkpoint file to continue from" in run.stderr
+    assert not run.result.exists()
