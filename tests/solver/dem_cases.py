@@ -47,6 +47,32 @@ def dry_case(
     return case
 
 
+
+def falling_case(steps: int, output: dict[str, Any]) -> dict[str, Any]:
+    """A frictional bidisperse packing falling sideways between smooth walls: particles cross
+    the subdomain boundaries in y and z and the periodic one in z (test_dem_parallel,
+    test_dem_checkpoint)."""
+    case = dry_case(
+        8e-6,
+        12e-6,
+        12e-6,
+        walls="smooth",
+        volume_fraction=0.35,
+        seed=3,
+        psd={
+            "type": "bidisperse",
+            "small_radius": 0.8e-6,
+            "large_radius": 1.2e-6,
+            "small_number_fraction": 0.6,
+        },
+        contact={"restitution": 0.8, "friction": 0.5},
+    )
+    case["particles"]["gravity"] = [3000.0, -5000.0, 4000.0]
+    case["dem"]["dt"] = 1e-8
+    case["run"]["steps"] = steps
+    case["output"] = output
+    return case
+
 def check(case: dict[str, Any], workdir: Path, ranks: int = 1) -> tuple[int, dict[str, Any], str]:
     """lbdem CASE -check: exit code, the JSON report and stderr."""
     workdir.mkdir(parents=True, exist_ok=True)

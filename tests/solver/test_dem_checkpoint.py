@@ -17,40 +17,26 @@ import numpy as np
 import pytest
 from conftest import MPI_ENV, SOLVER, channel_case, run_case, write_case
 from dem_cases import DX, dry_case
+from dem_cases import falling_case as shared_falling_case
 
 STEPS = 3000
 LONG = 20000  # about a second on one core, for the signal and kill tests
 
 
 def falling_case(steps=STEPS, **output):
-    """As test_dem_parallel: rows every 70 steps and checkpoints every 500, so the checkpoint at
-    1500 falls between series rows (the largest overlap since the last row goes along)."""
-    case = dry_case(
-        8e-6,
-        12e-6,
-        12e-6,
-        walls="smooth",
-        volume_fraction=0.35,
-        seed=3,
-        psd={
-            "type": "bidisperse",
-            "small_radius": 0.8e-6,
-            "large_radius": 1.2e-6,
-            "small_number_fraction": 0.6,
+    """test_dem_parallel's scene with rows every 70 steps and checkpoints every 500, so the
+    checkpoint at 1500 falls between series rows (the largest overlap since the last row goes
+    along)."""
+    return shared_falling_case(
+        steps,
+        {
+            "series_interval": 70,
+            "profile_interval": 250,
+            "profile_bins": 12,
+            "snapshot_interval": 500,
+            **output,
         },
-        contact={"restitution": 0.8, "friction": 0.5},
     )
-    case["particles"]["gravity"] = [3000.0, -5000.0, 4000.0]
-    case["dem"]["dt"] = 1e-8
-    case["run"]["steps"] = steps
-    case["output"] = {
-        "series_interval": 70,
-        "profile_interval": 250,
-        "profile_bins": 12,
-        "snapshot_interval": 500,
-        **output,
-    }
-    return case
 
 
 def datasets(path: Path) -> dict[str, np.ndarray]:

@@ -7,32 +7,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from conftest import run_case
-from dem_cases import dry_case, series, snapshots
+from dem_cases import falling_case as shared_falling_case
+from dem_cases import series, snapshots
 
 STEPS = 3000
 
 
 def falling_case():
-    case = dry_case(
-        8e-6,
-        12e-6,
-        12e-6,
-        walls="smooth",
-        volume_fraction=0.35,
-        seed=3,
-        psd={
-            "type": "bidisperse",
-            "small_radius": 0.8e-6,
-            "large_radius": 1.2e-6,
-            "small_number_fraction": 0.6,
-        },
-        contact={"restitution": 0.8, "friction": 0.5},
-    )
-    case["particles"]["gravity"] = [3000.0, -5000.0, 4000.0]
-    case["dem"]["dt"] = 1e-8
-    case["run"]["steps"] = STEPS
-    case["output"] = {"series_interval": 50, "snapshot_interval": 500}
-    return case
+    return shared_falling_case(STEPS, {"series_interval": 50, "snapshot_interval": 500})
 
 
 @pytest.fixture(scope="module")
