@@ -1,6 +1,7 @@
 #include "log.h"
 
 PetscLogEvent LOG_COLLIDE_STREAM, LOG_HALO, LOG_DIAGNOSTICS, LOG_OUTPUT;
+PetscLogEvent LOG_PSM_COVERAGE, LOG_PSM_COLLIDE, LOG_PSM_FORCES;
 PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
 
 PetscErrorCode LogRegister(void)
@@ -14,6 +15,9 @@ PetscErrorCode LogRegister(void)
   PetscCall(PetscLogEventRegister("Halo", classid, &LOG_HALO));
   PetscCall(PetscLogEventRegister("Diagnostics", classid, &LOG_DIAGNOSTICS));
   PetscCall(PetscLogEventRegister("Output", classid, &LOG_OUTPUT));
+  PetscCall(PetscLogEventRegister("PSMCoverage", classid, &LOG_PSM_COVERAGE));
+  PetscCall(PetscLogEventRegister("PSMCollide", classid, &LOG_PSM_COLLIDE));
+  PetscCall(PetscLogEventRegister("PSMForces", classid, &LOG_PSM_FORCES));
   PetscCall(PetscLogStageRegister("Setup", &LOG_STAGE_SETUP));
   PetscCall(PetscLogStageRegister("Stepping", &LOG_STAGE_STEPPING));
   PetscFunctionReturn(0);

@@ -5,6 +5,7 @@
 
 /* PETSc log events of every phase (STYLE.md rule 7), registered once by LogRegister(). */
 extern PetscLogEvent LOG_COLLIDE_STREAM, LOG_HALO, LOG_DIAGNOSTICS, LOG_OUTPUT;
+extern PetscLogEvent LOG_PSM_COVERAGE, LOG_PSM_COLLIDE, LOG_PSM_FORCES; // the coupling (coupling/psm.c)
 extern PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
 
 PetscErrorCode LogRegister(void);

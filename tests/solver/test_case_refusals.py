@@ -21,6 +21,12 @@ def refused(tmp_path, case, *args, ranks=1):
     return "\n".join(lines)
 
 
+def check_report(tmp_path, case):
+    run = run_case(case, tmp_path, args=("-check",))
+    assert run.returncode == 0, (run.stdout, run.stderr)
+    return json.loads(run.stdout)
+
+
 def test_unknown_key(tmp_path):
     case = channel_case()
     case["domain"]["lenght"] = 1e-6
@@ -110,10 +116,42 @@ def test_profile_bins_beyond_nodes(tmp_path):
     assert "output.profile_bins = 9: must be between 1 and the 8 nodes across the channel" in refused(tmp_path, case)
 
 
-def test_fluid_with_particles_needs_the_coupling(tmp_path):
-    case = channel_case()
-    case["particles"] = {"volume_fraction": 0.3}
-    assert "particles: a case with both fluid and particles needs the PSM coupling" in refused(tmp_path, case)
+def suspension_case(radius: float = 1.0e-6, **extra):
+    """A channel with one particle: the smallest suspension."""
+    case = channel_case(nx=16, nz=16)
+    case["particles"] = {
+        "density": 1000.0,
+        "positions": [0.8e-6, 3.2e-6, 0.8e-6, radius],
+        "contact": {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5},
+        **extra,
+    }
+    return case
+
+
+def test_suspension_refuses_dem_dt(tmp_path):
+    case = suspension_case()
+    case["dem"] = {"dt": 1.0e-9}
+    assert "dem.dt = 1.0e-09: with fluid the step follows from (2.4)" in refused(tmp_path, case)
+
+
+def test_suspension_refuses_particles_below_two_lattice_spacings(tmp_path):
+    # a = 0.7 um at dx = 0.4 um: a/dx = 1.75 < 2; the message names dx, a/dx and the dx that would pass
+    msg = refused(tmp_path, suspension_case(radius=0.7e-6))
+    assert "lattice.dx = 4e-07: a_min / dx = 1.75 resolves the smallest particles (radius 7e-07 m) with fewer than 2 lattice spacings per radius; lattice.dx at most 3.5e-07 m" in msg
+
+
+def test_suspension_warns_below_two_and_a_half_lattice_spacings(tmp_path):
+    report = check_report(tmp_path, suspension_case(radius=0.9e-6))
+    assert report["ok"] is True
+    assert report["resolution"] == pytest.approx(2.25, rel=1e-12)
+    assert any("a_min / dx = 2.25 is below 2.5" in w for w in report["warnings"])
+
+
+def test_rough_walls_with_fluid_need_a_whole_lattice_across(tmp_path):
+    # W + 2 a_w = 6.4 + 2.2 um = 21.5 dx: the lattice cannot end on the wall spheres' centre planes
+    case = suspension_case(radius=1.1e-6)
+    case["walls"] = {"type": "rough"}
+    assert "walls.sphere_radius = 1.1e-06: the lattice spans W + 2 a_w = 8.6e-06 m across the rough walls, which must be a whole multiple of lattice.dx = 4e-07 (it is 21.5 of them)" in refused(tmp_path, case)
 
 
 def test_output_file_that_cannot_be_created(tmp_path):

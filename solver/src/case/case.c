@@ -245,7 +245,7 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
 
   PetscFunctionBeginUser;
   c->has_particles = particles;
-  if (!particles || fluid) PetscFunctionReturn(0); // with fluid: refused by name in ReadCase
+  if (!particles) PetscFunctionReturn(0);
   PetscCall(GetRequiredReal(c, "particles.density", "kg/m^3", &c->particle_density));
   PetscCall(GetRealList(c, "particles.positions", &n, &c->positions, NULL));
   if (n % 4) CaseError(c, "particles.positions: %" PetscInt_FMT " numbers; give x, y, z, radius (m) for each particle", n);
@@ -379,8 +379,11 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
   PetscCall(GetReal(c, "particles.contact.poisson_ratio", 0.3, &c->poisson_ratio, NULL));
   PetscCall(GetReal(c, "particles.contact.restitution", 0.8, &c->restitution, NULL));
   PetscCall(GetReal(c, "particles.contact.friction", 0.5, &c->friction, NULL));
-  PetscCall(GetString("particles.hydrodynamic_torque", s, sizeof(s), &set));
-  if (set) CaseError(c, "particles.hydrodynamic_torque = %s: a dry scene has no fluid, so no hydrodynamic torque", s);
+  if (fluid) PetscCall(GetBool(c, "particles.hydrodynamic_torque", PETSC_FALSE, &c->hydrodynamic_torque));
+  else {
+    PetscCall(GetString("particles.hydrodynamic_torque", s, sizeof(s), &set));
+    if (set) CaseError(c, "particles.hydrodynamic_torque = %s: a dry scene has no fluid, so no hydrodynamic torque", s);
+  }
   PetscCall(GetInt(c, "particles.seed", 1, &c->seed, NULL));
   PetscCall(GetInt(c, "particles.packing_iterations", 400000, &c->packing_iterations, NULL));
   PetscCall(GetBool(c, "particles.fixed", PETSC_FALSE, &c->fixed));
@@ -391,7 +394,10 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
   PetscCall(PetscFree(list));
   if (c->walls == WALLS_ROUGH) PetscCall(GetReal(c, "walls.sphere_radius", 0, &c->wall_radius, NULL));
 
-  PetscCall(GetRequiredReal(c, "dem.dt", "s (the step of a dry scene)", &c->dem_dt));
+  if (fluid) { // the DEM steps with the fluid, dt from (2.4)
+    PetscCall(GetString("dem.dt", s, sizeof(s), &set));
+    if (set) CaseError(c, "dem.dt = %s: with fluid the step follows from (2.4), dt = c_s^2 (tau - 1/2) dx^2 / nu; leave dem.dt out (dem.substeps divides it)", s);
+  } else PetscCall(GetRequiredReal(c, "dem.dt", "s (the step of a dry scene)", &c->dem_dt));
   PetscCall(GetString("dem.substeps", s, sizeof(s), &set));
   c->dem_substeps = 1;
   if (set && !strcmp(s, "auto")) c->dem_substeps_auto = PETSC_TRUE;
@@ -406,17 +412,17 @@ static void ValidateParticles(Case *c)
 {
   const PetscReal V = c->length * c->width * c->depth;
 
-  if (!c->has_particles || c->has_fluid) return;
+  if (!c->has_particles) return;
   RequirePositive(c, "particles.density", c->particle_density);
   RequirePositive(c, "particles.contact.young_modulus", c->young_modulus);
   if (!(c->poisson_ratio > -1 && c->poisson_ratio < 0.5)) CaseError(c, "particles.contact.poisson_ratio = %g: must lie between -1 and 0.5", (double)c->poisson_ratio);
   if (!(c->restitution > 0 && c->restitution <= 1)) CaseError(c, "particles.contact.restitution = %g: must lie in (0, 1]", (double)c->restitution);
   if (c->friction < 0) CaseError(c, "particles.contact.friction = %g: must not be negative", (double)c->friction);
-  RequirePositive(c, "dem.dt", c->dem_dt);
+  if (!c->has_fluid) RequirePositive(c, "dem.dt", c->dem_dt);
   if (!c->dem_substeps_auto && c->dem_substeps < 1) CaseError(c, "dem.substeps = %" PetscInt_FMT ": must be at least 1, or auto", c->dem_substeps);
   RequirePositive(c, "stability.max_overlap", c->max_overlap);
   if (c->packing_iterations < 1) CaseError(c, "particles.packing_iterations = %" PetscInt_FMT ": must be at least 1", c->packing_iterations);
-  if (c->run_length_over_width > 0) CaseError(c, "run.length_over_width = %g: a dry scene has no flow; give run.steps or run.time", (double)c->run_length_over_width);
+  if (c->run_length_over_width > 0 && !c->has_fluid) CaseError(c, "run.length_over_width = %g: a dry scene has no flow; give run.steps or run.time", (double)c->run_length_over_width);
   if (c->psd.type == PSD_EXPLICIT) {
     Psd *p = &c->psd;
     p->K   = 0;
@@ -540,9 +546,7 @@ static PetscErrorCode ReadCase(Case *c)
 
   PetscCall(ReadParticles(c, particles, fluid));
 
-  /* Sections this version cannot run yet are refused by name, before anything is built. */
-  if (particles && fluid) CaseError(c, "particles: a case with both fluid and particles needs the PSM coupling, which is not available in this version");
-  else if (!fluid && !particles) CaseError(c, "fluid: missing; a case needs a fluid block (density, viscosity), or particles for a dry DEM scene");
+  if (!fluid && !particles) CaseError(c, "fluid: missing; a case needs a fluid block (density, viscosity), or particles for a dry DEM scene");
   if (dem && !particles) CaseError(c, "dem: this scene has no particles, so it does not use the dem block");
   PetscFunctionReturn(0);
 }
@@ -555,7 +559,7 @@ static PetscErrorCode ReportLeftovers(Case *c)
   PetscFunctionBeginUser;
   PetscCall(PetscOptionsLeftGet(NULL, &n, &names, &values));
   for (PetscInt i = 0; i < n; i++) {
-    if ((c->has_fluid || !c->has_particles) && (!strncmp(names[i], "particles_", 10) || !strncmp(names[i], "dem_", 4))) continue; // refused as a section
+    if (!c->has_particles && (!strncmp(names[i], "particles_", 10) || !strncmp(names[i], "dem_", 4))) continue; // refused as a section
     CaseError(c, "%s = %s: unknown key, or a key this scene does not use", names[i], values[i] ? values[i] : "");
   }
   PetscCall(PetscOptionsLeftRestore(NULL, &n, &names, &values));
@@ -573,6 +577,26 @@ static void DeriveLattice(Case *c)
   if (c->density > 0 && c->dx > 0) c->force = c->pressure_gradient / c->density * c->dt * c->dt / c->dx;
   if (c->profile_bins == 0) c->profile_bins = PetscMin(50, PetscMax(c->ny, 1));
   if (!c->has_fluid && c->has_particles) c->dt = c->dem_dt; // a dry scene steps at dem.dt
+  if (c->has_fluid && c->has_particles) c->dem_dt = c->dt;   // a suspension: the DEM steps with the fluid
+}
+
+/* Rough walls with fluid: the lattice reaches from the centre plane of the lower wall spheres
+   to that of the upper ones, y in [-a_w, W + a_w], and is solid behind them (halfway
+   bounce-back at its edges). Elsewhere it spans the channel. */
+static void DeriveWallLattice(Case *c)
+{
+  c->ny_lattice     = c->ny;
+  c->lattice_offset = 0;
+  if (!(c->has_fluid && c->has_particles && c->walls == WALLS_ROUGH) || !(c->wall_radius > 0) || !(c->dx > 0)) return;
+  {
+    const PetscReal n = (c->width + 2 * c->wall_radius) / c->dx;
+    if (fabs(n - round(n)) > 1e-6 * PetscMax(1.0, n)) {
+      CaseError(c, "walls.sphere_radius = %g: the lattice spans W + 2 a_w = %g m across the rough walls, which must be a whole multiple of lattice.dx = %g (it is %.6g of them)", (double)c->wall_radius, (double)(c->width + 2 * c->wall_radius), (double)c->dx, (double)n);
+      return;
+    }
+    c->ny_lattice     = (PetscInt)round(n);
+    c->lattice_offset = 0.5 * (c->ny_lattice - c->ny);
+  }
 }
 
 static void ValidateRanges(Case *c)
@@ -604,6 +628,7 @@ static void ValidateRanges(Case *c)
   RequirePositive(c, "stability.max_mach", c->max_mach);
   RequirePositive(c, "stability.max_dem_dt_ratio", c->max_dem_dt_ratio);
   ValidateParticles(c);
+  DeriveWallLattice(c);
 }
 
 PetscBool CaseHasForce(const Case *c) { return c->pressure_gradient != 0 ? PETSC_TRUE : PETSC_FALSE; }
@@ -623,6 +648,15 @@ PetscErrorCode CaseModules(const Case *c, const char *modules[], PetscInt *n)
   }
   modules[(*n)++] = "fluid";
   if (CaseHasForce(c)) modules[(*n)++] = "forcing";
+  if (c->has_particles) { // a suspension
+    modules[(*n)++] = "psm";
+    modules[(*n)++] = "dem";
+    modules[(*n)++] = c->npositions ? "explicit_particles" : "packing";
+    modules[(*n)++] = c->walls == WALLS_ROUGH ? "rough_walls" : c->walls == WALLS_SMOOTH ? "smooth_walls" : "periodic_y";
+    if (c->gravity[0] != 0 || c->gravity[1] != 0 || c->gravity[2] != 0) modules[(*n)++] = "gravity";
+    if (c->hydrodynamic_torque) modules[(*n)++] = "hydrodynamic_torque";
+    PetscFunctionReturn(0);
+  }
   modules[(*n)++] = CaseHasWalls(c) ? "smooth_walls" : "periodic_y";
   PetscFunctionReturn(0);
 }
@@ -709,9 +743,11 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
     JSONString(fp, modules[i]);
   }
   fprintf(fp, "], \"lattice\": {\"nx\": %" PetscInt_FMT ", \"ny\": %" PetscInt_FMT ", \"nz\": %" PetscInt_FMT ", \"nodes\": %.0f, \"dx\": %.17g, \"dt\": %.17g, \"tau\": %.17g, \"viscosity\": %.17g, \"force\": %.17g}", c->nx, c->ny, c->nz, (double)c->nx * c->ny * c->nz, (double)c->dx, (double)c->dt, (double)c->tau, (double)c->nu, (double)c->force);
-  if (c->has_particles && !c->has_fluid) {
+  if (c->has_particles) {
     const Psd *p = &c->psd;
-    fprintf(fp, ", \"mach\": null, \"dem_dt_ratio\": %.17g, \"dem_substeps\": %" PetscInt_FMT ", \"dem_dt_max\": %.17g", (double)c->dem_dt_ratio, c->dem_substeps, (double)c->dem_dt_max);
+    if (c->has_fluid) fprintf(fp, ", \"mach\": %.17g, \"resolution\": %.17g, \"covered_fraction\": %.17g, \"coupling_memory_bytes\": %.0f, \"ny_lattice\": %" PetscInt_FMT ", \"lattice_offset\": %.17g", (double)c->mach, (double)c->psm_resolution, (double)c->covered_fraction, (double)c->coupling_memory_bytes, c->ny_lattice, (double)c->lattice_offset);
+    else fputs(", \"mach\": null", fp);
+    fprintf(fp, ", \"dem_dt_ratio\": %.17g, \"dem_substeps\": %" PetscInt_FMT ", \"dem_dt_max\": %.17g", (double)c->dem_dt_ratio, c->dem_substeps, (double)c->dem_dt_max);
     fputs(", \"species\": {\"radius\": [", fp);
     for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->radius[j]);
     fputs("], \"number_fraction\": [", fp);
@@ -732,7 +768,7 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
   PetscFunctionReturn(0);
 }
 
-/* The particles and dem blocks of a dry scene, which has no fluid block. */
+/* The particles and dem blocks of a particle scene; a dry scene has no fluid block. */
 static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
 {
   static const char *types[] = {"weibull", "species", "bidisperse", "moments", "monodisperse", "species"};
@@ -745,7 +781,7 @@ static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
   PetscCall(PetscMalloc1(len, &s));
   PetscCall(PetscStrncpy(s, *text, len));
   PetscCall(PetscFree(*text));
-  fluid = strstr(s, "fluid:\n");
+  fluid = c->has_fluid ? NULL : strstr(s, "fluid:\n");
   end   = fluid ? strstr(fluid, "walls:\n") : NULL;
   if (fluid && end) memmove(fluid, end, strlen(end) + 1);
   if (c->walls == WALLS_ROUGH && (end = strstr(s, "  type: rough\n"))) { // the wall sphere radius goes in the walls block
@@ -775,7 +811,8 @@ static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
     }
   }
   k += snprintf(s + k, len - k, "  contact:\n    young_modulus: %.17g\n    poisson_ratio: %.17g\n    restitution: %.17g\n    friction: %.17g\n  fixed: %s\n  gravity: [%.17g, %.17g, %.17g]\n", (double)c->young_modulus, (double)c->poisson_ratio, (double)c->restitution, (double)c->friction, c->fixed ? "true" : "false", (double)c->gravity[0], (double)c->gravity[1], (double)c->gravity[2]);
-  snprintf(s + k, len - k, "dem:\n  dt: %.17g\n  substeps: %" PetscInt_FMT "\n", (double)c->dem_dt, c->dem_substeps);
+  if (c->has_fluid) snprintf(s + k, len - k, "  hydrodynamic_torque: %s\ndem:\n  substeps: %" PetscInt_FMT "\n", c->hydrodynamic_torque ? "true" : "false", c->dem_substeps);
+  else snprintf(s + k, len - k, "dem:\n  dt: %.17g\n  substeps: %" PetscInt_FMT "\n", (double)c->dem_dt, c->dem_substeps);
   *text = s;
   PetscFunctionReturn(0);
 }
@@ -805,7 +842,7 @@ PetscErrorCode CaseResolvedYAML(const Case *c, char **text)
            "output:\n  file: \"%s\"\n  series_interval: %" PetscInt_FMT "\n  profile_interval: %" PetscInt_FMT "\n  profile_bins: %" PetscInt_FMT "\n  snapshot_interval: %" PetscInt_FMT "\n  checkpoint_interval: %" PetscInt_FMT "\n"
            "stability:\n  max_mach: %.17g\n  max_dem_dt_ratio: %.17g\n",
            c->output_file, c->series_interval, c->profile_interval, c->profile_bins, c->snapshot_interval, c->checkpoint_interval, (double)c->max_mach, (double)c->max_dem_dt_ratio);
-  if (c->has_particles && !c->has_fluid) PetscCall(ResolvedParticlesYAML(c, &s));
+  if (c->has_particles) PetscCall(ResolvedParticlesYAML(c, &s));
   *text = s;
   PetscFunctionReturn(0);
 }

@@ -48,7 +48,9 @@ typedef struct {
   char        restart[PETSC_MAX_PATH_LEN]; // -restart CHECKPOINT: continue that run
 
   /* Derived, lattice units */
-  PetscInt  nx, ny, nz;
+  PetscInt  nx, ny, nz;     // ny: nodes across the channel, W / dx
+  PetscInt  ny_lattice;     // lattice nodes across y: ny, or (W + 2 a_w) / dx with rough walls and fluid
+  PetscReal lattice_offset; // lattice y of the channel's y = 0: a_w / dx with rough walls and fluid, else 0
   PetscReal dt;         // s, from (2.4)
   PetscReal nu;         // lattice viscosity c_s^2 (tau - 1/2)
   PetscReal force;      // body-force density along x in lattice units
@@ -66,14 +68,18 @@ typedef struct {
   PetscInt   npositions;             // explicit particles (0: random packing)
   PetscReal *positions, *velocities; // x, y, z, radius (m) and vx, vy, vz (m/s) per particle
   PetscBool  fixed;
+  PetscBool  hydrodynamic_torque; // suspensions: the fluid's torque turns the particles
   PetscReal  gravity[3];  // m/s^2
   PetscReal  wall_radius; // a_w of rough walls (m)
   PetscInt   dem_substeps;
   PetscBool  dem_substeps_auto;
-  PetscReal  dem_dt;                   // s, the step of a dry scene
+  PetscReal  dem_dt;                   // s, the step of a dry scene (dem.dt), or of the fluid (2.4)
   PetscReal  dem_dt_max, dem_dt_ratio; // (2.7) and dt_DEM / dt_max per substep
   PetscReal  max_overlap;              // stability.max_overlap: run-time guard, of the smaller radius
   PetscReal  min_radius, max_radius;   // of the particles (m)
+  PetscReal  psm_resolution;           // suspensions: a_min / dx
+  PetscReal  covered_fraction;         // suspensions: estimated share of the nodes that solids cover
+  PetscReal  coupling_memory_bytes;    // suspensions: the coupling arrays and the particles
   PetscInt   packing_iterations;       // particles.packing_iterations: FIRE iterations allowed
   PetscBool  dem_check_exchange;       // dem.check_exchange: self-check of ghosts and reverse sums
 

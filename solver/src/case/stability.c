@@ -104,9 +104,9 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
     PetscReal bestarea = PETSC_MAX_REAL;
     for (PetscInt py = 1; py <= r; py++) {
       const PetscInt pz = r / py;
-      if (py * pz != r || (py > 1 && c->ny / py < halo) || (pz > 1 && c->nz / pz < halo)) continue; // one rank across: no neighbour to reach
-      if ((PetscReal)c->ny / py + (PetscReal)c->nz / pz < bestarea) {
-        bestarea = (PetscReal)c->ny / py + (PetscReal)c->nz / pz;
+      if (py * pz != r || (py > 1 && c->ny_lattice / py < halo) || (pz > 1 && c->nz / pz < halo)) continue; // one rank across: no neighbour to reach
+      if ((PetscReal)c->ny_lattice / py + (PetscReal)c->nz / pz < bestarea) {
+        bestarea = (PetscReal)c->ny_lattice / py + (PetscReal)c->nz / pz;
         split[1] = py;
         split[2] = pz;
       }
@@ -117,7 +117,37 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
         for (int e = 0; e < 3; e++) c->split[e] = split[e];
     }
   }
-  if (best < size) CaseError(c, "ranks = %d: subdomains of the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z would be thinner than the DEM halo of %.4g nodes (2 a_max + dx); the largest workable rank count is %" PetscInt_FMT, size, c->ny, c->nz, (double)halo, best);
+  if (best < size) CaseError(c, "ranks = %d: subdomains of the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z would be thinner than the DEM halo of %.4g nodes (2 a_max + dx); the largest workable rank count is %" PetscInt_FMT, size, c->ny_lattice, c->nz, (double)halo, best);
+}
+
+/* A suspension (DESIGN.md 5): the resolution a_min / dx of the coverage (refused below
+   PSM_MIN_RESOLUTION, warned below PSM_WARN_RESOLUTION), the DEM step (2.7) at the fluid's dt,
+   and the covered nodes with the memory of the coupling arrays. A sphere of radius a touches
+   about 4/3 pi (a/dx + 0.87)^3 cells (its radius grown by half a cell diagonal). */
+#define PSM_MIN_RESOLUTION  2.0
+#define PSM_WARN_RESOLUTION 2.5
+#define PSM_BYTES_PER_ENTRY 120.0 // a covered node's solid: coverage, B, u_s, momentum, keys
+
+static void StabilityPSM(Case *c, PetscMPIInt size)
+{
+  const PetscReal res = c->min_radius / c->dx, nodes = (PetscReal)c->nx * c->ny_lattice * c->nz;
+  PetscReal       touched = 0;
+
+  if (c->walls == WALLS_ROUGH && c->wall_radius < c->min_radius && c->wall_radius > 0) {
+    if (c->wall_radius / c->dx < PSM_MIN_RESOLUTION) CaseError(c, "walls.sphere_radius = %g: a_w / dx = %.4g resolves the wall spheres with fewer than %g lattice spacings per radius; lattice.dx at most %g m", (double)c->wall_radius, (double)(c->wall_radius / c->dx), PSM_MIN_RESOLUTION, (double)(c->wall_radius / PSM_MIN_RESOLUTION));
+  }
+  if (res < PSM_MIN_RESOLUTION) CaseError(c, "lattice.dx = %g: a_min / dx = %.4g resolves the smallest particles (radius %g m) with fewer than %g lattice spacings per radius; lattice.dx at most %g m", (double)c->dx, (double)res, (double)c->min_radius, PSM_MIN_RESOLUTION, (double)(c->min_radius / PSM_MIN_RESOLUTION));
+  else if (res < PSM_WARN_RESOLUTION) CaseWarning(c, "lattice.dx = %g: a_min / dx = %.4g is below %g, where the coverage and the drag of the smallest particles lose accuracy", (double)c->dx, (double)res, PSM_WARN_RESOLUTION);
+  c->psm_resolution = res;
+  StabilityDEM(c, size);
+  for (PetscInt j = 0; j < c->psd.K; j++) touched += c->psd.count[j] * 4.0 / 3.0 * PETSC_PI * pow(c->psd.radius[j] / c->dx + 0.87, 3);
+  if (c->walls == WALLS_ROUGH && c->wall_radius > 0) { // the wall layers: upper halves of spheres on a square of spacing about 2 a_w
+    const PetscReal aw = c->wall_radius / c->dx, per = (c->length / (2 * c->wall_radius)) * (c->depth / (2 * c->wall_radius));
+    touched += 2 * per * 2.0 / 3.0 * PETSC_PI * pow(aw + 0.87, 3);
+  }
+  c->covered_fraction = nodes > 0 ? PetscMin(1.0, touched / nodes) : 0;
+  c->coupling_memory_bytes = touched * PSM_BYTES_PER_ENTRY + (PetscReal)c->psd.N * (3.0 * 8 * 22 + 96.0 * 32);
+  c->memory_bytes += c->coupling_memory_bytes;
 }
 
 PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
@@ -137,11 +167,11 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     else CaseError(c, "fluid.pressure_gradient = %g: expected Mach number %.4g exceeds stability.max_mach = %g", (double)c->pressure_gradient, (double)mach, (double)c->max_mach);
   }
 
-  if (!StabilitySplitRanks(c->ny, c->nz, size, c->split)) {
+  if (!StabilitySplitRanks(c->ny_lattice, c->nz, size, c->split)) {
     PetscInt best = 1, split[3];
     for (PetscInt r = 1; r < size; r++)
-      if (StabilitySplitRanks(c->ny, c->nz, r, split)) best = r;
-    CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt_FMT " in all)", size, c->ny, c->nz, size, best, c->ny * c->nz);
+      if (StabilitySplitRanks(c->ny_lattice, c->nz, r, split)) best = r;
+    CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt_FMT " in all)", size, c->ny_lattice, c->nz, size, best, c->ny_lattice * c->nz);
   }
   if (c->has_particles && !c->has_fluid) {
     StabilityDEM(c, size);
@@ -150,7 +180,8 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     PetscFunctionReturn(0);
   }
   /* Two copies of 27 populations with a ghost layer, plus one row of scratch and row sums. */
-  c->memory_bytes = 2.0 * LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
+  c->memory_bytes = 2.0 * LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny_lattice + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
+  if (c->has_particles) StabilityPSM(c, size);
   if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the lattice of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes needs %.3g GB, more than the %.3g GB of this machine", c->nx, c->ny, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
   PetscFunctionReturn(0);
 }

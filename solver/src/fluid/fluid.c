@@ -62,12 +62,12 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   PetscCall(PetscMemzero(fl, sizeof(*fl)));
   fl->comm = comm;
   fl->nx   = c->nx;
-  fl->ny   = c->ny;
+  fl->ny   = c->ny_lattice; // the channel, and the rough walls' layers where the lattice reaches into them
   fl->nz   = c->nz;
   PetscCallMPI(MPI_Comm_rank(comm, &fl->rank));
   /* x is never split (c->split[0] = 1): every rank owns whole rows along the flow, so the row
      sums of the kernel do not depend on the rank count. */
-  PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, by, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &fl->da));
+  PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, by, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny_lattice, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &fl->da));
   PetscCall(DMSetFromOptions(fl->da));
   PetscCall(DMSetUp(fl->da));
   PetscCall(DMDAGetCorners(fl->da, &fl->xs, &fl->ys, &fl->zs, &fl->lx, &fl->ly, &fl->lz));
@@ -79,7 +79,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
       fl->neighbour[d][s] = r < 0 ? MPI_PROC_NULL : r;
     }
   fl->wall_lower = (PetscBool)(c->walls != WALLS_NONE && fl->ys == 0);
-  fl->wall_upper = (PetscBool)(c->walls != WALLS_NONE && fl->ys + fl->ly == c->ny);
+  fl->wall_upper = (PetscBool)(c->walls != WALLS_NONE && fl->ys + fl->ly == c->ny_lattice);
   if (fl->wall_lower) fl->neighbour[1][0] = MPI_PROC_NULL;
   if (fl->wall_upper) fl->neighbour[1][1] = MPI_PROC_NULL;
 
@@ -200,9 +200,22 @@ PetscErrorCode FluidStep(Fluid *fl)
       else KernelCollideStreamRow_BGK(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
     }
   KernelStreamFence();
-  fl->cur = 1 - fl->cur;
   PetscCall(PetscLogFlops((fl->forced ? 420.0 : 330.0) * fl->lx * fl->ly * fl->lz));
   PetscCall(PetscLogEventEnd(LOG_COLLIDE_STREAM, 0, 0, 0, 0));
+  if (fl->solids && fl->solids->nnodes) { // covered nodes again, with the PSM update (2.9)
+    const FluidSolids *so = fl->solids;
+    PetscCall(PetscLogEventBegin(LOG_PSM_COLLIDE, 0, 0, 0, 0));
+    for (PetscInt z = 0; z < fl->lz; z++)
+      for (PetscInt y = 0; y < fl->ly; y++) {
+        const PetscInt r = z * fl->ly + y;
+        for (PetscInt k = so->row_first[r]; k < so->row_first[r + 1]; k++) {
+          const size_t n = FLUID_NODE(fl, so->x[k], y, z);
+          KernelCollideNodePSM(src + n, dst + n, fl->slab, fl->pull, &fl->kp, fl->forced, so->B[k], &so->solid[so->solid_first[k]], (int)(so->solid_first[k + 1] - so->solid_first[k]));
+        }
+      }
+    PetscCall(PetscLogEventEnd(LOG_PSM_COLLIDE, 0, 0, 0, 0));
+  }
+  fl->cur = 1 - fl->cur;
   PetscFunctionReturn(0);
 }
 

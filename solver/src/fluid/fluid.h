@@ -17,6 +17,19 @@
 #define FLUID_XPAD 8
 #define FLUID_NODE(fl, x, y, z) ((((size_t)((z) + 1)) * (size_t)(fl)->gy + (size_t)((y) + 1)) * (size_t)(fl)->gx + (size_t)((x) + FLUID_XPAD))
 
+/* The owned nodes that solids cover this step, row by row (row r = z ly + y), each with its
+   solids in a fixed order: filled by whoever maps the solids (coupling/), read by FluidStep,
+   which writes back the momentum each solid received. The fluid knows nothing of what the
+   solids are. */
+typedef struct {
+  PetscInt     nnodes, nsolids, cap_nodes, cap_solids;
+  PetscInt    *row_first;   // covered nodes of row r: row_first[r] .. row_first[r + 1] - 1
+  PetscInt    *x;           // owned x of each covered node
+  PetscReal   *B;           // the node's weighting B (2.8) of its summed coverage, at most 1
+  PetscInt    *solid_first; // solids of node k: solid_first[k] .. solid_first[k + 1] - 1
+  KernelSolid *solid;
+} FluidSolids;
+
 typedef struct {
   MPI_Comm      comm;
   PetscMPIInt   rank;
@@ -38,6 +51,7 @@ typedef struct {
   ExactInt      wall_impulse[3]; // momentum given to the fluid by the walls, this rank, all steps
   double       *buffer[2];
   size_t        buffer_len;
+  FluidSolids  *solids; // NULL: no solids (no PSM pass at all)
 } Fluid;
 
 PetscErrorCode FluidCreate(MPI_Comm, const Case *, Fluid *);

@@ -166,3 +166,40 @@ void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restri
 {
   CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true);
 }
+
+void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
+{
+  const double omega = p->omega, F[3] = {forced ? p->force[0] : 0.0, forced ? p->force[1] : 0.0, forced ? p->force[2] : 0.0};
+  const double source = 1.0 - 0.5 * (1.0 - B) * omega; // Guo's prefactor for the relaxation (1 - B) omega
+  double       f[LATTICE_Q], feq[LATTICE_Q], out[LATTICE_Q], d = 0, j[3] = {0, 0, 0}, u[3];
+
+  for (int i = 0; i < LATTICE_Q; i++) {
+    f[i] = src[i * slab + pull[i]];
+    d += f[i];
+    for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * f[i];
+  }
+  for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / (1.0 + d); // Guo's half-force velocity
+  KernelEquilibrium(d, u, feq);
+  for (int i = 0; i < LATTICE_Q; i++) out[i] = f[i] + (1.0 - B) * omega * (feq[i] - f[i]);
+  if (forced) {
+    const double uF = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
+    for (int i = 0; i < LATTICE_Q; i++) {
+      const double cu = LATTICE_C[i][0] * u[0] + LATTICE_C[i][1] * u[1] + LATTICE_C[i][2] * u[2];
+      const double cF = LATTICE_C[i][0] * F[0] + LATTICE_C[i][1] * F[1] + LATTICE_C[i][2] * F[2];
+      out[i] += source * LATTICE_W[i] * (3.0 * (cF - uF) + 9.0 * cu * cF);
+    }
+  }
+  for (int n = 0; n < nsolids; n++) {
+    KernelSolid *s = &solids[n];
+    double       fs[LATTICE_Q];
+    KernelEquilibrium(d, s->u, fs);
+    s->dp[0] = s->dp[1] = s->dp[2] = 0;
+    for (int i = 0; i < LATTICE_Q; i++) {
+      const int    o  = LATTICE_OPP[i];
+      const double Om = s->B * (f[o] - f[i] + fs[i] - feq[o]); // (2.10), weighted
+      out[i] += Om;
+      for (int e = 0; e < 3; e++) s->dp[e] -= LATTICE_C[i][e] * Om;
+    }
+  }
+  for (int i = 0; i < LATTICE_Q; i++) dst[i * slab] = out[i];
+}

@@ -42,6 +42,25 @@ size_t KernelBlock(void);
 /* Order the streaming stores of the rows before anything else reads the populations. */
 void KernelStreamFence(void);
 
+/* One solid at one node of the partially saturated method (DESIGN.md 4; the paper's 2.8-2.11):
+   its share B_n of the node's weighting, its rigid-body velocity at the node, and, filled by
+   KernelCollideNodePSM, the momentum it receives, -sum_i c_i B_n Omega^s_i. */
+typedef struct {
+  double B;     // B_n = B(eps) eps_n / sum eps, so that the shares add to the node's B (2.8)
+  double u[3];  // u_s of this solid at the node
+  double dp[3]; // out: momentum given to the solid this step
+} KernelSolid;
+
+/* Pull-stream and collide one node that solids cover (2.9): the BGK relaxation weighted by
+   1 - B, plus each solid's non-equilibrium bounce-back operator (2.10)
+     Omega^s_i = f_-i - f_i + f^eq_i(rho, u_s) - f^eq_-i(rho, u)
+   weighted by its share B_n, so that each keeps its own operator. With forcing, Guo's source
+   takes the prefactor 1 - (1 - B) omega / 2 of the relaxation the node really has, so the node
+   receives the whole force F every step (fluid and solids together), covered or not. src and
+   dst point at population 0 of the node; the new populations are written to dst with ordinary
+   stores. */
+void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids);
+
 /* Equilibrium populations, as deviations f_i - w_i, for density 1 + drho and velocity u. */
 void KernelEquilibrium(double drho, const double u[3], double feq[]);
 

@@ -63,7 +63,10 @@ static PetscErrorCode DEMWallSpheres(DEM *dem)
 
 PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, DEM *dem)
 {
+  PetscInt M[3];
+
   PetscFunctionBeginUser;
+  PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL));
   PetscCall(PetscMemzero(dem, sizeof(*dem)));
   PetscCall(PetscObjectGetComm((PetscObject)da, &dem->comm));
   dem->walls       = walls;
@@ -72,7 +75,7 @@ PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal 
   dem->substeps    = 1;
   dem->h           = 1.0;
   /* The halo: contact reach (two largest radii) plus one lattice spacing (DESIGN.md 3). */
-  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + 1.0, &dem->dom));
+  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + 1.0, 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
   for (int e = 0; e < 3; e++) PetscCheck(fabs(dem->dom.L[e] - L[e]) < 1e-9 * L[e], dem->comm, PETSC_ERR_PLIB, "DEM box and DMDA disagree");
   PetscCall(ParticlesCreate(&dem->p));
   if (walls == DEM_WALLS_SPHERES) PetscCall(DEMWallSpheres(dem));
@@ -166,13 +169,14 @@ PetscErrorCode DEMForces(DEM *dem)
   }
   dem->stats.contacts = 0;
   dem->stats.elastic  = 0;
+  for (int e = 0; e < 3; e++) dem->stats.wall_half[e] = 0;
   for (PetscInt i = 0; i < p->nlocal; i++) {
     const PetscReal  ai = p->radius[i], *xi = &p->x[3 * i], *xbi = &p->xb[3 * i];
     const PetscInt64 idi = p->id[i];
     DEMCandidate    *cand = dem->cand;
     const PetscReal  reach = ai + dem->amax + 1e-6; // the farthest centre that can touch i
     PetscInt         nc = 0, clo[3], chi[3], h = 0, nold = p->nhist[i];
-    PetscReal        F[3] = {0, 0, 0}, T[3] = {0, 0, 0};
+    PetscReal        F[3] = {0, 0, 0}, T[3] = {0, 0, 0}, Fw[3] = {0, 0, 0}; // Fw: of the walls alone
     PetscReal        newhs[3 * PARTICLES_MAX_CONTACTS];
     PetscInt64       newkey[PARTICLES_MAX_CONTACTS];
 
@@ -239,6 +243,7 @@ PetscErrorCode DEMForces(DEM *dem)
         ContactHertzMindlin(&dem->law, ai, p->mass[i], n, delta, ai, 0, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
         for (int e = 0; e < 3; e++) {
           F[e] -= Fc[e];
+          Fw[e] -= Fc[e];
           T[e] += TA[e];
         }
         rel = delta / ai;
@@ -251,6 +256,7 @@ PetscErrorCode DEMForces(DEM *dem)
         ContactHertzMindlin(&dem->law, ai * aw / (ai + aw), p->mass[i], n, delta, ai, aw, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
         for (int e = 0; e < 3; e++) {
           F[e] -= Fc[e];
+          Fw[e] -= Fc[e];
           T[e] += TA[e];
         }
         rel = delta / PetscMin(ai, aw);
@@ -287,6 +293,7 @@ PetscErrorCode DEMForces(DEM *dem)
     for (int e = 0; e < 3; e++) {
       p->f[3 * i + e] = F[e];
       p->t[3 * i + e] = T[e];
+      if (Fw[e] != 0) dem->stats.wall_half[e] += ExactFromDouble(0.5 * dem->h * Fw[e]);
     }
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_FORCE, 0, 0, 0, 0));
@@ -335,8 +342,13 @@ static void HalfKick(DEM *dem)
   for (PetscInt i = 0; i < p->nlocal; i++) {
     const PetscReal im = 1.0 / p->mass[i], iI = 1.0 / p->inertia[i];
     for (int e = 0; e < 3; e++) {
-      p->v[3 * i + e] += hh * (p->f[3 * i + e] * im + dem->gravity[e]);
-      p->w[3 * i + e] += hh * p->t[3 * i + e] * iI;
+      if (dem->held_forces) { // contacts plus the force held over the step (the fluid's)
+        p->v[3 * i + e] += hh * ((p->f[3 * i + e] + p->fh[3 * i + e]) * im + dem->gravity[e]);
+        p->w[3 * i + e] += hh * (p->t[3 * i + e] + p->th[3 * i + e]) * iI;
+      } else {
+        p->v[3 * i + e] += hh * (p->f[3 * i + e] * im + dem->gravity[e]);
+        p->w[3 * i + e] += hh * p->t[3 * i + e] * iI;
+      }
     }
   }
 }
@@ -349,6 +361,7 @@ PetscErrorCode DEMStep(DEM *dem)
   for (PetscInt sub = 0; sub < dem->substeps; sub++) {
     if (!dem->fixed) {
       HalfKick(dem);
+      for (int e = 0; e < 3; e++) dem->wall_impulse[e] += dem->stats.wall_half[e];
       for (PetscInt i = 0; i < p->nlocal; i++)
         for (int e = 0; e < 3; e++) p->x[3 * i + e] += dem->h * p->v[3 * i + e];
     }
@@ -356,7 +369,10 @@ PetscErrorCode DEMStep(DEM *dem)
     PetscCall(DEMBorders(&dem->dom, p));
     if (dem->check_exchange) PetscCall(DEMCheckExchange(dem));
     PetscCall(DEMForces(dem));
-    if (!dem->fixed) HalfKick(dem);
+    if (!dem->fixed) {
+      HalfKick(dem);
+      for (int e = 0; e < 3; e++) dem->wall_impulse[e] += dem->stats.wall_half[e];
+    }
   }
   PetscFunctionReturn(0);
 }

@@ -24,6 +24,7 @@ typedef struct {
   PetscReal max_overlap; // largest d / min(a1, a2)
   PetscInt  contacts;    // contacts, each pair once
   ExactInt  elastic;     // normal elastic energy of the contacts
+  ExactInt  wall_half[3]; // h/2 times the walls' force on the owned particles: what one kick gives
 } DEMPassStats;
 
 typedef struct {
@@ -41,6 +42,7 @@ typedef struct {
   PetscReal  h; // substep, DEM units
   PetscReal  gravity[3];
   PetscBool  fixed;
+  PetscBool  held_forces;    // the kicks add fh and th, forces from outside held over the step
   PetscBool  check_exchange; // dem.check_exchange: verify ghosts and the reverse sum every step
   PetscReal  amax; // largest radius of any sphere, walls included
   /* walls across y */
@@ -57,6 +59,7 @@ typedef struct {
   DEMCandidate *cand;
   PetscInt      ncand_cap;
   DEMPassStats  stats;
+  ExactInt      wall_impulse[3]; // momentum the walls gave the particles in the kicks so far, this rank
 } DEM;
 
 PetscErrorCode DEMCreate(DM, const PetscReal L[3], DEMWalls, PetscReal wall_radius, PetscReal amax, DEM *);

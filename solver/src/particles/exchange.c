@@ -1,10 +1,10 @@
 #include <math.h>
 #include "exchange.h"
 
-#define MIGRATE_FIXED 16 // len, id, species, radius, mass, inertia, x[3], v[3], w[3], nhist
+#define MIGRATE_FIXED 22 // len, id, species, radius, mass, inertia, x[3], v[3], w[3], fh[3], th[3], nhist
 #define BORDER_WIDTH  17 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3]
 
-PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, DEMDomain *dom)
+PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *dom)
 {
   const PetscInt    *own[3];
   const PetscMPIInt *nb;
@@ -17,12 +17,15 @@ PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, DEMDomain
   PetscCall(DMDAGetCorners(da, &s[0], &s[1], &s[2], &l[0], &l[1], &l[2]));
   PetscCall(DMDAGetOwnershipRanges(da, &own[0], &own[1], &own[2]));
   PetscCall(DMDAGetNeighbors(da, &nb));
-  dom->halo = halo;
+  dom->halo   = halo;
+  dom->offset = offset;
   for (int d = 0; d < 3; d++) {
-    dom->L[d]        = (PetscReal)M[d];
+    const PetscReal o = d == 1 ? offset : 0;
+    dom->nodes[d]    = M[d];
+    dom->L[d]        = (PetscReal)M[d] - 2 * o;
     dom->periodic[d] = (PetscBool)(d != 1 || !walls);
-    dom->lo[d]       = (PetscReal)s[d];
-    dom->hi[d]       = (PetscReal)(s[d] + l[d]);
+    dom->lo[d]       = (PetscReal)s[d] - o;
+    dom->hi[d]       = (PetscReal)(s[d] + l[d]) - o;
     dom->P[d]        = P[d];
     PetscCall(PetscMalloc1(P[d] + 1, &dom->edge[d]));
     dom->edge[d][0] = 0;
@@ -53,9 +56,9 @@ PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
 
 PetscInt DEMDomainOwnerIndex(const DEMDomain *dom, int d, PetscReal x)
 {
-  PetscInt node = (PetscInt)floor(x), k = 0;
+  PetscInt node = (PetscInt)floor(x + (d == 1 ? dom->offset : 0)), k = 0;
 
-  node = PetscMin(PetscMax(node, 0), (PetscInt)dom->L[d] - 1);
+  node = PetscMin(PetscMax(node, 0), dom->nodes[d] - 1);
   while (k < dom->P[d] - 1 && node >= dom->edge[d][k + 1]) k++;
   return k;
 }
@@ -139,6 +142,8 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
             b[6 + e]  = p->x[3 * i + e];
             b[9 + e]  = p->v[3 * i + e];
             b[12 + e] = p->w[3 * i + e];
+            b[15 + e] = p->fh[3 * i + e];
+            b[18 + e] = p->th[3 * i + e];
           }
           b[MIGRATE_FIXED - 1] = p->nhist[i];
           for (PetscInt h = 0; h < p->nhist[i]; h++) {
@@ -166,6 +171,8 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
           p->xb[3 * i + e] = b[6 + e];
           p->v[3 * i + e]  = b[9 + e];
           p->w[3 * i + e]  = b[12 + e];
+          p->fh[3 * i + e] = b[15 + e];
+          p->th[3 * i + e] = b[18 + e];
           p->f[3 * i + e]  = 0;
           p->t[3 * i + e]  = 0;
         }
@@ -252,6 +259,8 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
           p->w[3 * i + e]  = b[14 + e];
           p->f[3 * i + e]  = 0;
           p->t[3 * i + e]  = 0;
+          p->fh[3 * i + e] = 0;
+          p->th[3 * i + e] = 0;
         }
       }
     }
@@ -275,6 +284,38 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
     PetscCheck(m == dom->nlist[swap] * width, PETSC_COMM_SELF, PETSC_ERR_PLIB, "reverse sum: %" PetscInt_FMT " values back for %" PetscInt_FMT " sent", m, dom->nlist[swap] * width);
     for (PetscInt k = 0; k < dom->nlist[swap]; k++)
       for (PetscInt e = 0; e < width; e++) field[(size_t)dom->list[swap][k] * width + e] += dom->recvbuf[(size_t)k * width + e];
+  }
+  PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* Forward communication (LAMMPS comm->forward_comm): the velocity and angular velocity of every
+   owned particle go to its ghosts along the lists of the last DEMBorders, in the same order,
+   so ghosts of ghosts get the new values too. Positions stay as DEMBorders left them. */
+PetscErrorCode DEMForwardVelocities(DEMDomain *dom, Particles *p)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  for (int swap = 0; swap < EXCHANGE_SWAPS; swap++) {
+    const int d = swap / 2, side = swap % 2;
+    PetscInt  m;
+    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)dom->nlist[swap] * 6 + 1));
+    for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
+      const PetscInt i = dom->list[swap][k];
+      for (int e = 0; e < 3; e++) {
+        dom->sendbuf[6 * k + e]     = p->v[3 * i + e];
+        dom->sendbuf[6 * k + 3 + e] = p->w[3 * i + e];
+      }
+    }
+    PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], dom->nlist[swap] * 6, &m, 400 + 2 * swap));
+    PetscCheck(m == dom->nrecv[swap] * 6, PETSC_COMM_SELF, PETSC_ERR_PLIB, "forward: %" PetscInt_FMT " values for %" PetscInt_FMT " ghosts", m, dom->nrecv[swap]);
+    for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+      const PetscInt i = dom->first[swap] + k;
+      for (int e = 0; e < 3; e++) {
+        p->v[3 * i + e] = dom->recvbuf[6 * k + e];
+        p->w[3 * i + e] = dom->recvbuf[6 * k + 3 + e];
+      }
+    }
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);

@@ -5,7 +5,9 @@
 #include "particles.h"
 
 /* Particle moves over the DMDA decomposition (STYLE.md, LAMMPS comm_brick): a particle belongs
-   to the rank whose subdomain holds its centre (lattice node i covers [i, i+1) in dx).
+   to the rank whose subdomain holds its centre (lattice node i covers [i, i+1) in dx; in y the
+   channel starts at lattice y = offset, which is nonzero where the lattice reaches into rough
+   walls).
    - DEMMigrate: owned particles that left go to the neighbour that now holds them, with their
      contact history (the record carries its own length).
    - DEMBorders: ghosts, the particles within the halo of a neighbour's subdomain, one dimension
@@ -18,6 +20,8 @@
 typedef struct {
   MPI_Comm    comm;
   PetscReal   L[3];        // box lengths in dx (x, W, z)
+  PetscReal   offset;      // lattice y of the channel's y = 0 (rough walls with fluid: a_w / dx)
+  PetscInt    nodes[3];    // lattice nodes along each dimension
   PetscBool   periodic[3];
   PetscReal   lo[3], hi[3]; // owned box
   PetscReal   halo;         // ghost reach, dx
@@ -32,12 +36,13 @@ typedef struct {
   PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
 } DEMDomain;
 
-PetscErrorCode DEMDomainCreate(DM, PetscBool walls, PetscReal halo, DEMDomain *);
+PetscErrorCode DEMDomainCreate(DM, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *);
 PetscErrorCode DEMDomainDestroy(DEMDomain *);
 /* Which rank index along d holds coordinate x (clamped at walls). */
 PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);
 PetscErrorCode DEMMigrate(DEMDomain *, Particles *);
 PetscErrorCode DEMBorders(DEMDomain *, Particles *);
 PetscErrorCode DEMReverseSum(DEMDomain *, Particles *, PetscReal *field, PetscInt width);
+PetscErrorCode DEMForwardVelocities(DEMDomain *, Particles *);
 
 #endif

@@ -47,6 +47,8 @@ PetscErrorCode ParticlesReserve(Particles *p, PetscInt cap)
   GROW(p->w, PetscReal, 3);
   GROW(p->f, PetscReal, 3);
   GROW(p->t, PetscReal, 3);
+  GROW(p->fh, PetscReal, 3);
+  GROW(p->th, PetscReal, 3);
   GROW(p->nhist, PetscInt, 1);
   GROW(p->hkey, PetscInt64, PARTICLES_MAX_CONTACTS);
   GROW(p->hs, PetscReal, 3 * PARTICLES_MAX_CONTACTS);
@@ -68,6 +70,8 @@ PetscErrorCode ParticlesDestroy(Particles *p)
   PetscCall(PetscFree(p->w));
   PetscCall(PetscFree(p->f));
   PetscCall(PetscFree(p->t));
+  PetscCall(PetscFree(p->fh));
+  PetscCall(PetscFree(p->th));
   PetscCall(PetscFree(p->nhist));
   PetscCall(PetscFree(p->hkey));
   PetscCall(PetscFree(p->hs));
@@ -94,6 +98,8 @@ PetscErrorCode ParticlesAddOwned(Particles *p, PetscInt64 id, PetscInt species, 
     p->w[3 * i + d]  = 0;
     p->f[3 * i + d]  = 0;
     p->t[3 * i + d]  = 0;
+    p->fh[3 * i + d] = 0;
+    p->th[3 * i + d] = 0;
   }
   p->nhist[i] = 0;
   p->nlocal++;
@@ -116,6 +122,8 @@ void ParticlesCopy(Particles *p, PetscInt dst, PetscInt src)
     p->w[3 * dst + d]  = p->w[3 * src + d];
     p->f[3 * dst + d]  = p->f[3 * src + d];
     p->t[3 * dst + d]  = p->t[3 * src + d];
+    p->fh[3 * dst + d] = p->fh[3 * src + d];
+    p->th[3 * dst + d] = p->th[3 * src + d];
   }
   p->nhist[dst] = p->nhist[src];
   for (PetscInt k = 0; k < p->nhist[src]; k++) {

@@ -24,7 +24,8 @@ typedef struct {
   PetscReal  *radius, *mass, *inertia;
   PetscReal  *x;  // position, periodic coordinates wrapped into [0, L)
   PetscReal  *xb; // position in this rank's frame (ghosts shifted by a period), for cells only
-  PetscReal  *v, *w, *f, *t; // velocity, angular velocity, force, torque
+  PetscReal  *v, *w, *f, *t; // velocity, angular velocity, contact force and torque
+  PetscReal  *fh, *th;       // force and torque from outside the DEM (the fluid), held over a step
   /* history of owned particles */
   PetscInt   *nhist;
   PetscInt64 *hkey; // [PARTICLES_MAX_CONTACTS i + k]

@@ -88,7 +88,7 @@ static PetscErrorCode WriteState(const char *path, const Case *c, const Checkpoi
   SplitExact(s, exact);
   HCALL(file = H5Fopen(path, H5F_ACC_RDWR, H5P_DEFAULT));
   PetscCall(ResultWriteTextAttribute_Private(file, "format", CHECKPOINT_FORMAT));
-  PetscCall(ResultWriteTextAttribute_Private(file, "scene", "fluid"));
+  PetscCall(ResultWriteTextAttribute_Private(file, "scene", c->has_particles ? "suspension" : "fluid"));
   PetscCall(ResultWriteAttribute_Private(file, "step", H5T_NATIVE_LLONG, &step));
   PetscCall(ResultWriteAttribute_Private(file, "length", H5T_NATIVE_DOUBLE, &s->length));
   PetscCall(ResultWriteAttribute_Private(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time));
@@ -109,18 +109,25 @@ static PetscErrorCode WriteState(const char *path, const Case *c, const Checkpoi
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode CheckpointWrite(const Case *c, const Fluid *fl, const CheckpointState *s)
+static PetscErrorCode GatherParticles(MPI_Comm, const Particles *, long long *, PetscReal **, long long *, PetscReal **);
+static PetscErrorCode WriteParticleData(hid_t, const Case *, const CheckpointDEMState *, long long, const PetscReal *, long long, const PetscReal *);
+static int            Commit(const char *tmp, const char *path);
+
+PetscErrorCode CheckpointWrite(const Case *c, const Fluid *fl, const CheckpointState *s, const Particles *p, const CheckpointDEMState *ps)
 {
   char        tmp[PETSC_MAX_PATH_LEN + 8];
   PetscViewer viewer;
   DM          da27;
   Vec         v;
   PetscMPIInt rank;
+  PetscReal  *rec = NULL, *hist = NULL;
+  long long   N = 0, H = 0;
   int         ok = 1;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
   PetscCallMPI(MPI_Comm_rank(fl->comm, &rank));
+  if (p) PetscCall(GatherParticles(fl->comm, p, &N, &rec, &H, &hist));
   PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s.tmp", c->checkpoint_file));
   PetscCall(PopulationVector(fl, &da27, &v));
   PetscCall(CopyPopulations(fl, da27, v, PETSC_TRUE));
@@ -131,8 +138,14 @@ PetscErrorCode CheckpointWrite(const Case *c, const Fluid *fl, const CheckpointS
   PetscCall(DMDestroy(&da27));
   if (!rank) {
     PetscCall(WriteState(tmp, c, s));
-    int fd = open(tmp, O_RDONLY); // on disk before it replaces the previous checkpoint
-    if (fd < 0 || fsync(fd) || close(fd) || rename(tmp, c->checkpoint_file)) ok = 0;
+    if (p) { // a suspension: the particles beside the populations, in the same file
+      hid_t file;
+      HCALL(file = H5Fopen(tmp, H5F_ACC_RDWR, H5P_DEFAULT));
+      PetscCall(WriteParticleData(file, c, ps, N, rec, H, hist));
+      HCALL(H5Fclose(file));
+      PetscCall(PetscFree2(rec, hist));
+    }
+    ok = Commit(tmp, c->checkpoint_file);
   }
   PetscCallMPI(MPI_Bcast(&ok, 1, MPI_INT, 0, fl->comm));
   PetscCheck(ok, fl->comm, PETSC_ERR_FILE_WRITE, "cannot write the checkpoint %s", c->checkpoint_file);
@@ -153,10 +166,13 @@ static herr_t ReadAttribute(hid_t file, const char *name, hid_t type, void *valu
   return err;
 }
 
-/* Open a checkpoint of a dry DEM scene (dry) or of a fluid scene for reading; on a refusal,
-   -1 with *why saying why. A checkpoint without the scene attribute is one of a fluid. */
-static hid_t OpenCheckpoint(const char *path, PetscBool dry, char *why, size_t len)
+/* Open a checkpoint for reading, checking that it is of the case's scene (fluid, dry or
+   suspension); on a refusal, -1 with *why saying why. A checkpoint without the scene attribute
+   is one of a fluid. */
+static hid_t OpenCheckpoint(const char *path, const Case *c, char *why, size_t len)
 {
+  const PetscBool dry = (PetscBool)(c->has_particles && !c->has_fluid), suspension = (PetscBool)(c->has_particles && c->has_fluid);
+
   hid_t file = -1, type;
   char *format = NULL, *scene = NULL;
 
@@ -170,14 +186,18 @@ static hid_t OpenCheckpoint(const char *path, PetscBool dry, char *why, size_t l
     file = H5Fopen(path, H5F_ACC_RDONLY, H5P_DEFAULT);
     if (file < 0) snprintf(why, len, "not an HDF5 file, or damaged");
     else {
-      PetscBool is_dry;
+      PetscBool is_dry, is_suspension;
       type = H5Tcopy(H5T_C_S1);
       H5Tset_size(type, H5T_VARIABLE);
       H5Tset_cset(type, H5T_CSET_UTF8);
-      is_dry = (PetscBool)(ReadAttribute(file, "scene", type, &scene) >= 0 && scene && !strcmp(scene, "dry"));
+      (void)ReadAttribute(file, "scene", type, &scene);
+      is_dry        = (PetscBool)(scene && !strcmp(scene, "dry"));
+      is_suspension = (PetscBool)(scene && !strcmp(scene, "suspension"));
       if (ReadAttribute(file, "format", type, &format) < 0 || !format || strcmp(format, CHECKPOINT_FORMAT)) snprintf(why, len, "not an lbdem checkpoint (format %s, expected %s)", format ? format : "missing", CHECKPOINT_FORMAT);
       else if (dry && !is_dry) snprintf(why, len, "a checkpoint of a scene with a fluid; this case is a dry DEM scene (particles, no fluid)");
       else if (!dry && is_dry) snprintf(why, len, "a checkpoint of a dry DEM scene (particles, no fluid); this case has a fluid");
+      else if (suspension && !is_suspension) snprintf(why, len, "a checkpoint of a fluid without particles; this case is a suspension (fluid and particles)");
+      else if (!suspension && is_suspension) snprintf(why, len, "a checkpoint of a suspension (fluid and particles); this case has no particles");
       H5Tclose(type);
       if (why[0]) {
         H5Fclose(file);
@@ -201,7 +221,7 @@ static void ReadHeader(const char *path, const Case *c, CheckpointState *s, char
 
   why[0] = 0;
   LatticeOf(c, &want);
-  if ((file = OpenCheckpoint(path, PETSC_FALSE, why, len)) < 0) return;
+  if ((file = OpenCheckpoint(path, c, why, len)) < 0) return;
   H5E_BEGIN_TRY
   {
     err |= ReadAttribute(file, "step", H5T_NATIVE_LLONG, &step);
@@ -322,12 +342,20 @@ static PetscErrorCode WriteDataset(hid_t file, const char *name, hid_t type, hsi
   PetscFunctionReturn(0);
 }
 
-/* Rank 0: the whole file from the gathered records (rec: N records ordered by id; hist: the
-   history of each in that order, key and s_t). */
-static PetscErrorCode WriteDEMFile(const char *path, const Case *c, const CheckpointDEMState *s, long long N, const PetscReal *rec, long long H, const PetscReal *hist)
+/* An exact sum as two 64-bit halves, and back. */
+static void ExactSplit(ExactInt v, long long out[2])
+{
+  out[0] = (long long)(v >> 64);
+  out[1] = (long long)(unsigned long long)(v & (ExactInt)0xFFFFFFFFFFFFFFFFull);
+}
+
+static ExactInt ExactJoin(const long long in[2]) { return ((ExactInt)in[0] << 64) | (ExactInt)(unsigned long long)in[1]; }
+
+/* Rank 0: the particles into an open file from the gathered records (rec: N records ordered by
+   id; hist: the history of each in that order, key and s_t). */
+static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const CheckpointDEMState *s, long long N, const PetscReal *rec, long long H, const PetscReal *hist)
 {
   CheckpointDEMCase l;
-  hid_t             file;
   const long long   step = s->step;
   long long        *ll;
   double           *d;
@@ -335,20 +363,29 @@ static PetscErrorCode WriteDEMFile(const char *path, const Case *c, const Checkp
 
   PetscFunctionBeginUser;
   DEMCaseOf(c, &l);
-  HCALL(file = H5Fcreate(path, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT));
-  PetscCall(ResultWriteTextAttribute_Private(file, "format", CHECKPOINT_FORMAT));
-  PetscCall(ResultWriteTextAttribute_Private(file, "scene", "dry"));
   PetscCall(ResultWriteTextAttribute_Private(file, "units", "DEM units: length lattice.dx, time dem.dt, mass particles.density dx^3"));
   PetscCall(ResultWriteAttribute_Private(file, "step", H5T_NATIVE_LLONG, &step));
   PetscCall(ResultWriteAttribute_Private(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time));
   PetscCall(ResultWriteAttribute_Private(file, "max_overlap", H5T_NATIVE_DOUBLE, &s->max_overlap));
   {
-    const long long pass[4] = {s->contacts, s->outside, (long long)(s->elastic >> 64), (long long)(unsigned long long)(s->elastic & (ExactInt)0xFFFFFFFFFFFFFFFFull)};
+    long long pass[4] = {s->contacts, s->outside, 0, 0};
+    ExactSplit(s->elastic, &pass[2]);
     const hsize_t   four    = 4;
     hid_t           space, attr;
     HCALL(space = H5Screate_simple(1, &four, NULL));
     HCALL(attr = H5Acreate2(file, "last_pass", H5T_NATIVE_LLONG, space, H5P_DEFAULT, H5P_DEFAULT));
     HCALL(H5Awrite(attr, H5T_NATIVE_LLONG, pass));
+    HCALL(H5Aclose(attr));
+    HCALL(H5Sclose(space));
+  }
+  {
+    long long     wall[6];
+    const hsize_t six = 6;
+    hid_t         space, attr;
+    for (int e = 0; e < 3; e++) ExactSplit(s->wall_impulse[e], &wall[2 * e]);
+    HCALL(space = H5Screate_simple(1, &six, NULL));
+    HCALL(attr = H5Acreate2(file, "wall_impulse", H5T_NATIVE_LLONG, space, H5P_DEFAULT, H5P_DEFAULT));
+    HCALL(H5Awrite(attr, H5T_NATIVE_LLONG, wall));
     HCALL(H5Aclose(attr));
     HCALL(H5Sclose(space));
   }
@@ -388,22 +425,20 @@ static PetscErrorCode WriteDEMFile(const char *path, const Case *c, const Checkp
   PetscCall(WriteDataset(file, "particles/contact_key", H5T_NATIVE_LLONG, (hsize_t)H, 0, ll));
   PetscCall(WriteDataset(file, "particles/contact_displacement", H5T_NATIVE_DOUBLE, (hsize_t)H, 3, d));
   PetscCall(PetscFree2(ll, d));
-  HCALL(H5Fclose(file));
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode CheckpointWriteDEM(MPI_Comm comm, const Case *c, const Particles *p, const CheckpointDEMState *s)
+/* Every particle gathered on rank 0 in records ordered by id (ids are 0 .. N-1), with its
+   contact history in that order; the caller on rank 0 frees *rec and *hist with PetscFree2. */
+static PetscErrorCode GatherParticles(MPI_Comm comm, const Particles *p, long long *Nout, PetscReal **recout, long long *Hout, PetscReal **histout)
 {
   const PetscInt MC = PARTICLES_MAX_CONTACTS;
-  char           tmp[PETSC_MAX_PATH_LEN + 8];
   PetscMPIInt    rank, size, n[2], *counts = NULL, *displs = NULL;
   PetscReal     *rec, *hist, *all = NULL, *allh = NULL, *byid = NULL, *histid = NULL;
   PetscInt       nh = 0;
   long long      N = 0, H = 0;
-  int            ok = 1;
 
   PetscFunctionBeginUser;
-  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
   PetscCallMPI(MPI_Comm_rank(comm, &rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
   for (PetscInt i = 0; i < p->nlocal; i++) nh += p->nhist[i];
@@ -453,38 +488,70 @@ PetscErrorCode CheckpointWriteDEM(MPI_Comm comm, const Case *c, const Particles 
     PetscCallMPI(MPI_Gatherv(k ? hist : rec, n[k], MPIU_REAL, k ? allh : all, cnt, dsp, MPIU_REAL, 0, comm));
     if (!rank) PetscCall(PetscFree2(cnt, dsp));
   }
-  PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s.tmp", c->checkpoint_file));
+  PetscCall(PetscFree2(rec, hist));
+  *recout = *histout = NULL;
+  *Nout = *Hout = 0;
   if (!rank) {
-    long long *first; // where the history of each gathered record starts
-    PetscCall(PetscMalloc3(N + 1, &first, DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
+    long long *first, *at, h = 0; // where the history of each gathered record starts; the record of each id
+    PetscCall(PetscMalloc2(N + 1, &first, N + 1, &at));
+    PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
     first[0] = 0;
     for (long long q = 0; q < N; q++) first[q + 1] = first[q] + (long long)all[DEM_RECORD * q + 20];
     PetscCheck(first[N] == H, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: %lld contacts gathered, %lld counted", H, first[N]);
-    { // ordered by id (ids are 0 .. N-1)
-      long long *at, h = 0;
-      PetscCall(PetscMalloc1(N + 1, &at));
-      for (long long q = 0; q < N; q++) at[q] = -1;
-      for (long long q = 0; q < N; q++) {
-        const long long id = (long long)all[DEM_RECORD * q];
-        PetscCheck(id >= 0 && id < N && at[id] < 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: particle id %lld out of 0 .. %lld or twice", id, N - 1);
-        at[id] = q;
-      }
-      for (long long i = 0; i < N; i++) {
-        const long long q = at[i];
-        PetscCall(PetscArraycpy(byid + DEM_RECORD * i, all + DEM_RECORD * q, DEM_RECORD));
-        PetscCall(PetscArraycpy(histid + 4 * h, allh + 4 * first[q], 4 * (first[q + 1] - first[q])));
-        h += first[q + 1] - first[q];
-      }
-      PetscCall(PetscFree(at));
+    for (long long q = 0; q < N; q++) at[q] = -1;
+    for (long long q = 0; q < N; q++) {
+      const long long id = (long long)all[DEM_RECORD * q];
+      PetscCheck(id >= 0 && id < N && at[id] < 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: particle id %lld out of 0 .. %lld or twice", id, N - 1);
+      at[id] = q;
     }
-    PetscCall(WriteDEMFile(tmp, c, s, N, byid, H, histid));
-    int fd = open(tmp, O_RDONLY); // on disk before it replaces the previous checkpoint
-    if (fd < 0 || fsync(fd) || close(fd) || rename(tmp, c->checkpoint_file)) ok = 0;
-    PetscCall(PetscFree3(first, byid, histid));
+    for (long long i = 0; i < N; i++) {
+      const long long q = at[i];
+      PetscCall(PetscArraycpy(byid + DEM_RECORD * i, all + DEM_RECORD * q, DEM_RECORD));
+      PetscCall(PetscArraycpy(histid + 4 * h, allh + 4 * first[q], 4 * (first[q + 1] - first[q])));
+      h += first[q + 1] - first[q];
+    }
+    PetscCall(PetscFree2(first, at));
     PetscCall(PetscFree2(all, allh));
     PetscCall(PetscFree2(counts, displs));
+    *Nout    = N;
+    *Hout    = H;
+    *recout  = byid;
+    *histout = histid;
   }
-  PetscCall(PetscFree2(rec, hist));
+  PetscFunctionReturn(0);
+}
+
+/* Rank 0: make the temporary file whole on disk and give it the checkpoint's name. */
+static int Commit(const char *tmp, const char *path)
+{
+  int fd = open(tmp, O_RDONLY); // on disk before it replaces the previous checkpoint
+
+  return !(fd < 0 || fsync(fd) || close(fd) || rename(tmp, path));
+}
+
+PetscErrorCode CheckpointWriteDEM(MPI_Comm comm, const Case *c, const Particles *p, const CheckpointDEMState *s)
+{
+  char        tmp[PETSC_MAX_PATH_LEN + 8];
+  PetscMPIInt rank;
+  PetscReal  *rec, *hist;
+  long long   N, H;
+  int         ok = 1;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCallMPI(MPI_Comm_rank(comm, &rank));
+  PetscCall(GatherParticles(comm, p, &N, &rec, &H, &hist));
+  PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s.tmp", c->checkpoint_file));
+  if (!rank) {
+    hid_t file;
+    HCALL(file = H5Fcreate(tmp, H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT));
+    PetscCall(ResultWriteTextAttribute_Private(file, "format", CHECKPOINT_FORMAT));
+    PetscCall(ResultWriteTextAttribute_Private(file, "scene", "dry"));
+    PetscCall(WriteParticleData(file, c, s, N, rec, H, hist));
+    HCALL(H5Fclose(file));
+    ok = Commit(tmp, c->checkpoint_file);
+    PetscCall(PetscFree2(rec, hist));
+  }
   PetscCallMPI(MPI_Bcast(&ok, 1, MPI_INT, 0, comm));
   PetscCheck(ok, comm, PETSC_ERR_FILE_WRITE, "cannot write the checkpoint %s", c->checkpoint_file);
   PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
@@ -516,7 +583,7 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
 {
   CheckpointDEMCase want, have;
   hid_t             file;
-  long long         step, pass[4], *ll = NULL, *nh = NULL, *key = NULL;
+  long long         step, pass[4], wall[6], *ll = NULL, *nh = NULL, *key = NULL;
   double           *d = NULL, *st = NULL;
   herr_t            err = 0;
 
@@ -524,13 +591,14 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
   *rec = *hist = NULL;
   *N = *H = 0;
   DEMCaseOf(c, &want);
-  if ((file = OpenCheckpoint(path, PETSC_TRUE, why, len)) < 0) return;
+  if ((file = OpenCheckpoint(path, c, why, len)) < 0) return;
   H5E_BEGIN_TRY
   {
     err |= ReadAttribute(file, "step", H5T_NATIVE_LLONG, &step);
     err |= ReadAttribute(file, "wall_time", H5T_NATIVE_DOUBLE, &s->wall_time);
     err |= ReadAttribute(file, "max_overlap", H5T_NATIVE_DOUBLE, &s->max_overlap);
     err |= ReadAttribute(file, "last_pass", H5T_NATIVE_LLONG, pass);
+    if (ReadAttribute(file, "wall_impulse", H5T_NATIVE_LLONG, wall) < 0) PetscMemzero(wall, sizeof(wall)); // before version 0.2: none kept
     err |= ReadAttribute(file, "nx", H5T_NATIVE_LLONG, &have.nx);
     err |= ReadAttribute(file, "ny", H5T_NATIVE_LLONG, &have.ny);
     err |= ReadAttribute(file, "nz", H5T_NATIVE_LLONG, &have.nz);
@@ -607,7 +675,8 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
     s->step     = (PetscInt)step;
     s->contacts = (PetscInt)pass[0];
     s->outside  = (PetscInt)pass[1];
-    s->elastic  = ((ExactInt)pass[2] << 64) | (ExactInt)(unsigned long long)pass[3];
+    s->elastic  = ExactJoin(&pass[2]);
+    for (int e = 0; e < 3; e++) s->wall_impulse[e] = ExactJoin(&wall[2 * e]);
   }
   if (why[0]) {
     free(*rec);

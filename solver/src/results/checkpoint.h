@@ -21,11 +21,11 @@ typedef struct {
   ExactInt  mass0, momentum0[3], wall_impulse[3];
 } CheckpointState;
 
-PetscErrorCode CheckpointWrite(const Case *, const Fluid *, const CheckpointState *);
 PetscErrorCode CheckpointReadState(MPI_Comm, const Case *, const char *path, CheckpointState *, char *why, size_t len);
 PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *);
 
-/* Dry DEM scenes (particles, no fluid): the same file format with the attribute scene = "dry".
+/* Dry DEM scenes (particles, no fluid): the same file format with the attribute scene = "dry"
+   (a suspension's checkpoint holds both: scene = "suspension").
    Every particle in DEM units (length dx, time dem.dt, mass rho_p dx^3), bits as the run held
    them, ordered by id: id, species, radius, mass, inertia, position, velocity, angular_velocity,
    force and torque of the last force pass (the first half kick of the next step uses them), and
@@ -39,8 +39,11 @@ typedef struct {
   /* the last force pass and migration, all ranks: contacts, elastic energy, particles outside */
   PetscInt  contacts, outside;
   ExactInt  elastic;
+  ExactInt  wall_impulse[3]; // what the walls gave the particles so far, all ranks
 } CheckpointDEMState;
 
+/* p and ps: the particles of a suspension, written into the same file (NULL for a fluid). */
+PetscErrorCode CheckpointWrite(const Case *, const Fluid *, const CheckpointState *, const Particles *p, const CheckpointDEMState *ps);
 PetscErrorCode CheckpointWriteDEM(MPI_Comm, const Case *, const Particles *, const CheckpointDEMState *);
 /* Checks the checkpoint against the case; *why is empty when it fits, and then the owned
    particles of this rank are added to the (empty) storage. */

@@ -3,8 +3,14 @@
 #include "../fluid/lattice.h"
 #include "../log.h"
 
-/* The bin across y of node row j: where its centre (j + 1/2) dx falls. */
-static PetscInt ProfileBin(const Case *c, PetscInt j) { return (PetscInt)floor((j + 0.5) * c->profile_bins / c->ny); }
+/* The bin across the channel of lattice row j: where its centre falls, (j + 1/2) dx above the
+   lattice's edge, lattice_offset dx below the channel's (rough walls); -1 outside the channel. */
+static PetscInt ProfileBin(const Case *c, PetscInt j)
+{
+  const PetscReal y = j + 0.5 - c->lattice_offset;
+
+  return y < 0 || y >= c->ny ? -1 : (PetscInt)floor(y * c->profile_bins / c->ny);
+}
 
 PetscErrorCode DiagnosticsCreate(const Case *c, Fluid *fl, Diagnostics *d)
 {
@@ -18,7 +24,8 @@ PetscErrorCode DiagnosticsCreate(const Case *c, Fluid *fl, Diagnostics *d)
   PetscCall(PetscMalloc1(fl->ly, &d->bin_of_y));
   PetscCall(PetscCalloc1(c->profile_bins, &d->bin_nodes));
   for (PetscInt y = 0; y < fl->ly; y++) d->bin_of_y[y] = ProfileBin(c, fl->ys + y);
-  for (PetscInt y = 0; y < c->ny; y++) d->bin_nodes[ProfileBin(c, y)] += fl->nx * fl->nz;
+  for (PetscInt y = 0; y < c->ny_lattice; y++)
+    if (ProfileBin(c, y) >= 0) d->bin_nodes[ProfileBin(c, y)] += fl->nx * fl->nz;
   PetscFunctionReturn(0);
 }
 
@@ -37,12 +44,12 @@ PetscErrorCode DiagnosticsAfterStep(Diagnostics *d, PetscInt stop_here)
       flags[1] = 1;
       continue;
     }
-    sum += ExactFromDouble(row->ux);
+    if (d->bin_of_y[r % fl->ly] >= 0) sum += ExactFromDouble(row->ux); // <u> over the channel's nodes
     flags[0] = PetscMax(flags[0], row->umax2);
   }
   PetscCall(ExactAllreduce(fl->comm, &sum, 1));
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, flags, 3, MPI_DOUBLE, MPI_MAX, fl->comm));
-  d->mean_u    = ExactToDouble(sum) / ((double)fl->nx * fl->ny * fl->nz);
+  d->mean_u    = ExactToDouble(sum) / ((double)d->c->nx * d->c->ny * d->c->nz); // the channel's nodes
   d->length += d->mean_u; // one lattice time step
   d->umax2     = flags[0];
   d->nonfinite = flags[1] > 0 ? PETSC_TRUE : PETSC_FALSE;
@@ -52,12 +59,13 @@ PetscErrorCode DiagnosticsAfterStep(Diagnostics *d, PetscInt stop_here)
 }
 
 /* One row of the series at step n, from the pre-collision moments of that step. Momentum
-   balance: P(n) = P_post(0) + (n - 1) F N + J, with J what the walls gave. */
+   balance: P(n) + H = P_post(0) + (n - 1) F N + J, with J what the walls gave and H the momentum
+   the rest of the scene holds beyond its start (d->held: the particles' in a suspension). */
 PetscErrorCode DiagnosticsSeries(Diagnostics *d, PetscInt step, PetscReal wall, SeriesRow *row)
 {
   const Case  *c  = d->c;
   const Fluid *fl = d->fl;
-  const double nodes = (double)fl->nx * fl->ny * fl->nz, to_si = c->dx / c->dt;
+  const double nodes = (double)fl->nx * fl->ny * fl->nz, to_si = c->dx / c->dt; // the whole lattice
   ExactInt     v[8] = {0}; // mass, momentum (3), |momentum|, wall impulse (3)
   double       applied, scale, err = 0;
 
@@ -73,9 +81,9 @@ PetscErrorCode DiagnosticsSeries(Diagnostics *d, PetscInt step, PetscReal wall, 
   PetscCall(ExactAllreduce(fl->comm, v, 8));
 
   applied = (double)(step - 1) * c->force * nodes;
-  scale   = ExactToDouble(v[4]) + fabs(applied) + fabs(ExactToDouble(v[5])) + fabs(ExactToDouble(v[6])) + fabs(ExactToDouble(v[7]));
+  scale   = ExactToDouble(v[4]) + fabs(applied) + fabs(ExactToDouble(v[5])) + fabs(ExactToDouble(v[6])) + fabs(ExactToDouble(v[7])) + d->held_scale;
   for (int e = 0; e < 3; e++) {
-    const double residual = ExactToDouble(v[1 + e] - d->momentum0[e] - v[5 + e]) - (e == 0 ? applied : 0.0);
+    const double residual = ExactToDouble(v[1 + e] - d->momentum0[e] - v[5 + e]) + d->held[e] - (e == 0 ? applied : 0.0);
     err                   = PetscMax(err, fabs(residual));
   }
   row->step                               = step;
@@ -106,7 +114,8 @@ PetscErrorCode DiagnosticsProfile(Diagnostics *d, PetscReal velocity[])
   PetscCall(PetscLogEventBegin(LOG_DIAGNOSTICS, 0, 0, 0, 0));
   PetscCall(PetscCalloc1(c->profile_bins, &sum));
   for (PetscInt z = 0; z < fl->lz; z++)
-    for (PetscInt y = 0; y < fl->ly; y++) sum[d->bin_of_y[y]] += ExactFromDouble(fl->rows[z * fl->ly + y].ux);
+    for (PetscInt y = 0; y < fl->ly; y++)
+      if (d->bin_of_y[y] >= 0) sum[d->bin_of_y[y]] += ExactFromDouble(fl->rows[z * fl->ly + y].ux);
   PetscCall(ExactAllreduce(fl->comm, sum, (PetscMPIInt)c->profile_bins));
   for (PetscInt b = 0; b < c->profile_bins; b++) velocity[b] = ExactToDouble(sum[b]) / (double)d->bin_nodes[b] * c->dx / c->dt;
   PetscCall(PetscFree(sum));

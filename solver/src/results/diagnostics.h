@@ -34,7 +34,8 @@ typedef struct {
   PetscReal   umax2;               // largest |u|^2 of the last step
   PetscBool   nonfinite;           // a NaN or Inf appeared in the last step
   PetscInt    stop;                // largest stop request of any rank: 0 none, 1 signal, 2 wall time
-  PetscInt   *bin_of_y;            // profile bin of each owned y
+  PetscReal   held[3], held_scale;  // momentum held elsewhere beyond its start, and its size (lattice units)
+  PetscInt   *bin_of_y;            // profile bin of each owned y, -1 outside the channel
   PetscInt   *bin_nodes;           // nodes in each profile bin, all ranks
 } Diagnostics;
 

@@ -94,8 +94,8 @@ static PetscErrorCode WriteArray(hid_t group, const char *name, hsize_t n, const
   PetscFunctionReturn(0);
 }
 
-static const char *const PSERIES_NAME[PSERIES_N] = {"max_overlap", "contacts", "kinetic_energy", "rotational_energy", "elastic_energy", "total_energy", "momentum_x", "momentum_y", "momentum_z", "particles_outside"};
-static const char *const PSERIES_UNIT[PSERIES_N] = {"1", "1", "J", "J", "J", "J", "kg m/s", "kg m/s", "kg m/s", "1"};
+static const char *const PSERIES_NAME[PSERIES_N] = {"max_overlap", "contacts", "kinetic_energy", "rotational_energy", "elastic_energy", "total_energy", "momentum_x", "momentum_y", "momentum_z", "particles_outside", "hydrodynamic_force_x", "hydrodynamic_force_y", "hydrodynamic_force_z"};
+static const char *const PSERIES_UNIT[PSERIES_N] = {"1", "1", "J", "J", "J", "J", "kg m/s", "kg m/s", "kg m/s", "1", "N", "N", "N"};
 
 /* A growing dataset of rows x dims[0] x ... (rank - 1 fixed dimensions), chunked by row. */
 static PetscErrorCode CreateGrowingChunked(hid_t group, const char *name, int rank, const hsize_t dims[], hsize_t chunk_rows, const char *unit, hid_t *dset)
@@ -145,27 +145,40 @@ static PetscErrorCode AppendRowN(hid_t dset, hsize_t row, const double *values)
   PetscFunctionReturn(0);
 }
 
-/* The particle datasets of /series and /profiles: dispersion, segregation, solid fraction. */
+/* The particle datasets of /series: dispersion and segregation. */
 static PetscErrorCode CreateDispersion(Result *r, const Case *c, hid_t series)
 {
-  const hsize_t K = (hsize_t)c->psd.K, one[1] = {K}, two[2] = {K, (hsize_t)c->profile_bins}, bins[1] = {(hsize_t)c->profile_bins};
+  const hsize_t K = (hsize_t)c->psd.K, one[1] = {K};
+
+  PetscFunctionBeginUser;
+  r->species = K;
+  PetscCall(CreateGrowingN(series, "C_j", 2, one, "1", &r->cj));
+  PetscCall(CreateGrowingN(series, "C", 1, NULL, "1", &r->c));
+  if (K >= 2) PetscCall(CreateGrowingN(series, "C_sigma", 1, NULL, "1", &r->csigma)); // (3.3) needs two species
+  PetscFunctionReturn(0);
+}
+
+/* /profiles: the bins across the channel, with u_x (fluid scenes) and phi, phi_j (particle
+   scenes) in rows of one step. */
+static PetscErrorCode CreateProfiles(Result *r, const Case *c)
+{
+  const hsize_t K = (hsize_t)c->psd.K, two[2] = {K, (hsize_t)c->profile_bins}, bins[1] = {(hsize_t)c->profile_bins};
   hid_t         profiles;
   PetscReal    *y;
 
   PetscFunctionBeginUser;
-  r->species = K;
-  r->bins    = (hsize_t)c->profile_bins;
-  PetscCall(CreateGrowingN(series, "C_j", 2, one, "1", &r->cj));
-  PetscCall(CreateGrowingN(series, "C", 1, NULL, "1", &r->c));
-  if (K >= 2) PetscCall(CreateGrowingN(series, "C_sigma", 1, NULL, "1", &r->csigma)); // (3.3) needs two species
+  r->bins = (hsize_t)c->profile_bins;
   HCALL(profiles = H5Gcreate2(r->file, "profiles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   PetscCall(PetscMalloc1(c->profile_bins, &y));
   for (PetscInt b = 0; b < c->profile_bins; b++) y[b] = (b + 0.5) * c->width / c->profile_bins;
   PetscCall(WriteArray(profiles, "y", r->bins, y, "m"));
   PetscCall(PetscFree(y));
   PetscCall(CreateGrowing(profiles, "step", H5T_NATIVE_LLONG, 0, "1", &r->profile_step));
-  PetscCall(CreateGrowingN(profiles, "phi", 2, bins, "1", &r->phi));
-  PetscCall(CreateGrowingN(profiles, "phi_j", 3, two, "1", &r->phi_j));
+  if (r->fluid) PetscCall(CreateGrowing(profiles, "velocity", H5T_NATIVE_DOUBLE, r->bins, "m/s", &r->profile_velocity));
+  if (r->particles) {
+    PetscCall(CreateGrowingN(profiles, "phi", 2, bins, "1", &r->phi));
+    PetscCall(CreateGrowingN(profiles, "phi_j", 3, two, "1", &r->phi_j));
+  }
   HCALL(H5Gclose(profiles));
   PetscFunctionReturn(0);
 }
@@ -189,8 +202,10 @@ PetscErrorCode ResultAppendParticleProfile(Result *r, PetscInt step, const Petsc
   PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
   PetscCall(AppendRowN(r->phi, r->profile_rows, phi));
   PetscCall(AppendRowN(r->phi_j, r->profile_rows, phi_j));
-  PetscCall(AppendRow(r->profile_step, H5T_NATIVE_LLONG, r->profile_rows, 0, &s)); // step last: the row is whole
-  r->profile_rows++;
+  if (!r->fluid) { // with fluid the velocity row comes next and writes the step
+    PetscCall(AppendRow(r->profile_step, H5T_NATIVE_LLONG, r->profile_rows, 0, &s)); // step last: the row is whole
+    r->profile_rows++;
+  }
   PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -262,10 +277,9 @@ static PetscErrorCode WriteSpecies(Result *r, const Case *c)
 
 static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
 {
-  hid_t       lattice, series, profiles;
+  hid_t       lattice, series;
   char       *yaml;
   const int   ranks = size;
-  PetscReal  *y;
 
   PetscFunctionBeginUser;
   PetscCall(ResultWriteTextAttribute_Private(r->file, "format", RESULT_FORMAT));
@@ -295,20 +309,22 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   for (int k = 0; k < SERIES_N; k++) {
     if (r->has_series[k]) PetscCall(CreateGrowing(series, SERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, SERIES_UNIT[k], &r->series[k]));
   }
-  if (r->dry) {
-    for (int k = 0; k < PSERIES_N; k++) PetscCall(CreateGrowing(series, PSERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, PSERIES_UNIT[k], &r->pseries[k]));
+  if (r->particles) {
+    for (int k = 0; k < PSERIES_N; k++)
+      if (r->has_pseries[k]) PetscCall(CreateGrowing(series, PSERIES_NAME[k], H5T_NATIVE_DOUBLE, 0, PSERIES_UNIT[k], &r->pseries[k]));
     PetscCall(CreateDispersion(r, c, series));
   }
   HCALL(H5Gclose(series));
-  if (r->dry) {
-    PetscCall(WriteSpecies(r, c));
-    if (c->snapshot_interval > 0) { // made now: in SWMR mode datasets may grow, but none may be created
-      hid_t   g, pg, space, dset;
+  PetscCall(CreateProfiles(r, c));
+  if (r->particles) PetscCall(WriteSpecies(r, c));
+  if (c->snapshot_interval > 0) { // made now: in SWMR mode datasets may grow, but none may be created
+    hid_t g;
+    HCALL(g = H5Gcreate2(r->file, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+    PetscCall(CreateGrowing(g, "step", H5T_NATIVE_LLONG, 0, "1", &r->snap_step));
+    if (r->particles) {
+      hid_t   pg, space, dset;
       hsize_t N = (hsize_t)c->psd.N;
       r->snap_n = N;
-      HCALL(g = H5Gcreate2(r->file, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-      PetscCall(CreateGrowing(g, "step", H5T_NATIVE_LLONG, 0, "1", &dset));
-      HCALL(H5Dclose(dset));
       HCALL(pg = H5Gcreate2(g, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
       for (int k = 0; k < 3; k++) {
         HCALL(space = H5Screate_simple(1, &N, NULL));
@@ -324,31 +340,17 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
       PetscCall(CreateGrowing3(pg, "angular_velocity", N, "1/s", &dset));
       HCALL(H5Dclose(dset));
       HCALL(H5Gclose(pg));
-      HCALL(H5Gclose(g));
     }
-    PetscFunctionReturn(0); // no fluid velocity profile
-  }
-
-  HCALL(profiles = H5Gcreate2(r->file, "profiles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-  r->bins = (hsize_t)c->profile_bins;
-  PetscCall(PetscMalloc1(c->profile_bins, &y));
-  for (PetscInt b = 0; b < c->profile_bins; b++) y[b] = (b + 0.5) * c->width / c->profile_bins;
-  PetscCall(WriteArray(profiles, "y", r->bins, y, "m"));
-  PetscCall(PetscFree(y));
-  PetscCall(CreateGrowing(profiles, "step", H5T_NATIVE_LLONG, 0, "1", &r->profile_step));
-  PetscCall(CreateGrowing(profiles, "velocity", H5T_NATIVE_DOUBLE, r->bins, "m/s", &r->profile_velocity));
-  HCALL(H5Gclose(profiles));
-  if (c->snapshot_interval > 0) { // fields of every node, one chunk a snapshot
-    const hsize_t vec[4] = {(hsize_t)c->nz, (hsize_t)c->ny, (hsize_t)c->nx, 3};
-    hid_t         g, fg;
-    HCALL(g = H5Gcreate2(r->file, "snapshots", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-    PetscCall(CreateGrowing(g, "step", H5T_NATIVE_LLONG, 0, "1", &r->snap_step));
-    HCALL(fg = H5Gcreate2(g, "fields", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
-    PetscCall(CreateGrowingChunked(fg, "velocity", 5, vec, 1, "m/s", &r->snap_velocity));
-    PetscCall(CreateGrowingChunked(fg, "density", 4, vec, 1, "kg/m^3", &r->snap_density));
-    HCALL(H5Gclose(fg));
+    if (r->fluid) { // fields of every node of the lattice, one chunk a snapshot
+      const hsize_t vec[4] = {(hsize_t)r->nz, (hsize_t)r->ny, (hsize_t)r->nx, 3};
+      hid_t         fg;
+      HCALL(fg = H5Gcreate2(g, "fields", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+      PetscCall(CreateGrowingChunked(fg, "velocity", 5, vec, 1, "m/s", &r->snap_velocity));
+      PetscCall(CreateGrowingChunked(fg, "density", 4, vec, 1, "kg/m^3", &r->snap_density));
+      HCALL(H5Gclose(fg));
+      r->fields = PETSC_TRUE;
+    }
     HCALL(H5Gclose(g));
-    r->fields = PETSC_TRUE;
   }
   PetscFunctionReturn(0);
 }
@@ -378,15 +380,24 @@ static PetscErrorCode RecordSnapshotTime(Result *r, PetscInt step)
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode ResultAppendFields(Result *r, PetscInt step, const PetscReal velocity[], const PetscReal density[])
+PetscErrorCode ResultAppendFields(Result *r, const PetscReal velocity[], const PetscReal density[])
+{
+  PetscFunctionBeginUser;
+  if (r->rank) PetscFunctionReturn(0);
+  PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscCall(AppendRowN(r->snap_velocity, r->snap_rows, velocity));
+  PetscCall(AppendRowN(r->snap_density, r->snap_rows, density));
+  PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode ResultCommitSnapshot(Result *r, PetscInt step)
 {
   const long long s = step;
 
   PetscFunctionBeginUser;
   if (r->rank) PetscFunctionReturn(0);
   PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
-  PetscCall(AppendRowN(r->snap_velocity, r->snap_rows, velocity));
-  PetscCall(AppendRowN(r->snap_density, r->snap_rows, density));
   PetscCall(AppendRow(r->snap_step, H5T_NATIVE_LLONG, r->snap_rows, 0, &s)); // step last: the snapshot is whole
   PetscCall(RecordSnapshotTime(r, step));
   r->snap_rows++;
@@ -461,11 +472,12 @@ static PetscBool KeepRows(const Result *r, const Case *cs, PetscInt step, KeptRo
         err |= ReadWhole(file, name, H5T_NATIVE_DOUBLE, &n, (void **)&k->series[c], sizeof(double));
         if (n < k->rows) k->rows = n;
       }
-      if (r->dry) { // the particle series and the dispersion rows (written before their step)
+      if (r->particles) { // the particle series and the dispersion rows (written before their step)
         for (int c = 0; c < PSERIES_N + 3 && !err; c++) {
           char     name[64];
           double **to = c < PSERIES_N ? &k->pseries[c] : c == PSERIES_N ? &k->cj : c == PSERIES_N + 1 ? &k->c : &k->csigma;
           if (c == PSERIES_N + 2 && k->species < 2) continue; // C_sigma needs two species
+          if (c < PSERIES_N && !r->has_pseries[c]) continue;
           snprintf(name, sizeof(name), "series/%s", c < PSERIES_N ? PSERIES_NAME[c] : c == PSERIES_N ? "C_j" : c == PSERIES_N + 1 ? "C" : "C_sigma");
           err |= ReadWhole(file, name, H5T_NATIVE_DOUBLE, &n, (void **)to, sizeof(double));
           if (n < k->rows) k->rows = n;
@@ -474,11 +486,13 @@ static PetscBool KeepRows(const Result *r, const Case *cs, PetscInt step, KeptRo
       err |= ReadWhole(file, "profiles/step", H5T_NATIVE_LLONG, &k->profile_rows, (void **)&k->profile_step, sizeof(long long));
       if (err) k->profile_rows = 0;
       KeepOnInterval(k->profile_step, &k->profile_rows, step, r->profile_interval);
-      if (r->dry) {
+      if (r->particles) {
         err |= ReadWhole(file, "profiles/phi", H5T_NATIVE_DOUBLE, &n, (void **)&k->phi, sizeof(double));
         if (n < k->profile_rows) k->profile_rows = n;
         err |= ReadWhole(file, "profiles/phi_j", H5T_NATIVE_DOUBLE, &n, (void **)&k->phi_j, sizeof(double));
-      } else err |= ReadWhole(file, "profiles/velocity", H5T_NATIVE_DOUBLE, &n, (void **)&k->velocity, sizeof(double));
+        if (n < k->profile_rows) k->profile_rows = n;
+      }
+      if (r->fluid) err |= ReadWhole(file, "profiles/velocity", H5T_NATIVE_DOUBLE, &n, (void **)&k->velocity, sizeof(double));
       if (n < k->profile_rows) k->profile_rows = n;
       H5Fclose(file);
     }
@@ -502,106 +516,86 @@ static void FreeKept(KeptRows *k)
   free(k->phi_j);
 }
 
-/* The fluid snapshots of the run being continued, up to `step` and on the interval, copied one
-   at a time from the old file (still in place) into the new one. */
+/* The snapshots of the run being continued, up to `step` and on the interval, copied one at a
+   time (fields and particles, as the scene has them) from the old file, still in place. */
 static PetscErrorCode CopySnapshots(Result *r, PetscInt step, PetscInt interval)
 {
-  const size_t n = (size_t)r->nx * r->ny * r->nz;
-  hid_t        fapl, file, dset[2];
-  hsize_t      rows = 0;
-  long long   *steps = NULL;
-  PetscReal   *u, *rho;
+  const size_t  n = (size_t)r->nx * r->ny * r->nz;
+  const hsize_t N = r->snap_n;
+  hid_t         fapl, file, fset[2] = {-1, -1}, pset[3] = {-1, -1, -1};
+  hsize_t       rows = 0, m;
+  long long    *steps = NULL, *id = NULL, *species = NULL;
+  PetscReal    *u = NULL, *rho = NULL, *radius = NULL, *x = NULL, *v = NULL, *w = NULL;
+  PetscInt64   *id64 = NULL;
+  PetscInt     *sp = NULL;
 
   PetscFunctionBeginUser;
   HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
   HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST));
   HCALL(file = H5Fopen(r->path, H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl));
   HCALL(H5Pclose(fapl));
-  if (H5Lexists(file, "snapshots", H5P_DEFAULT) <= 0 || H5Lexists(file, "snapshots/fields", H5P_DEFAULT) <= 0) { // the earlier run took none
+  if (H5Lexists(file, "snapshots", H5P_DEFAULT) <= 0 || (r->fields && H5Lexists(file, "snapshots/fields", H5P_DEFAULT) <= 0) || (N && H5Lexists(file, "snapshots/particles", H5P_DEFAULT) <= 0)) { // the earlier run took none
     HCALL(H5Fclose(file));
     PetscFunctionReturn(0);
   }
   HCALL(ReadWhole(file, "snapshots/step", H5T_NATIVE_LLONG, &rows, (void **)&steps, sizeof(long long)));
-  HCALL(dset[0] = H5Dopen2(file, "snapshots/fields/velocity", H5P_DEFAULT));
-  HCALL(dset[1] = H5Dopen2(file, "snapshots/fields/density", H5P_DEFAULT));
-  PetscCall(PetscMalloc2(3 * n, &u, n, &rho));
+  if (r->fields) {
+    HCALL(fset[0] = H5Dopen2(file, "snapshots/fields/velocity", H5P_DEFAULT));
+    HCALL(fset[1] = H5Dopen2(file, "snapshots/fields/density", H5P_DEFAULT));
+    PetscCall(PetscMalloc2(3 * n, &u, n, &rho));
+  }
+  if (N) {
+    if (rows) {
+      HCALL(ReadWhole(file, "snapshots/particles/id", H5T_NATIVE_LLONG, &m, (void **)&id, sizeof(long long)));
+      PetscCheck(m == N, PETSC_COMM_SELF, PETSC_ERR_FILE_UNEXPECTED, "%s: snapshots of %llu particles, the case has %llu", r->path, (unsigned long long)m, (unsigned long long)N);
+      HCALL(ReadWhole(file, "snapshots/particles/species", H5T_NATIVE_LLONG, &m, (void **)&species, sizeof(long long)));
+      HCALL(ReadWhole(file, "snapshots/particles/radius", H5T_NATIVE_DOUBLE, &m, (void **)&radius, sizeof(double)));
+    }
+    HCALL(pset[0] = H5Dopen2(file, "snapshots/particles/position", H5P_DEFAULT));
+    HCALL(pset[1] = H5Dopen2(file, "snapshots/particles/velocity", H5P_DEFAULT));
+    HCALL(pset[2] = H5Dopen2(file, "snapshots/particles/angular_velocity", H5P_DEFAULT));
+    PetscCall(PetscMalloc5(3 * N + 1, &x, 3 * N + 1, &v, 3 * N + 1, &w, N + 1, &id64, N + 1, &sp));
+    for (hsize_t i = 0; i < N && rows; i++) {
+      id64[i] = id[i];
+      sp[i]   = (PetscInt)species[i];
+    }
+  }
   for (hsize_t i = 0; i < rows; i++) {
     if (steps[i] > step || steps[i] % interval) continue;
-    for (int k = 0; k < 2; k++) {
+    for (int k = 0; k < 2 && r->fields; k++) {
       hsize_t start[5] = {i}, count[5] = {1, (hsize_t)r->nz, (hsize_t)r->ny, (hsize_t)r->nx, 3};
       hid_t   fs, ms;
-      HCALL(fs = H5Dget_space(dset[k]));
+      HCALL(fs = H5Dget_space(fset[k]));
       HCALL(H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL));
       HCALL(ms = H5Screate_simple(k ? 4 : 5, count, NULL));
-      HCALL(H5Dread(dset[k], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, k ? rho : u));
+      HCALL(H5Dread(fset[k], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, k ? rho : u));
       HCALL(H5Sclose(ms));
       HCALL(H5Sclose(fs));
     }
-    PetscCall(ResultAppendFields(r, (PetscInt)steps[i], u, rho));
-  }
-  PetscCall(PetscFree2(u, rho));
-  free(steps);
-  HCALL(H5Dclose(dset[0]));
-  HCALL(H5Dclose(dset[1]));
-  HCALL(H5Fclose(file));
-  PetscFunctionReturn(0);
-}
-
-/* The particle snapshots of the run being continued, up to `step` and on the interval. */
-static PetscErrorCode CopyParticleSnapshots(Result *r, PetscInt step, PetscInt interval)
-{
-  const hsize_t N = r->snap_n;
-  hid_t         fapl, file, dset[3];
-  hsize_t       rows = 0, n;
-  long long    *steps = NULL, *id = NULL, *species = NULL;
-  PetscReal    *radius = NULL, *x, *v, *w;
-  PetscInt64   *id64;
-  PetscInt     *sp;
-
-  PetscFunctionBeginUser;
-  HCALL(fapl = H5Pcreate(H5P_FILE_ACCESS));
-  HCALL(H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST));
-  HCALL(file = H5Fopen(r->path, H5F_ACC_RDONLY | H5F_ACC_SWMR_READ, fapl));
-  HCALL(H5Pclose(fapl));
-  if (H5Lexists(file, "snapshots", H5P_DEFAULT) <= 0 || H5Lexists(file, "snapshots/particles", H5P_DEFAULT) <= 0) { // the earlier run took none
-    HCALL(H5Fclose(file));
-    PetscFunctionReturn(0);
-  }
-  HCALL(ReadWhole(file, "snapshots/step", H5T_NATIVE_LLONG, &rows, (void **)&steps, sizeof(long long)));
-  if (rows) {
-    HCALL(ReadWhole(file, "snapshots/particles/id", H5T_NATIVE_LLONG, &n, (void **)&id, sizeof(long long)));
-    PetscCheck(n == N, PETSC_COMM_SELF, PETSC_ERR_FILE_UNEXPECTED, "%s: snapshots of %llu particles, the case has %llu", r->path, (unsigned long long)n, (unsigned long long)N);
-    HCALL(ReadWhole(file, "snapshots/particles/species", H5T_NATIVE_LLONG, &n, (void **)&species, sizeof(long long)));
-    HCALL(ReadWhole(file, "snapshots/particles/radius", H5T_NATIVE_DOUBLE, &n, (void **)&radius, sizeof(double)));
-  }
-  HCALL(dset[0] = H5Dopen2(file, "snapshots/particles/position", H5P_DEFAULT));
-  HCALL(dset[1] = H5Dopen2(file, "snapshots/particles/velocity", H5P_DEFAULT));
-  HCALL(dset[2] = H5Dopen2(file, "snapshots/particles/angular_velocity", H5P_DEFAULT));
-  PetscCall(PetscMalloc5(3 * N + 1, &x, 3 * N + 1, &v, 3 * N + 1, &w, N + 1, &id64, N + 1, &sp));
-  for (hsize_t i = 0; i < N && rows; i++) {
-    id64[i] = id[i];
-    sp[i]   = (PetscInt)species[i];
-  }
-  for (hsize_t i = 0; i < rows; i++) {
-    if (steps[i] > step || steps[i] % interval) continue;
-    for (int k = 0; k < 3; k++) {
+    for (int k = 0; k < 3 && N; k++) {
       hsize_t start[3] = {i, 0, 0}, count[3] = {1, N, 3};
       hid_t   fs, ms;
-      HCALL(fs = H5Dget_space(dset[k]));
+      HCALL(fs = H5Dget_space(pset[k]));
       HCALL(H5Sselect_hyperslab(fs, H5S_SELECT_SET, start, NULL, count, NULL));
       HCALL(ms = H5Screate_simple(3, count, NULL));
-      HCALL(H5Dread(dset[k], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, k == 0 ? x : k == 1 ? v : w));
+      HCALL(H5Dread(pset[k], H5T_NATIVE_DOUBLE, ms, fs, H5P_DEFAULT, k == 0 ? x : k == 1 ? v : w));
       HCALL(H5Sclose(ms));
       HCALL(H5Sclose(fs));
     }
-    PetscCall(ResultAppendSnapshot(r, (PetscInt)steps[i], (PetscInt)N, id64, radius, sp, x, v, w));
+    if (r->fields) PetscCall(ResultAppendFields(r, u, rho));
+    if (N) PetscCall(ResultAppendSnapshot(r, (PetscInt)N, id64, radius, sp, x, v, w));
+    PetscCall(ResultCommitSnapshot(r, (PetscInt)steps[i]));
   }
-  PetscCall(PetscFree5(x, v, w, id64, sp));
+  if (r->fields) PetscCall(PetscFree2(u, rho));
+  if (N) PetscCall(PetscFree5(x, v, w, id64, sp));
   free(steps);
   free(id);
   free(species);
   free(radius);
-  for (int k = 0; k < 3; k++) HCALL(H5Dclose(dset[k]));
+  for (int k = 0; k < 2; k++)
+    if (fset[k] >= 0) HCALL(H5Dclose(fset[k]));
+  for (int k = 0; k < 3; k++)
+    if (pset[k] >= 0) HCALL(H5Dclose(pset[k]));
   HCALL(H5Fclose(file));
   PetscFunctionReturn(0);
 }
@@ -614,17 +608,17 @@ static PetscErrorCode AppendKept(Result *r, const KeptRows *k)
   for (hsize_t i = 0; i < k->rows; i++) {
     row.step = (PetscInt)k->step[i];
     for (int c = 0; c < SERIES_N; c++) row.value[c] = r->has_series[c] ? k->series[c][i] : 0;
-    if (r->dry) {
+    if (r->particles) {
       PetscReal v[PSERIES_N];
-      for (int c = 0; c < PSERIES_N; c++) v[c] = k->pseries[c][i];
+      for (int c = 0; c < PSERIES_N; c++) v[c] = r->has_pseries[c] ? k->pseries[c][i] : 0;
       PetscCall(ResultAppendParticleSeries(r, v));
       PetscCall(ResultAppendDispersion(r, k->cj + i * k->species, k->c[i], k->species >= 2 ? k->csigma[i] : 0));
     }
     PetscCall(ResultAppendSeries(r, &row));
   }
   for (hsize_t i = 0; i < k->profile_rows; i++) {
-    if (r->dry) PetscCall(ResultAppendParticleProfile(r, (PetscInt)k->profile_step[i], k->phi + i * k->bins_dry, k->phi_j + i * k->bins_dry * k->species));
-    else PetscCall(ResultAppendProfile(r, (PetscInt)k->profile_step[i], k->velocity + i * r->bins));
+    if (r->particles) PetscCall(ResultAppendParticleProfile(r, (PetscInt)k->profile_step[i], k->phi + i * k->bins_dry, k->phi_j + i * k->bins_dry * k->species));
+    if (r->fluid) PetscCall(ResultAppendProfile(r, (PetscInt)k->profile_step[i], k->velocity + i * r->bins));
   }
   PetscFunctionReturn(0);
 }
@@ -644,18 +638,20 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
   PetscCallMPI(MPI_Comm_rank(comm, &r->rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
   PetscCall(PetscStrncpy(r->path, c->output_file, sizeof(r->path)));
-  r->dry              = (PetscBool)(c->has_particles && !c->has_fluid);
+  r->fluid            = c->has_fluid;
+  r->particles        = c->has_particles;
   r->series_interval  = c->series_interval;
   r->profile_interval = c->profile_interval;
   r->nx               = c->nx;
-  r->ny               = c->ny;
+  r->ny               = c->ny_lattice; // fields cover the whole lattice
   r->nz               = c->nz;
   r->dx               = c->dx;
   r->dt               = c->dt;
   for (int k = 0; k < SERIES_N; k++) {
     r->has_series[k] = (PetscBool) !((k == SERIES_RE_C || k == SERIES_ETA_S) && !CaseHasForce(c)); // Re_c (2.14) and eta_s divide by G
-    if (r->dry) r->has_series[k] = (PetscBool)(k == SERIES_TIME || k == SERIES_WALL_TIME);       // no fluid
+    if (!r->fluid) r->has_series[k] = (PetscBool)(k == SERIES_TIME || k == SERIES_WALL_TIME);    // no fluid
   }
+  for (int k = 0; k < PSERIES_N; k++) r->has_pseries[k] = (PetscBool)(r->fluid || k < PSERIES_HYDRO_FORCE_X); // the fluid's force needs a fluid
   PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s%s", r->path, restart_step >= 0 ? ".restart" : ".new"));
   if (!r->rank) {
     hid_t fapl;
@@ -672,8 +668,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
       PetscCall(WriteLayout(r, c, size));
       if (restart_step >= 0) {
         PetscCall(AppendKept(r, &kept));
-        if (r->fields) PetscCall(CopySnapshots(r, restart_step, c->snapshot_interval));
-        if (r->dry && r->snap_n) PetscCall(CopyParticleSnapshots(r, restart_step, c->snapshot_interval));
+        if (r->fields || r->snap_n) PetscCall(CopySnapshots(r, restart_step, c->snapshot_interval));
       }
       /* Only a file in SWMR mode with its whole layout takes the result's name: a kill at any
          moment leaves either the earlier file or one every reader can open. */
@@ -725,19 +720,18 @@ PetscErrorCode ResultAppendParticleSeries(Result *r, const PetscReal values[PSER
   PetscFunctionBeginUser;
   if (r->rank) PetscFunctionReturn(0);
   PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
-  for (int k = 0; k < PSERIES_N; k++) PetscCall(AppendRow(r->pseries[k], H5T_NATIVE_DOUBLE, r->rows, 0, &values[k]));
+  for (int k = 0; k < PSERIES_N; k++)
+    if (r->has_pseries[k]) PetscCall(AppendRow(r->pseries[k], H5T_NATIVE_DOUBLE, r->rows, 0, &values[k]));
   PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[])
+PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[])
 {
-  const long long s = step;
-
   PetscFunctionBeginUser;
   if (r->rank) PetscFunctionReturn(0);
   PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
-  if (!r->snap_rows) { // the layout is made by the first snapshot, in SWMR mode only datasets may grow
+  if (!r->snap_x) { // the layout is made by the first snapshot, in SWMR mode only datasets may grow
     hid_t      g, pg, space, dset;
     hsize_t    N = (hsize_t)n;
     long long *buf;
@@ -757,7 +751,6 @@ PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt step, PetscInt n, const 
     HCALL(H5Dwrite(dset, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, radius));
     HCALL(H5Dflush(dset));
     HCALL(H5Dclose(dset));
-    HCALL(r->snap_step = H5Dopen2(g, "step", H5P_DEFAULT));
     HCALL(r->snap_x = H5Dopen2(pg, "position", H5P_DEFAULT));
     HCALL(r->snap_v = H5Dopen2(pg, "velocity", H5P_DEFAULT));
     HCALL(r->snap_w = H5Dopen2(pg, "angular_velocity", H5P_DEFAULT));
@@ -769,10 +762,6 @@ PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt step, PetscInt n, const 
   PetscCall(AppendRow3(r->snap_x, r->snap_rows, r->snap_n, x));
   PetscCall(AppendRow3(r->snap_v, r->snap_rows, r->snap_n, v));
   PetscCall(AppendRow3(r->snap_w, r->snap_rows, r->snap_n, w));
-  PetscCall(AppendRow(r->snap_step, H5T_NATIVE_LLONG, r->snap_rows, 0, &s));
-  PetscCall(RecordSnapshotTime(r, step));
-  r->snap_rows++;
-  PetscCall(WriteXdmf(r));
   PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -787,29 +776,27 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   for (int k = 0; k < SERIES_N; k++)
     if (r->has_series[k]) HCALL(H5Dclose(r->series[k]));
   HCALL(H5Dclose(r->step));
-  if (r->dry) {
-    for (int k = 0; k < PSERIES_N; k++) HCALL(H5Dclose(r->pseries[k]));
+  HCALL(H5Dclose(r->profile_step));
+  if (r->particles) {
+    for (int k = 0; k < PSERIES_N; k++)
+      if (r->has_pseries[k]) HCALL(H5Dclose(r->pseries[k]));
     HCALL(H5Dclose(r->cj));
     HCALL(H5Dclose(r->c));
     if (r->species >= 2) HCALL(H5Dclose(r->csigma));
-    HCALL(H5Dclose(r->profile_step));
     HCALL(H5Dclose(r->phi));
     HCALL(H5Dclose(r->phi_j));
-    if (r->snap_rows) {
-      HCALL(H5Dclose(r->snap_step));
+    if (r->snap_x) {
       HCALL(H5Dclose(r->snap_x));
       HCALL(H5Dclose(r->snap_v));
       HCALL(H5Dclose(r->snap_w));
     }
-  } else {
-    HCALL(H5Dclose(r->profile_step));
-    HCALL(H5Dclose(r->profile_velocity));
-    if (r->fields) {
-      HCALL(H5Dclose(r->snap_step));
-      HCALL(H5Dclose(r->snap_velocity));
-      HCALL(H5Dclose(r->snap_density));
-    }
   }
+  if (r->fluid) HCALL(H5Dclose(r->profile_velocity));
+  if (r->fields) {
+    HCALL(H5Dclose(r->snap_velocity));
+    HCALL(H5Dclose(r->snap_density));
+  }
+  if (r->snap_step) HCALL(H5Dclose(r->snap_step));
   PetscCall(PetscFree(r->snap_time));
   HCALL(H5Fclose(r->file));
   HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
@@ -822,7 +809,12 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   PetscCall(ResultWriteAttribute_Private(timing, "output", H5T_NATIVE_DOUBLE, &t->output));
   PetscCall(ResultWriteAttribute_Private(timing, "total", H5T_NATIVE_DOUBLE, &t->total));
   PetscCall(ResultWriteAttribute_Private(timing, "mlups", H5T_NATIVE_DOUBLE, &t->mlups));
-  if (r->dry) {
+  if (r->fluid && r->particles) {
+    PetscCall(ResultWriteAttribute_Private(timing, "psm_coverage", H5T_NATIVE_DOUBLE, &t->psm_coverage));
+    PetscCall(ResultWriteAttribute_Private(timing, "psm_collide", H5T_NATIVE_DOUBLE, &t->psm_collide));
+    PetscCall(ResultWriteAttribute_Private(timing, "psm_forces", H5T_NATIVE_DOUBLE, &t->psm_forces));
+  }
+  if (r->particles) {
     PetscCall(ResultWriteAttribute_Private(timing, "dem_force", H5T_NATIVE_DOUBLE, &t->dem_force));
     PetscCall(ResultWriteAttribute_Private(timing, "dem_exchange", H5T_NATIVE_DOUBLE, &t->dem_exchange));
     PetscCall(ResultWriteAttribute_Private(timing, "packing", H5T_NATIVE_DOUBLE, &t->packing));

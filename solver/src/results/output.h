@@ -22,13 +22,17 @@ typedef enum {
   PSERIES_MOMENTUM_Y,
   PSERIES_MOMENTUM_Z,
   PSERIES_PARTICLES_OUTSIDE,
+  PSERIES_HYDRO_FORCE_X, // suspensions: the fluid's force on all particles (2.11)
+  PSERIES_HYDRO_FORCE_Y,
+  PSERIES_HYDRO_FORCE_Z,
   PSERIES_N
 } ParticleSeriesColumn;
 
 typedef struct {
   PetscMPIInt rank;
-  PetscBool   dry; // particles without fluid: no fluid series, no profiles
+  PetscBool   fluid, particles; // what the scene has (a dry scene: particles alone)
   hid_t       pseries[PSERIES_N];
+  PetscBool   has_pseries[PSERIES_N];
   hid_t       snap_step, snap_x, snap_v, snap_w;
   hsize_t     snap_rows, snap_n;
   char        path[PETSC_MAX_PATH_LEN];
@@ -52,25 +56,28 @@ typedef struct {
 
 typedef struct {
   PetscReal collide_stream, halo, diagnostics, output, total, mlups;
-  PetscReal dem_force, dem_exchange, packing, particle_steps_per_second; // dry scenes
+  PetscReal dem_force, dem_exchange, packing, particle_steps_per_second; // particle scenes
+  PetscReal psm_coverage, psm_collide, psm_forces;                        // suspensions
 } ResultTiming;
 
 PetscErrorCode ResultCreate(MPI_Comm, const Case *, PetscInt restart_step, Result *, PetscBool *created);
 PetscErrorCode ResultAppendSeries(Result *, const SeriesRow *);
 PetscErrorCode ResultAppendProfile(Result *, PetscInt step, const PetscReal velocity[]);
-/* Dry scenes: one row of particle series, written before ResultAppendSeries for the same row
-   (the step is written last, so a row counts once it is whole). */
+/* Particle scenes: one row of particle series, written before ResultAppendSeries for the same
+   row (the step is written last, so a row counts once it is whole). */
 PetscErrorCode ResultAppendParticleSeries(Result *, const PetscReal values[PSERIES_N]);
 /* Particle scenes: C_j (K), C and C_Sigma of the row (before ResultAppendSeries), and a profile
    row of phi (bins) and phi_j (K x bins) at a step. */
 PetscErrorCode ResultAppendDispersion(Result *, const PetscReal Cj[], PetscReal C, PetscReal Csigma);
 PetscErrorCode ResultAppendParticleProfile(Result *, PetscInt step, const PetscReal phi[], const PetscReal phi_j[]);
-/* A fluid snapshot: rank 0 gives the velocity (nz x ny x nx x 3, m/s) and density (kg/m^3) of
-   every node in natural order; the XDMF file beside the result is rewritten. */
-PetscErrorCode ResultAppendFields(Result *, PetscInt step, const PetscReal velocity[], const PetscReal density[]);
-/* A particle snapshot (rank 0 gives all n particles ordered by id; the id, radius and species
-   datasets are written with the first one). */
-PetscErrorCode ResultAppendSnapshot(Result *, PetscInt step, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
+/* A snapshot is its parts, then its step: the fluid fields (rank 0 gives the velocity, nz x ny x
+   nx x 3 in m/s, and density in kg/m^3 of every node in natural order), the particles (rank 0
+   gives all n ordered by id; the id, radius and species datasets are written with the first
+   one), each where the scene has them; ResultCommitSnapshot writes the step, which makes the
+   snapshot whole, and rewrites the XDMF file beside the result. */
+PetscErrorCode ResultAppendFields(Result *, const PetscReal velocity[], const PetscReal density[]);
+PetscErrorCode ResultAppendSnapshot(Result *, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
+PetscErrorCode ResultCommitSnapshot(Result *, PetscInt step);
 /* A scalar attribute (replaced if present), and a UTF-8 text one; shared with checkpoint.c. */
 PetscErrorCode ResultWriteAttribute_Private(hid_t obj, const char *name, hid_t type, const void *value);
 PetscErrorCode ResultWriteTextAttribute_Private(hid_t obj, const char *name, const char *value);

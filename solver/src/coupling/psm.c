@@ -1,0 +1,229 @@
+#include <math.h>
+#include "psm.h"
+#include "coverage.h"
+#include "../log.h"
+
+PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, Coupling *cp)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscMemzero(cp, sizeof(*cp)));
+  cp->fl     = fl;
+  cp->dem    = dem;
+  cp->offset = offset;
+  cp->tau    = tau;
+  cp->to_dem = to_dem;
+  cp->torque = torque;
+  PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->solids.row_first));
+  PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->count));
+  fl->solids = &cp->solids;
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode CouplingDestroy(Coupling *cp)
+{
+  PetscFunctionBeginUser;
+  cp->fl->solids = NULL;
+  PetscCall(PetscFree(cp->solids.row_first));
+  PetscCall(PetscFree3(cp->solids.x, cp->solids.B, cp->solids.solid_first));
+  PetscCall(PetscFree(cp->solids.solid));
+  PetscCall(PetscFree(cp->count));
+  PetscCall(PetscFree2(cp->ent, cp->sorted));
+  PetscCall(PetscFree2(cp->acc, cp->chunks));
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode ReserveEntries(Coupling *cp, PetscInt need)
+{
+  CouplingEntry *e, *s;
+
+  PetscFunctionBeginUser;
+  if (need <= cp->capent) PetscFunctionReturn(0);
+  need = PetscMax(need, 2 * cp->capent);
+  PetscCall(PetscMalloc2(need, &e, need, &s));
+  if (cp->nent) PetscCall(PetscArraycpy(e, cp->ent, cp->nent));
+  PetscCall(PetscFree2(cp->ent, cp->sorted));
+  cp->ent    = e;
+  cp->sorted = s;
+  cp->capent = need;
+  PetscFunctionReturn(0);
+}
+
+/* The owned cells sphere (centre X in the lattice frame, radius a, velocity v, w) covers. */
+static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a, const PetscReal v[3], const PetscReal w[3], PetscInt64 key, PetscInt slot)
+{
+  const Fluid   *fl = cp->fl;
+  const PetscInt lo[3] = {fl->xs, fl->ys, fl->zs}, hi[3] = {fl->xs + fl->lx, fl->ys + fl->ly, fl->zs + fl->lz};
+  PetscInt       b[3], t[3];
+
+  PetscFunctionBeginUser;
+  for (int e = 0; e < 3; e++) {
+    b[e] = PetscMax(lo[e], (PetscInt)floor(X[e] - a));
+    t[e] = PetscMin(hi[e] - 1, (PetscInt)floor(X[e] + a));
+    if (t[e] < b[e]) PetscFunctionReturn(0);
+  }
+  PetscCall(ReserveEntries(cp, cp->nent + (t[0] - b[0] + 1) * (t[1] - b[1] + 1) * (t[2] - b[2] + 1)));
+  for (PetscInt k = b[2]; k <= t[2]; k++)
+    for (PetscInt j = b[1]; j <= t[1]; j++)
+      for (PetscInt i = b[0]; i <= t[0]; i++) {
+        const PetscReal eps = CoverageCell(X[0] - i, X[1] - j, X[2] - k, a);
+        CouplingEntry  *q;
+        if (eps <= 0) continue;
+        q       = &cp->ent[cp->nent++];
+        q->row  = (k - fl->zs) * fl->ly + (j - fl->ys);
+        q->x    = i - fl->xs;
+        q->key  = key;
+        q->slot = slot;
+        q->eps  = eps;
+        q->r[0] = i + 0.5 - X[0];
+        q->r[1] = j + 0.5 - X[1];
+        q->r[2] = k + 0.5 - X[2];
+        q->u[0] = v[0] + w[1] * q->r[2] - w[2] * q->r[1]; // u_s = v + w x r
+        q->u[1] = v[1] + w[2] * q->r[0] - w[0] * q->r[2];
+        q->u[2] = v[2] + w[0] * q->r[1] - w[1] * q->r[0];
+      }
+  PetscFunctionReturn(0);
+}
+
+static inline PetscBool EntryBefore(const CouplingEntry *a, const CouplingEntry *b) { return a->x < b->x || (a->x == b->x && a->key < b->key); }
+
+PetscErrorCode CouplingMap(Coupling *cp)
+{
+  const Fluid     *fl   = cp->fl;
+  const DEM       *dem  = cp->dem;
+  const Particles *p    = &dem->p;
+  const PetscInt   rows = fl->ly * fl->lz;
+  const PetscReal  zero[3] = {0, 0, 0}, th = cp->tau - 0.5;
+  FluidSolids     *so = &cp->solids;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_PSM_COVERAGE, 0, 0, 0, 0));
+  cp->nent = 0;
+  for (PetscInt k = 0; k < p->n; k++) {
+    const PetscReal X[3] = {p->xb[3 * k], p->xb[3 * k + 1] + cp->offset, p->xb[3 * k + 2]};
+    PetscCall(AddSphere(cp, X, p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
+  }
+  for (PetscInt k = 0; k < dem->nwall; k++) {
+    const PetscReal X[3] = {dem->wall_xb[3 * k], dem->wall_xb[3 * k + 1] + cp->offset, dem->wall_xb[3 * k + 2]};
+    PetscCall(AddSphere(cp, X, dem->wall_radius, zero, zero, dem->wall_key[k], -1));
+  }
+  /* by row (counting sort), then by x and key within the row */
+  PetscCall(PetscArrayzero(cp->count, rows + 1));
+  for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].row + 1]++;
+  for (PetscInt r = 0; r < rows; r++) cp->count[r + 1] += cp->count[r];
+  for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[cp->count[cp->ent[q].row]++] = cp->ent[q];
+  for (PetscInt r = rows; r > 0; r--) cp->count[r] = cp->count[r - 1];
+  cp->count[0] = 0;
+  for (PetscInt r = 0; r < rows; r++)
+    for (PetscInt q = cp->count[r] + 1; q < cp->count[r + 1]; q++) { // insertion sort: rows hold few
+      const CouplingEntry e = cp->sorted[q];
+      PetscInt            m = q;
+      while (m > cp->count[r] && EntryBefore(&e, &cp->sorted[m - 1])) {
+        cp->sorted[m] = cp->sorted[m - 1];
+        m--;
+      }
+      cp->sorted[m] = e;
+    }
+  /* covered nodes: the summed coverage, B (2.8), each solid's share */
+  if (cp->nent > so->cap_solids) {
+    so->cap_solids = PetscMax(cp->nent, 2 * so->cap_solids);
+    PetscCall(PetscFree(so->solid));
+    PetscCall(PetscMalloc1(so->cap_solids, &so->solid));
+  }
+  if (cp->nent + 1 > so->cap_nodes) {
+    so->cap_nodes = PetscMax(cp->nent + 1, 2 * so->cap_nodes);
+    PetscCall(PetscFree3(so->x, so->B, so->solid_first));
+    PetscCall(PetscMalloc3(so->cap_nodes, &so->x, so->cap_nodes, &so->B, so->cap_nodes + 1, &so->solid_first));
+  }
+  so->nnodes = so->nsolids = 0;
+  for (PetscInt r = 0; r < rows; r++) {
+    so->row_first[r] = so->nnodes;
+    for (PetscInt q = cp->count[r]; q < cp->count[r + 1];) {
+      PetscInt  end = q;
+      PetscReal sum = 0, e, B;
+      while (end < cp->count[r + 1] && cp->sorted[end].x == cp->sorted[q].x) sum += cp->sorted[end++].eps;
+      e = PetscMin(sum, 1.0);
+      B = e * th / ((1.0 - e) + th);
+      so->x[so->nnodes]           = cp->sorted[q].x;
+      so->B[so->nnodes]           = B;
+      so->solid_first[so->nnodes] = so->nsolids;
+      for (; q < end; q++) {
+        KernelSolid *s = &so->solid[so->nsolids++];
+        s->B           = B * cp->sorted[q].eps / sum;
+        for (int d = 0; d < 3; d++) s->u[d] = cp->sorted[q].u[d];
+      }
+      so->nnodes++;
+    }
+  }
+  so->row_first[rows]         = so->nnodes;
+  so->solid_first[so->nnodes] = so->nsolids;
+  cp->covered_nodes           = so->nnodes;
+  PetscCall(PetscLogEventEnd(LOG_PSM_COVERAGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* An exact sum as three whole numbers below 2^42, 2^42 and 2^43 in magnitude: doubles that the
+   reverse sum adds without rounding, in any order. */
+static void ExactToPieces(ExactInt v, PetscReal c[3])
+{
+  const unsigned __int128 u = (unsigned __int128)v, mask = ((unsigned __int128)1 << 42) - 1;
+
+  c[0] = (PetscReal)(uint64_t)(u & mask);
+  c[1] = (PetscReal)(uint64_t)((u >> 42) & mask);
+  c[2] = (PetscReal)(int64_t)(v >> 84); // arithmetic shift: the signed top
+}
+
+static ExactInt ExactFromPieces(const PetscReal c[3]) { return (ExactInt)(int64_t)c[0] + (ExactInt)(int64_t)c[1] * ((ExactInt)1 << 42) + (ExactInt)(int64_t)c[2] * ((ExactInt)1 << 84); }
+
+PetscErrorCode CouplingForces(Coupling *cp)
+{
+  Fluid             *fl  = cp->fl;
+  DEM               *dem = cp->dem;
+  Particles         *p   = &dem->p;
+  const FluidSolids *so  = &cp->solids;
+  ExactInt           tot[6] = {0};
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_PSM_FORCES, 0, 0, 0, 0));
+  if (p->n > cp->capacc) {
+    cp->capacc = PetscMax(p->n, 2 * cp->capacc);
+    PetscCall(PetscFree2(cp->acc, cp->chunks));
+    PetscCall(PetscMalloc2(6 * (size_t)cp->capacc, &cp->acc, 18 * (size_t)cp->capacc, &cp->chunks));
+  }
+  PetscCall(PetscArrayzero(cp->acc, 6 * (size_t)p->n));
+  for (PetscInt q = 0; q < so->nsolids; q++) { // solids in the order CouplingMap laid them out
+    const CouplingEntry *e  = &cp->sorted[q];
+    const double        *dp = so->solid[q].dp;
+    if (e->slot < 0) { // a wall sphere: a wall
+      for (int d = 0; d < 3; d++) fl->wall_impulse[d] -= ExactFromDouble(dp[d]);
+      continue;
+    }
+    {
+      ExactInt *a = &cp->acc[6 * e->slot];
+      for (int d = 0; d < 3; d++) a[d] += ExactFromDouble(dp[d]);
+      a[3] += ExactFromDouble(e->r[1] * dp[2] - e->r[2] * dp[1]);
+      a[4] += ExactFromDouble(e->r[2] * dp[0] - e->r[0] * dp[2]);
+      a[5] += ExactFromDouble(e->r[0] * dp[1] - e->r[1] * dp[0]);
+    }
+  }
+  for (PetscInt k = 0; k < p->n; k++)
+    for (int d = 0; d < 6; d++) ExactToPieces(cp->acc[6 * k + d], &cp->chunks[18 * k + 3 * d]);
+  PetscCall(DEMReverseSum(&dem->dom, p, cp->chunks, 18));
+  for (PetscInt i = 0; i < p->nlocal; i++) {
+    ExactInt F[6];
+    for (int d = 0; d < 6; d++) F[d] = ExactFromPieces(&cp->chunks[18 * i + 3 * d]);
+    for (int d = 0; d < 3; d++) {
+      p->fh[3 * i + d] = dem->fixed ? 0 : ExactToDouble(F[d]) * cp->to_dem;
+      p->th[3 * i + d] = dem->fixed || !cp->torque ? 0 : ExactToDouble(F[3 + d]) * cp->to_dem;
+      tot[d] += F[d];
+      if (dem->fixed) fl->wall_impulse[d] -= F[d]; // held in place: a wall
+      else tot[3 + d] += F[d];
+    }
+  }
+  PetscCall(ExactAllreduce(fl->comm, tot, 6));
+  for (int d = 0; d < 3; d++) {
+    cp->force_total[d] = tot[d];
+    cp->force_free[d]  = tot[3 + d];
+  }
+  PetscCall(PetscLogEventEnd(LOG_PSM_FORCES, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}

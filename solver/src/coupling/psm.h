@@ -1,0 +1,56 @@
+#ifndef LBDEM_PSM_H
+#define LBDEM_PSM_H
+
+#include "../fluid/fluid.h"
+#include "../particles/dem.h"
+
+/* The partially saturated method (DESIGN.md 4; the paper's section 2.1, Noble & Torczynski
+   1998): joins the fluid and the particles, which know nothing of each other.
+   - CouplingMap: the coverage eps (coverage.h) of every owned node by every sphere that
+     reaches it (owned particles, ghosts, wall spheres), the weighting B (2.8) of each node from
+     its summed coverage (capped at 1), each solid's share B_n = B eps_n / sum eps and its
+     rigid-body velocity u_s = v + w x r at the node. Solids of a node are sorted by key, so
+     every sum over them runs in one order on any rank count.
+   - FluidStep then collides the covered nodes with (2.9) and (2.10) and gives each solid the
+     momentum it took from the fluid.
+   - CouplingForces: F = sum over nodes of that momentum (and T = sum r x it), summed exactly
+     (exactsum.h) across the ranks a sphere spans and handed to its owner as the force held over
+     the next DEM step. Wall spheres and fixed particles are walls: what they take goes into the
+     fluid's wall impulse, so the momentum balance stays closed.
+   Frames: the DEM works in the channel frame (y = 0 at the inner edge of the lower wall), the
+   lattice in its own; they differ by `offset` in y where the lattice reaches into rough walls. */
+
+typedef struct {
+  PetscInt   row, x;    // owned row (z ly + y) and x of the node
+  PetscInt64 key;       // particle id, or the wall sphere's key (negative)
+  PetscInt   slot;      // stored particle, or -1 for a wall sphere
+  PetscReal  eps;       // coverage
+  PetscReal  u[3];      // the solid's velocity at the node
+  PetscReal  r[3];      // node centre minus the sphere's centre (for the torque)
+} CouplingEntry;
+
+typedef struct {
+  Fluid        *fl;
+  DEM          *dem;
+  PetscReal     offset;   // lattice y of the channel's y = 0
+  PetscReal     tau;
+  PetscReal     to_dem;   // momentum, fluid lattice units (rho_f dx^4 / dt) to DEM units (rho_p ...)
+  PetscBool     torque;   // particles.hydrodynamic_torque
+  FluidSolids   solids;   // what FluidStep reads
+  PetscInt      nent, capent, *count;
+  CouplingEntry *ent, *sorted;
+  PetscInt      capacc;
+  ExactInt     *acc;    // force and torque of each stored particle, this rank's nodes
+  PetscReal    *chunks; // the same as exact 42-bit pieces, for the reverse sum
+  /* totals of the last CouplingForces, all ranks, fluid lattice units */
+  ExactInt      force_total[3]; // on all particles (fixed ones included; wall spheres not)
+  ExactInt      force_free[3];  // on the particles that move
+  PetscInt      covered_nodes;  // this rank, last map
+} Coupling;
+
+PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, Coupling *);
+PetscErrorCode CouplingMap(Coupling *);
+PetscErrorCode CouplingForces(Coupling *);
+PetscErrorCode CouplingDestroy(Coupling *);
+
+#endif
