@@ -13,8 +13,12 @@ LDLIBS    += $(shell pkg-config --libs $(PETSC_PC)) -L/usr/lib/x86_64-linux-gnu/
 SRC   := $(wildcard src/*.c src/*/*.c)
 OBJ   := $(SRC:src/%.c=build/obj/%.o)
 
-build/lbdem: $(OBJ)
-	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $^ $(LDLIBS)
+build/lbdem: $(OBJ) build/coverage_check
+	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $(OBJ) $(LDLIBS)
+
+# The coverage against exact geometry (tests/solver/test_coverage.py).
+build/coverage_check: test/coverage_check.c build/obj/coupling/coverage.o
+	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $^ -lm
 
 build/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)

@@ -189,16 +189,16 @@ static PetscErrorCode WriteSeriesRow(Scene *s, Result *r, PetscInt step, PetscRe
     for (int e = 0; e < 3; e++) v[PSERIES_MOMENTUM_X + e] = t->momentum[e] * P;
     v[PSERIES_PARTICLES_OUTSIDE] = t->outside;
     if (s->coupled) {
-      /* Momentum the particles hold beyond their start, less what walls and gravity gave them
-         and the fluid's force of this step, which the fluid's moments of this row do not show
-         yet (fluid lattice units). */
+      /* Momentum the particles hold beyond their start, less what walls and gravity gave them,
+         less what the solids took from the fluid in this step, which the fluid's moments of this
+         row (before this step's collision) do not show yet (fluid lattice units). */
       const PetscReal to_fluid = c->particle_density / c->density;
       ExactInt        wall[3];
       for (int e = 0; e < 3; e++) wall[e] = s->dem.wall_impulse[e];
       PetscCall(ExactAllreduce(s->comm, wall, 3));
       s->d.held_scale = 0;
       for (int e = 0; e < 3; e++) {
-        const PetscReal Pp = t->momentum[e] * to_fluid, J = ExactToDouble(wall[e]) * to_fluid, G = step * s->mass * s->dem.gravity[e] * to_fluid, X = ExactToDouble(s->cp.force_free[e]);
+        const PetscReal Pp = t->momentum[e] * to_fluid, J = ExactToDouble(wall[e]) * to_fluid, G = step * s->mass * s->dem.gravity[e] * to_fluid, X = ExactToDouble(s->cp.exchanged[e]);
         s->d.held[e]       = Pp - J - G - X;
         s->d.held_scale += fabs(Pp) + fabs(J) + fabs(G) + fabs(X);
         v[PSERIES_HYDRO_FORCE_X + e] = ExactToDouble(s->cp.force_total[e]) * Fsi;

@@ -166,8 +166,11 @@ PetscErrorCode SceneCreate(MPI_Comm comm, const Case *c, Scene *s, char *refusal
         s->d.momentum0[e]     = r->momentum0[e];
         s->fl.wall_impulse[e] = s->rank ? 0 : r->wall_impulse[e];
       }
-    } else if (s->coupled) { // the balance holds for fluid and particles together
+    } else if (s->coupled) { // the fluid inside the particles moves with them; the balance holds for fluid and particles together
       ExactInt P[3];
+      PetscCall(CouplingMap(&s->cp));
+      PetscCall(CouplingInitialFluid(&s->cp));
+      PetscCall(DiagnosticsStartBalance(&s->d));
       PetscCall(SceneParticleMomentum(s, P));
       for (int e = 0; e < 3; e++) s->d.momentum0[e] += P[e];
     }

@@ -91,13 +91,19 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
               (double)c->dem_dt, (double)c->dem_dt_ratio, c->dem_substeps, (double)c->max_dem_dt_ratio, (double)c->dem_dt_max, (double)d, need, (double)(ratio1 / need));
   }
 
-  /* Periodic lengths hold a contact once (minimum image), and subdomains hold the halo. */
+  /* Periodic lengths hold a contact once (minimum image), and subdomains hold the halo. A lone
+     particle has no partner: its length need only keep it clear of its own image (and of the
+     cells its image covers), 2 a_max + 2 dx. */
   halo = (2 * amaxall + c->dx) / c->dx;
   {
     const PetscReal L[3] = {c->length, c->width, c->depth};
     const char     *key[3] = {"domain.length", "domain.width", "domain.depth"};
-    for (int e = 0; e < 3; e++)
-      if ((e != 1 || c->walls == WALLS_NONE) && L[e] <= 4 * amaxall) CaseError(c, "%s = %g: a periodic length must exceed twice the contact reach, 4 a_max = %g m", key[e], (double)L[e], (double)(4 * amaxall));
+    const PetscBool lone = (PetscBool)(c->npositions == 1 && c->walls == WALLS_NONE);
+    for (int e = 0; e < 3; e++) {
+      if (e == 1 && c->walls != WALLS_NONE) continue;
+      if (lone && L[e] <= 2 * amaxall + 2 * c->dx) CaseError(c, "%s = %g: a periodic length must keep the particle clear of its own image, 2 a + 2 dx = %g m", key[e], (double)L[e], (double)(2 * amaxall + 2 * c->dx));
+      else if (!lone && L[e] <= 4 * amaxall) CaseError(c, "%s = %g: a periodic length must exceed twice the contact reach, 4 a_max = %g m", key[e], (double)L[e], (double)(4 * amaxall));
+    }
   }
   for (PetscInt r = 1; r <= size; r++) {
     PetscInt  split[3] = {1, 0, 0};

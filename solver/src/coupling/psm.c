@@ -180,7 +180,7 @@ PetscErrorCode CouplingForces(Coupling *cp)
   DEM               *dem = cp->dem;
   Particles         *p   = &dem->p;
   const FluidSolids *so  = &cp->solids;
-  ExactInt           tot[6] = {0};
+  ExactInt           tot[9] = {0};
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_PSM_FORCES, 0, 0, 0, 0));
@@ -194,7 +194,10 @@ PetscErrorCode CouplingForces(Coupling *cp)
     const CouplingEntry *e  = &cp->sorted[q];
     const double        *dp = so->solid[q].dp;
     if (e->slot < 0) { // a wall sphere: a wall
-      for (int d = 0; d < 3; d++) fl->wall_impulse[d] -= ExactFromDouble(dp[d]);
+      for (int d = 0; d < 3; d++) {
+        fl->wall_impulse[d] -= ExactFromDouble(dp[d]);
+        tot[6 + d] += ExactFromDouble(dp[d]);
+      }
       continue;
     }
     {
@@ -215,15 +218,41 @@ PetscErrorCode CouplingForces(Coupling *cp)
       p->fh[3 * i + d] = dem->fixed ? 0 : ExactToDouble(F[d]) * cp->to_dem;
       p->th[3 * i + d] = dem->fixed || !cp->torque ? 0 : ExactToDouble(F[3 + d]) * cp->to_dem;
       tot[d] += F[d];
+      tot[6 + d] += F[d];
       if (dem->fixed) fl->wall_impulse[d] -= F[d]; // held in place: a wall
       else tot[3 + d] += F[d];
     }
   }
-  PetscCall(ExactAllreduce(fl->comm, tot, 6));
+  PetscCall(ExactAllreduce(fl->comm, tot, 9));
   for (int d = 0; d < 3; d++) {
     cp->force_total[d] = tot[d];
     cp->force_free[d]  = tot[3 + d];
+    cp->exchanged[d]   = tot[6 + d];
   }
   PetscCall(PetscLogEventEnd(LOG_PSM_FORCES, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode CouplingInitialFluid(Coupling *cp)
+{
+  const Fluid       *fl = cp->fl;
+  const FluidSolids *so = &cp->solids;
+
+  PetscFunctionBeginUser;
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++) {
+      const PetscInt r = z * fl->ly + y;
+      for (PetscInt k = so->row_first[r]; k < so->row_first[r + 1]; k++) {
+        double u[3] = {0, 0, 0}, sum = 0;
+        for (PetscInt q = so->solid_first[k]; q < so->solid_first[k + 1]; q++) {
+          sum += cp->sorted[q].eps;
+          for (int d = 0; d < 3; d++) u[d] += cp->sorted[q].eps * cp->sorted[q].u[d];
+        }
+        if (sum > 1) // covered twice over: the mean of the solids'
+          for (int d = 0; d < 3; d++) u[d] /= sum;
+        PetscCall(FluidSetInitialVelocity(cp->fl, so->x[k], y, z, u));
+      }
+    }
+  PetscCall(FluidFinishInitialState(cp->fl));
   PetscFunctionReturn(0);
 }

@@ -45,12 +45,17 @@ typedef struct {
   /* totals of the last CouplingForces, all ranks, fluid lattice units */
   ExactInt      force_total[3]; // on all particles (fixed ones included; wall spheres not)
   ExactInt      force_free[3];  // on the particles that move
+  ExactInt      exchanged[3];   // given to every solid, wall spheres and fixed particles too
   PetscInt      covered_nodes;  // this rank, last map
 } Coupling;
 
 PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, Coupling *);
 PetscErrorCode CouplingMap(Coupling *);
 PetscErrorCode CouplingForces(Coupling *);
+/* A new run's fluid at the covered nodes: moving with the solids, eps u_s (their mean where they
+   cover a node more than once), so that no particle starts by dragging fluid at rest inside it
+   (peer notes, pitfall 8). After CouplingMap. */
+PetscErrorCode CouplingInitialFluid(Coupling *);
 PetscErrorCode CouplingDestroy(Coupling *);
 
 #endif

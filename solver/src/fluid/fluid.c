@@ -9,11 +9,12 @@
    post-collision, as the pull kernel expects: the equilibrium of the raw momentum u0 - F/2 (so
    that the physical velocity is u0), collided once in place, without streaming. Then step n
    sees exactly n force impulses. */
+static PetscErrorCode CollideInitial(Fluid *);
+
 static PetscErrorCode FluidInitialState(Fluid *fl, const Case *c)
 {
   const double U = c->initial_amplitude * c->dt / c->dx;
   double       feq[LATTICE_Q];
-  ptrdiff_t    none[LATTICE_Q] = {0};
   double      *pre = fl->f[1];
 
   PetscFunctionBeginUser;
@@ -25,6 +26,17 @@ static PetscErrorCode FluidInitialState(Fluid *fl, const Case *c)
       for (PetscInt x = 0; x < fl->lx; x++)
         for (int i = 0; i < LATTICE_Q; i++) pre[i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
     }
+  PetscCall(CollideInitial(fl));
+  PetscFunctionReturn(0);
+}
+
+/* The initial collision, in place, of the equilibria in f[1] (see FluidInitialState). */
+static PetscErrorCode CollideInitial(Fluid *fl)
+{
+  ptrdiff_t none[LATTICE_Q] = {0};
+  double   *pre = fl->f[1];
+
+  PetscFunctionBeginUser;
   for (PetscInt z = 0; z < fl->lz; z++)
     for (PetscInt y = 0; y < fl->ly; y++) {
       const size_t n = FLUID_NODE(fl, 0, y, z);
@@ -208,14 +220,33 @@ PetscErrorCode FluidStep(Fluid *fl)
     for (PetscInt z = 0; z < fl->lz; z++)
       for (PetscInt y = 0; y < fl->ly; y++) {
         const PetscInt r = z * fl->ly + y;
-        for (PetscInt k = so->row_first[r]; k < so->row_first[r + 1]; k++) {
+        for (PetscInt k = so->row_first[r]; k < so->row_first[r + 1]; k++) { // in x order: the row sum keeps its bits on any rank count
           const size_t n = FLUID_NODE(fl, so->x[k], y, z);
-          KernelCollideNodePSM(src + n, dst + n, fl->slab, fl->pull, &fl->kp, fl->forced, so->B[k], &so->solid[so->solid_first[k]], (int)(so->solid_first[k + 1] - so->solid_first[k]));
+          fl->rows[r].ux += KernelCollideNodePSM(src + n, dst + n, fl->slab, fl->pull, &fl->kp, fl->forced, so->B[k], &so->solid[so->solid_first[k]], (int)(so->solid_first[k + 1] - so->solid_first[k]));
         }
       }
     PetscCall(PetscLogEventEnd(LOG_PSM_COLLIDE, 0, 0, 0, 0));
   }
   fl->cur = 1 - fl->cur;
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode FluidSetInitialVelocity(Fluid *fl, PetscInt x, PetscInt y, PetscInt z, const double u[3])
+{
+  const double v[3] = {u[0] - 0.5 * fl->kp.force[0], u[1] - 0.5 * fl->kp.force[1], u[2] - 0.5 * fl->kp.force[2]};
+  double       feq[LATTICE_Q];
+  double      *pre = fl->f[1]; // the equilibria the initial state was collided from
+
+  PetscFunctionBeginUser;
+  KernelEquilibrium(0.0, v, feq);
+  for (int i = 0; i < LATTICE_Q; i++) pre[i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode FluidFinishInitialState(Fluid *fl)
+{
+  PetscFunctionBeginUser;
+  PetscCall(CollideInitial(fl));
   PetscFunctionReturn(0);
 }
 

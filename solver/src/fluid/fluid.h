@@ -57,6 +57,10 @@ typedef struct {
 PetscErrorCode FluidCreate(MPI_Comm, const Case *, Fluid *);
 PetscErrorCode FluidStep(Fluid *);
 PetscErrorCode FluidTotals(const Fluid *, ExactInt *mass, ExactInt momentum[3]);
+/* Before the first step only: the owned node (x, y, z) starts at rest density with velocity u
+   (lattice units) instead; FluidFinishInitialState then makes the initial state anew. */
+PetscErrorCode FluidSetInitialVelocity(Fluid *, PetscInt x, PetscInt y, PetscInt z, const double u[3]);
+PetscErrorCode FluidFinishInitialState(Fluid *);
 /* The velocity (3 per node) and density of every node, in lattice units and natural order
    (z, y, x), gathered on rank 0 (NULL elsewhere); the caller frees them with PetscFree2. */
 PetscErrorCode FluidGatherFields(const Fluid *, PetscReal **velocity, PetscReal **density);

@@ -167,10 +167,11 @@ void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restri
   CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true);
 }
 
-void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
+double KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
 {
-  const double omega = p->omega, F[3] = {forced ? p->force[0] : 0.0, forced ? p->force[1] : 0.0, forced ? p->force[2] : 0.0};
-  const double source = 1.0 - 0.5 * (1.0 - B) * omega; // Guo's prefactor for the relaxation (1 - B) omega
+  const double omega = p->omega, w = 1.0 - B; // the fluid's share of the node
+  const double F[3] = {forced ? w * p->force[0] : 0.0, forced ? w * p->force[1] : 0.0, forced ? w * p->force[2] : 0.0};
+  const double source = 1.0 - 0.5 * w * omega; // Guo's prefactor for the relaxation (1 - B) omega
   double       f[LATTICE_Q], feq[LATTICE_Q], out[LATTICE_Q], d = 0, j[3] = {0, 0, 0}, u[3];
 
   for (int i = 0; i < LATTICE_Q; i++) {
@@ -180,7 +181,7 @@ void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size
   }
   for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / (1.0 + d); // Guo's half-force velocity
   KernelEquilibrium(d, u, feq);
-  for (int i = 0; i < LATTICE_Q; i++) out[i] = f[i] + (1.0 - B) * omega * (feq[i] - f[i]);
+  for (int i = 0; i < LATTICE_Q; i++) out[i] = f[i] + w * omega * (feq[i] - f[i]);
   if (forced) {
     const double uF = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
     for (int i = 0; i < LATTICE_Q; i++) {
@@ -193,7 +194,7 @@ void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size
     KernelSolid *s = &solids[n];
     double       fs[LATTICE_Q];
     KernelEquilibrium(d, s->u, fs);
-    s->dp[0] = s->dp[1] = s->dp[2] = 0;
+    for (int e = 0; e < 3; e++) s->dp[e] = forced ? s->B * p->force[e] : 0.0; // its share of the body force
     for (int i = 0; i < LATTICE_Q; i++) {
       const int    o  = LATTICE_OPP[i];
       const double Om = s->B * (f[o] - f[i] + fs[i] - feq[o]); // (2.10), weighted
@@ -202,4 +203,5 @@ void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size
     }
   }
   for (int i = 0; i < LATTICE_Q; i++) dst[i * slab] = out[i];
+  return forced ? -0.5 * B * p->force[0] / (1.0 + d) : 0.0; // u_x here less u_x of the plain kernel
 }

@@ -54,12 +54,15 @@ typedef struct {
 /* Pull-stream and collide one node that solids cover (2.9): the BGK relaxation weighted by
    1 - B, plus each solid's non-equilibrium bounce-back operator (2.10)
      Omega^s_i = f_-i - f_i + f^eq_i(rho, u_s) - f^eq_-i(rho, u)
-   weighted by its share B_n, so that each keeps its own operator. With forcing, Guo's source
-   takes the prefactor 1 - (1 - B) omega / 2 of the relaxation the node really has, so the node
-   receives the whole force F every step (fluid and solids together), covered or not. src and
-   dst point at population 0 of the node; the new populations are written to dst with ordinary
-   stores. */
-void KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids);
+   weighted by its share B_n, so that each keeps its own operator. The body force is split the
+   same way (peer notes, pitfall 4): the fluid takes (1 - B) F, in Guo's velocity shift and in his
+   source, whose prefactor 1 - (1 - B) omega / 2 is that of the relaxation the node really has,
+   so the fluid gains exactly (1 - B) F; each solid takes B_n F, counted in its dp. A covered node
+   thus passes on the whole force F every step, and the fluid inside a particle feels none.
+   src and dst point at population 0 of the node; the new populations are written to dst with
+   ordinary stores. Returns how much the node's u_x = (j_x + (1 - B) F_x / 2) / rho falls short
+   of the plain kernel's (j_x + F_x / 2) / rho, for the row sums. */
+double KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids);
 
 /* Equilibrium populations, as deviations f_i - w_i, for density 1 + drho and velocity u. */
 void KernelEquilibrium(double drho, const double u[3], double feq[]);

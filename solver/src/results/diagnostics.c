@@ -18,14 +18,22 @@ PetscErrorCode DiagnosticsCreate(const Case *c, Fluid *fl, Diagnostics *d)
   PetscCall(PetscMemzero(d, sizeof(*d)));
   d->c  = c;
   d->fl = fl;
-  PetscCall(FluidTotals(fl, &d->mass0, d->momentum0));
-  PetscCall(ExactAllreduce(fl->comm, &d->mass0, 1));
-  PetscCall(ExactAllreduce(fl->comm, d->momentum0, 3));
+  PetscCall(DiagnosticsStartBalance(d));
   PetscCall(PetscMalloc1(fl->ly, &d->bin_of_y));
   PetscCall(PetscCalloc1(c->profile_bins, &d->bin_nodes));
   for (PetscInt y = 0; y < fl->ly; y++) d->bin_of_y[y] = ProfileBin(c, fl->ys + y);
   for (PetscInt y = 0; y < c->ny_lattice; y++)
     if (ProfileBin(c, y) >= 0) d->bin_nodes[ProfileBin(c, y)] += fl->nx * fl->nz;
+  PetscFunctionReturn(0);
+}
+
+/* The mass and momentum the balances start from: the fluid's state as it stands. */
+PetscErrorCode DiagnosticsStartBalance(Diagnostics *d)
+{
+  PetscFunctionBeginUser;
+  PetscCall(FluidTotals(d->fl, &d->mass0, d->momentum0));
+  PetscCall(ExactAllreduce(d->fl->comm, &d->mass0, 1));
+  PetscCall(ExactAllreduce(d->fl->comm, d->momentum0, 3));
   PetscFunctionReturn(0);
 }
 

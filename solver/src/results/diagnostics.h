@@ -40,6 +40,7 @@ typedef struct {
 } Diagnostics;
 
 PetscErrorCode DiagnosticsCreate(const Case *, Fluid *, Diagnostics *);
+PetscErrorCode DiagnosticsStartBalance(Diagnostics *);
 PetscErrorCode DiagnosticsAfterStep(Diagnostics *, PetscInt stop_here);
 PetscErrorCode DiagnosticsSeries(Diagnostics *, PetscInt step, PetscReal wall, SeriesRow *);
 PetscErrorCode DiagnosticsProfile(Diagnostics *, PetscReal velocity[]);
