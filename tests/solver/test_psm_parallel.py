@@ -1,0 +1,97 @@
+"""A suspension gives the same bits on any rank count (DESIGN.md principle 3), and continues
+bitwise from a checkpoint on another rank count (principle 6): heavy particles driven across the
+y and z subdomain boundaries of 2, 3 and 4 ranks, so that spheres straddle subdomains (their force
+summed exactly over the ranks that cover them) and change owner, under a pressure gradient."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+from conftest import run_case
+from suspension_cases import suspension_case
+
+STEPS = 500
+# centres a few hundredths of a micron from the 2 x 2 subdomain midplanes (y, z = 6.4 um)
+POSITIONS = [
+    1.0e-6, 6.45e-6, 3.0e-6, 1.2e-6,
+    5.0e-6, 3.0e-6, 6.45e-6, 1.0e-6,
+    3.0e-6, 10.0e-6, 10.0e-6, 1.4e-6,
+    6.5e-6, 6.45e-6, 6.45e-6, 1.1e-6,
+    2.5e-6, 1.5e-6, 9.0e-6, 1.0e-6,
+    6.0e-6, 11.0e-6, 2.0e-6, 1.2e-6,
+]  # fmt: skip
+
+
+def crossing_case(**output):
+    case = suspension_case(20, 32, 32, POSITIONS, gradient=2.0e5, steps=STEPS, series=10, gravity=[0.0, -1.0e6, -7.0e5])
+    case["particles"]["density"] = 2500.0
+    case["output"].update({"profile_interval": 100, "snapshot_interval": 100, **output})
+    return case
+
+
+def datasets(path):
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None)
+    return {k: v for k, v in out.items() if k != "series/wall_time"}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    out = {}
+    for ranks in (1, 2, 4):
+        run = run_case(crossing_case(), tmp_path_factory.mktemp(f"r{ranks}"), ranks=ranks, timeout=300)
+        assert run.returncode == 0, run.stderr
+        out[ranks] = datasets(run.result)
+    return out
+
+
+@pytest.mark.parametrize("ranks", [2, 4])
+def test_bitwise_identical_on_2_and_4_ranks(runs, ranks):
+    one, many = runs[1], runs[ranks]
+    assert sorted(one) == sorted(many)
+    for name in one:
+        assert np.array_equal(one[name], many[name]), name
+
+
+def test_particles_crossed_the_subdomain_boundaries(runs):
+    d = runs[1]
+    x = d["snapshots/particles/position"]
+    for axis in (1, 2):
+        crossings = np.count_nonzero(np.diff(np.sign(x[:, :, axis] - 6.4e-6), axis=0))
+        assert crossings >= 4, (axis, crossings)
+    assert np.all(d["series/momentum_error"] < 1e-10)
+    assert d["series/hydrodynamic_force_y"][-1] > 0  # the fluid holds the particles back
+
+
+@pytest.mark.parametrize(("first", "second"), [(2, 3)])
+def test_restart_continues_bitwise_on_another_rank_count(tmp_path, runs, first, second):
+    """Stop at 400, continue from the checkpoint at 300 on another rank count: every dataset as
+    the run that never stopped (fluid populations and particles restored from one file)."""
+    case = crossing_case(checkpoint_interval=300)
+    stopped = run_case(case, tmp_path, ranks=first, args=("-run_steps", "400"))
+    assert stopped.returncode == 0, stopped.stderr
+    checkpoint = tmp_path / "case.h5.checkpoint.h5"
+    with h5py.File(checkpoint, "r") as f:
+        assert f.attrs["scene"] == "suspension" and f.attrs["step"] == 300
+        assert "populations" in f and f["particles/position"].shape == (6, 3)
+    resumed = run_case(case, tmp_path, ranks=second, args=("-restart", str(checkpoint)))
+    assert resumed.returncode == 0, resumed.stderr
+    got = datasets(resumed.result)
+    ref = runs[1]
+    assert sorted(got) == sorted(ref)
+    for name in ref:
+        assert np.array_equal(ref[name], got[name]), name
+
+
+def test_restart_refuses_a_fluid_checkpoint_for_a_suspension(tmp_path, runs):
+    from conftest import channel_case
+
+    fluid = channel_case(nx=20, ny=32, nz=32, walls="none", gradient=2.0e5, steps=20)
+    fluid["output"] = {"checkpoint_interval": 10, "series_interval": 10, "profile_interval": 10, "profile_bins": 8}
+    run = run_case(fluid, tmp_path / "fluid")
+    assert run.returncode == 0, run.stderr
+    resumed = run_case(crossing_case(), tmp_path / "s", args=("-restart", str(tmp_path / "fluid" / "case.h5.checkpoint.h5")))
+    assert resumed.returncode == 2
+    assert "a checkpoint of a fluid without particles; this case is a suspension (fluid and particles)" in resumed.stderr
