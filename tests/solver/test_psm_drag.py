@@ -1,0 +1,66 @@
+"""The drag on a fixed sphere in a periodic simple cubic array (one sphere in a periodic box)
+against the published series of Hasimoto (1959) as extended by Sangani & Acrivos (1982), which
+Zick & Homsy (1982) confirm: K = F / (6 pi mu a U), U the superficial velocity, F = G V the
+force per sphere that balances the pressure gradient in steady flow.
+
+Measured with the paper's method (NT weighting (2.8), NEBB operator (2.10), tau = 1): the PSM
+underestimates the drag, by 18% at a/dx = 4, 9% at 6, 5.5% at 8 and 2.4% at 12 (phi = 0.12), an
+error that falls at second order; see solver/PSM.md for the table. The issue asked for 2% at
+a/dx = 8: the paper's method does not reach it without a hydrodynamic-radius calibration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import read_result, run_case
+from suspension_cases import DX, NU, RHO, sangani_acrivos_sc, suspension_case
+
+G = 1.0e4  # Pa/m: Re far below 1
+
+
+def drag(tmp_path, a_dx: float, n: int, steps: int) -> dict:
+    a, L = a_dx * DX, n * DX
+    case = suspension_case(n, n, n, [L / 2, L / 2, L / 2, a], gradient=G, steps=steps, series=100, fixed=True)
+    run = run_case(case, tmp_path / f"a{a_dx:g}-n{n}", timeout=300)
+    assert run.returncode == 0, run.stderr
+    s = read_result(run.result).series
+    U = s["mean_velocity"]
+    phi = 4.0 / 3.0 * math.pi * a**3 / L**3
+    K = G * L**3 / (6.0 * math.pi * RHO * NU * a * U[-1])
+    return {
+        "phi": phi,
+        "K": K,
+        "error": K / sangani_acrivos_sc(phi) - 1.0,
+        "steady": abs(U[-1] - U[-2]) / U[-1],
+        "force_balance": s["hydrodynamic_force_x"][-1] / (G * L**3),
+    }
+
+
+@pytest.fixture(scope="module")
+def ladder(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("drag")
+    return {a: drag(tmp, a, n, steps) for a, n, steps in ((4, 13, 2500), (6, 20, 3500), (8, 26, 4500))}
+
+
+def test_steady_state_and_force_balance(ladder):
+    for a, r in ladder.items():
+        assert r["steady"] < 1e-6, (a, r)
+        assert r["force_balance"] == pytest.approx(1.0, abs=1e-6), (a, r)  # the sphere takes G V
+
+
+def test_drag_converges_at_second_order(ladder):
+    e = {a: ladder[a]["error"] for a in ladder}
+    assert e[4] < e[6] < e[8] < 0, e  # below the reference and closing in
+    order = math.log(e[6] / e[8]) / math.log(8 / 6)
+    assert order > 1.5, (order, e)
+    assert abs(e[8]) < 0.06, e
+
+
+def test_drag_at_a_second_volume_fraction(tmp_path, ladder):
+    r = drag(tmp_path, 6, 24, 6000)  # phi = 0.065
+    assert r["phi"] == pytest.approx(0.0654, abs=1e-4)
+    assert r["steady"] < 1e-6 and r["force_balance"] == pytest.approx(1.0, abs=1e-6)
+    assert -0.08 < r["error"] < 0, r
+    assert np.isfinite(r["K"])
