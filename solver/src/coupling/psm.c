@@ -29,6 +29,7 @@ PetscErrorCode CouplingDestroy(Coupling *cp)
   PetscCall(PetscFree(cp->count));
   PetscCall(PetscFree2(cp->ent, cp->sorted));
   PetscCall(PetscFree2(cp->acc, cp->chunks));
+  PetscCall(PetscFree(cp->wall_ent));
   PetscFunctionReturn(0);
 }
 
@@ -97,14 +98,22 @@ PetscErrorCode CouplingMap(Coupling *cp)
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_PSM_COVERAGE, 0, 0, 0, 0));
-  cp->nent = 0;
+  if (!cp->wall_ent) { // the wall spheres never move: their entries once, kept
+    cp->nent = 0;
+    for (PetscInt k = 0; k < dem->nwall; k++) {
+      const PetscReal X[3] = {dem->wall_xb[3 * k], dem->wall_xb[3 * k + 1] + cp->offset, dem->wall_xb[3 * k + 2]};
+      PetscCall(AddSphere(cp, X, dem->wall_radius, zero, zero, dem->wall_key[k], -1));
+    }
+    cp->nwall_ent = cp->nent;
+    PetscCall(PetscMalloc1(cp->nwall_ent + 1, &cp->wall_ent));
+    PetscCall(PetscArraycpy(cp->wall_ent, cp->ent, cp->nwall_ent));
+  }
+  PetscCall(ReserveEntries(cp, cp->nwall_ent));
+  PetscCall(PetscArraycpy(cp->ent, cp->wall_ent, cp->nwall_ent));
+  cp->nent = cp->nwall_ent;
   for (PetscInt k = 0; k < p->n; k++) {
     const PetscReal X[3] = {p->xb[3 * k], p->xb[3 * k + 1] + cp->offset, p->xb[3 * k + 2]};
     PetscCall(AddSphere(cp, X, p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
-  }
-  for (PetscInt k = 0; k < dem->nwall; k++) {
-    const PetscReal X[3] = {dem->wall_xb[3 * k], dem->wall_xb[3 * k + 1] + cp->offset, dem->wall_xb[3 * k + 2]};
-    PetscCall(AddSphere(cp, X, dem->wall_radius, zero, zero, dem->wall_key[k], -1));
   }
   /* by row (counting sort), then by x and key within the row */
   PetscCall(PetscArrayzero(cp->count, rows + 1));

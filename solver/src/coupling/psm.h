@@ -39,6 +39,8 @@ typedef struct {
   FluidSolids   solids;   // what FluidStep reads
   PetscInt      nent, capent, *count;
   CouplingEntry *ent, *sorted;
+  PetscInt      nwall_ent;
+  CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map
   PetscInt      capacc;
   ExactInt     *acc;    // force and torque of each stored particle, this rank's nodes
   PetscReal    *chunks; // the same as exact 42-bit pieces, for the reverse sum

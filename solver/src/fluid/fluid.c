@@ -202,30 +202,32 @@ PetscErrorCode FluidStep(Fluid *fl)
   if (fl->wall_upper) BounceBackWall(fl, fl->ly - 1, -1);
   PetscCall(PetscLogEventEnd(LOG_HALO, 0, 0, 0, 0));
 
-  PetscCall(PetscLogEventBegin(LOG_COLLIDE_STREAM, 0, 0, 0, 0));
+  /* The rows solids cover with the PSM (2.9), then the others with today's kernel; a row's new
+     populations depend on nothing else this step, so the order is free. */
   src = fl->f[fl->cur];
   dst = fl->f[1 - fl->cur];
-  for (PetscInt z = 0; z < fl->lz; z++)
-    for (PetscInt y = 0; y < fl->ly; y++) {
-      const size_t n = FLUID_NODE(fl, 0, y, z);
-      if (fl->forced) KernelCollideStreamRow_BGKForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
-      else KernelCollideStreamRow_BGK(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
-    }
-  KernelStreamFence();
-  PetscCall(PetscLogFlops((fl->forced ? 420.0 : 330.0) * fl->lx * fl->ly * fl->lz));
-  PetscCall(PetscLogEventEnd(LOG_COLLIDE_STREAM, 0, 0, 0, 0));
-  if (fl->solids && fl->solids->nnodes) { // covered nodes again, with the PSM update (2.9)
-    const FluidSolids *so = fl->solids;
-    PetscCall(PetscLogEventBegin(LOG_PSM_COLLIDE, 0, 0, 0, 0));
+  for (int pass = fl->solids ? 0 : 1; pass < 2; pass++) {
+    PetscCall(PetscLogEventBegin(pass ? LOG_COLLIDE_STREAM : LOG_PSM_COLLIDE, 0, 0, 0, 0));
     for (PetscInt z = 0; z < fl->lz; z++)
       for (PetscInt y = 0; y < fl->ly; y++) {
-        const PetscInt r = z * fl->ly + y;
-        for (PetscInt k = so->row_first[r]; k < so->row_first[r + 1]; k++) { // in x order: the row sum keeps its bits on any rank count
-          const size_t n = FLUID_NODE(fl, so->x[k], y, z);
-          fl->rows[r].ux += KernelCollideNodePSM(src + n, dst + n, fl->slab, fl->pull, &fl->kp, fl->forced, so->B[k], &so->solid[so->solid_first[k]], (int)(so->solid_first[k + 1] - so->solid_first[k]));
-        }
+        const size_t       n       = FLUID_NODE(fl, 0, y, z);
+        const PetscInt     r       = z * fl->ly + y;
+        const FluidSolids *so      = fl->solids;
+        const PetscBool    covered = (PetscBool)(so && so->row_first[r + 1] > so->row_first[r]);
+        if (covered != !pass) continue;
+        if (covered) {
+          const PetscInt    k0    = so->row_first[r];
+          const KernelCover cover = {(size_t)(so->row_first[r + 1] - k0), so->x + k0, so->B + k0, so->solid_first + k0, so->solid};
+          if (fl->forced) KernelCollideStreamRow_PSMForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r], &cover);
+          else KernelCollideStreamRow_PSM(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r], &cover);
+        } else if (fl->forced) KernelCollideStreamRow_BGKForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r]);
+        else KernelCollideStreamRow_BGK(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r]);
       }
-    PetscCall(PetscLogEventEnd(LOG_PSM_COLLIDE, 0, 0, 0, 0));
+    if (pass) {
+      KernelStreamFence();
+      PetscCall(PetscLogFlops((fl->forced ? 420.0 : 330.0) * fl->lx * fl->ly * fl->lz));
+    }
+    PetscCall(PetscLogEventEnd(pass ? LOG_COLLIDE_STREAM : LOG_PSM_COLLIDE, 0, 0, 0, 0));
   }
   fl->cur = 1 - fl->cur;
   PetscFunctionReturn(0);

@@ -24,7 +24,7 @@
 typedef struct {
   PetscInt     nnodes, nsolids, cap_nodes, cap_solids;
   PetscInt    *row_first;   // covered nodes of row r: row_first[r] .. row_first[r + 1] - 1
-  PetscInt    *x;           // owned x of each covered node
+  int         *x;           // owned x of each covered node
   PetscReal   *B;           // the node's weighting B (2.8) of its summed coverage, at most 1
   PetscInt    *solid_first; // solids of node k: solid_first[k] .. solid_first[k + 1] - 1
   KernelSolid *solid;

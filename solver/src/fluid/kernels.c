@@ -70,7 +70,71 @@ static inline double Dot(const int c[3], double vx, double vy, double vz)
   return s;
 }
 
-static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced)
+/* The equilibria of a pair (i, -i), i odd, as deviations: w (d + rho (9/2 (c.u)^2 - 3/2 u^2))
+   plus or minus 3 w rho (c.u). */
+static inline void PairEquilibrium(int i, double d, const double u[3], double usq, double *sym, double *asym)
+{
+  const double cu = Dot(LATTICE_C[i], u[0], u[1], u[2]);
+
+  *sym  = LATTICE_W[i] * (d + (1.0 + d) * (4.5 * cu * cu - 1.5 * usq));
+  *asym = 3.0 * LATTICE_W[i] * (1.0 + d) * cu;
+}
+
+static double CollideNodePSM(const double *restrict src, size_t slab, double *restrict dst, size_t stride, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
+{
+  const double omega = p->omega, w = 1.0 - B, wo = w * omega; // the fluid's share of the node and its relaxation
+  const double F[3] = {forced ? w * p->force[0] : 0.0, forced ? w * p->force[1] : 0.0, forced ? w * p->force[2] : 0.0};
+  const double source = 1.0 - 0.5 * wo; // Guo's prefactor for the relaxation (1 - B) omega
+  double       f[LATTICE_Q], out[LATTICE_Q], d = 0, j[3] = {-0.0, -0.0, -0.0}, u[3], usq, uF;
+
+  for (int i = 0; i < LATTICE_Q; i++) {
+    f[i] = src[i * slab + pull[i]];
+    d += f[i];
+    for (int e = 0; e < 3; e++)
+      if (LATTICE_C[i][e]) j[e] = LATTICE_C[i][e] > 0 ? j[e] + f[i] : j[e] - f[i];
+  }
+  for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / (1.0 + d); // Guo's half-force velocity
+  usq = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+  uF  = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
+  /* The fluid's part, (1 - B) BGK with Guo's source, and B (f_-i - f_i - f^eq_-i(u)) of every
+     solid's operator; the solids' f^eq_i(u_s) come below. */
+  {
+    const double feq0 = LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * usq));
+    out[0]            = f[0] + wo * (feq0 - f[0]) - B * feq0;
+    if (forced) out[0] -= source * LATTICE_W[0] * 3.0 * uF;
+  }
+  for (int i = 1; i < LATTICE_Q; i += 2) {
+    double sym, asym;
+    PairEquilibrium(i, d, u, usq, &sym, &asym);
+    out[i]     = f[i] + wo * (sym + asym - f[i]) + B * (f[i + 1] - f[i] - (sym - asym));
+    out[i + 1] = f[i + 1] + wo * (sym - asym - f[i + 1]) + B * (f[i] - f[i + 1] - (sym + asym));
+    if (forced) {
+      const double cu = Dot(LATTICE_C[i], u[0], u[1], u[2]), cF = Dot(LATTICE_C[i], F[0], F[1], F[2]);
+      const double t = source * LATTICE_W[i] * (9.0 * cu * cF - 3.0 * uF), a = source * LATTICE_W[i] * 3.0 * cF;
+      out[i] += t + a;
+      out[i + 1] += t - a;
+    }
+  }
+  /* Each solid: + B_n f^eq_i(rho, u_s) (2.10); the momentum it takes, -sum_i c_i B_n Omega^s_i,
+     is B_n (2 j - rho u - rho u_s) from the moments of the populations, plus its share B_n F of
+     the body force. */
+  for (int n = 0; n < nsolids; n++) {
+    KernelSolid *s   = &solids[n];
+    const double us2 = s->u[0] * s->u[0] + s->u[1] * s->u[1] + s->u[2] * s->u[2];
+    out[0] += s->B * LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * us2));
+    for (int i = 1; i < LATTICE_Q; i += 2) {
+      double sym, asym;
+      PairEquilibrium(i, d, s->u, us2, &sym, &asym);
+      out[i] += s->B * (sym + asym);
+      out[i + 1] += s->B * (sym - asym);
+    }
+    for (int e = 0; e < 3; e++) s->dp[e] = s->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - (1.0 + d) * (u[e] + s->u[e]));
+  }
+  for (int i = 0; i < LATTICE_Q; i++) dst[i * stride] = out[i];
+  return forced ? -0.5 * B * p->force[0] / (1.0 + d) : 0.0; // u_x here less u_x of the plain kernel
+}
+
+static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced, const KernelCover *cover)
 {
   double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq, *restrict row = s->row;
   const double     omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
@@ -78,6 +142,7 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
   ptrdiff_t              in[LATTICE_Q], out[LATTICE_Q];
   double                 sa[LATTICE_Q], sb[LATTICE_Q], sc[LATTICE_Q]; // Guo's source, split into row constants
   double                 srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
+  size_t                 c = 0; // next covered node
 
   for (int i = 0; i < LATTICE_Q; i++) {
     const double cf = LATTICE_C[i][0] * fx + LATTICE_C[i][1] * fy + LATTICE_C[i][2] * fz;
@@ -137,6 +202,11 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
       jzs[x] = jz;
       u2[x]  = usq;
     }
+    if (cover) // the covered nodes of the block again, with (2.9), while their populations are in cache
+      for (; c < cover->n && (size_t)cover->x[c] < x0 + nb; c++) {
+        const size_t x = (size_t)cover->x[c];
+        ux[x] += CollideNodePSM(src + x, slab, row + (x - x0), KERNEL_BLOCK, pull, p, forced, cover->B[c], &cover->solid[cover->first[c]], cover->first[c + 1] - cover->first[c]);
+      }
     for (int i = 0; i < LATTICE_Q; i++) StreamStore(dst + i * slab + x0, row + i * KERNEL_BLOCK, nb);
   }
   for (size_t x = 0; x < n; x++) {
@@ -159,49 +229,21 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
 
 void KernelCollideStreamRow_BGK(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
 {
-  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, false);
+  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, false, NULL);
 }
 
 void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
 {
-  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true);
+  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true, NULL);
 }
 
-double KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
+void KernelCollideStreamRow_PSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover)
 {
-  const double omega = p->omega, w = 1.0 - B; // the fluid's share of the node
-  const double F[3] = {forced ? w * p->force[0] : 0.0, forced ? w * p->force[1] : 0.0, forced ? w * p->force[2] : 0.0};
-  const double source = 1.0 - 0.5 * w * omega; // Guo's prefactor for the relaxation (1 - B) omega
-  double       f[LATTICE_Q], feq[LATTICE_Q], out[LATTICE_Q], d = 0, j[3] = {0, 0, 0}, u[3];
-
-  for (int i = 0; i < LATTICE_Q; i++) {
-    f[i] = src[i * slab + pull[i]];
-    d += f[i];
-    for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * f[i];
-  }
-  for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / (1.0 + d); // Guo's half-force velocity
-  KernelEquilibrium(d, u, feq);
-  for (int i = 0; i < LATTICE_Q; i++) out[i] = f[i] + w * omega * (feq[i] - f[i]);
-  if (forced) {
-    const double uF = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
-    for (int i = 0; i < LATTICE_Q; i++) {
-      const double cu = LATTICE_C[i][0] * u[0] + LATTICE_C[i][1] * u[1] + LATTICE_C[i][2] * u[2];
-      const double cF = LATTICE_C[i][0] * F[0] + LATTICE_C[i][1] * F[1] + LATTICE_C[i][2] * F[2];
-      out[i] += source * LATTICE_W[i] * (3.0 * (cF - uF) + 9.0 * cu * cF);
-    }
-  }
-  for (int n = 0; n < nsolids; n++) {
-    KernelSolid *s = &solids[n];
-    double       fs[LATTICE_Q];
-    KernelEquilibrium(d, s->u, fs);
-    for (int e = 0; e < 3; e++) s->dp[e] = forced ? s->B * p->force[e] : 0.0; // its share of the body force
-    for (int i = 0; i < LATTICE_Q; i++) {
-      const int    o  = LATTICE_OPP[i];
-      const double Om = s->B * (f[o] - f[i] + fs[i] - feq[o]); // (2.10), weighted
-      out[i] += Om;
-      for (int e = 0; e < 3; e++) s->dp[e] -= LATTICE_C[i][e] * Om;
-    }
-  }
-  for (int i = 0; i < LATTICE_Q; i++) dst[i * slab] = out[i];
-  return forced ? -0.5 * B * p->force[0] / (1.0 + d) : 0.0; // u_x here less u_x of the plain kernel
+  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, false, cover);
 }
+
+void KernelCollideStreamRow_PSMForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover)
+{
+  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true, cover);
+}
+

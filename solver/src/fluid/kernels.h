@@ -51,18 +51,29 @@ typedef struct {
   double dp[3]; // out: momentum given to the solid this step
 } KernelSolid;
 
-/* Pull-stream and collide one node that solids cover (2.9): the BGK relaxation weighted by
-   1 - B, plus each solid's non-equilibrium bounce-back operator (2.10)
+/* The nodes of one row that solids cover, in increasing x: node c is at x[c], with weighting
+   B[c] (2.8) and solids solid[first[c] .. first[c + 1] - 1]. */
+typedef struct {
+  size_t       n;
+  const int   *x;
+  const double *B;
+  const int   *first;
+  KernelSolid *solid;
+} KernelCover;
+
+/* A row with covered nodes (2.9): the row as above, and each covered node collided again, while
+   its populations are in cache, with the BGK relaxation weighted by 1 - B plus each solid's
+   non-equilibrium bounce-back operator (2.10)
      Omega^s_i = f_-i - f_i + f^eq_i(rho, u_s) - f^eq_-i(rho, u)
    weighted by its share B_n, so that each keeps its own operator. The body force is split the
    same way (peer notes, pitfall 4): the fluid takes (1 - B) F, in Guo's velocity shift and in his
    source, whose prefactor 1 - (1 - B) omega / 2 is that of the relaxation the node really has,
-   so the fluid gains exactly (1 - B) F; each solid takes B_n F, counted in its dp. A covered node
-   thus passes on the whole force F every step, and the fluid inside a particle feels none.
-   src and dst point at population 0 of the node; the new populations are written to dst with
-   ordinary stores. Returns how much the node's u_x = (j_x + (1 - B) F_x / 2) / rho falls short
-   of the plain kernel's (j_x + F_x / 2) / rho, for the row sums. */
-double KernelCollideNodePSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids);
+   so the fluid gains exactly (1 - B) F; each solid takes B_n F. A covered node thus passes on the
+   whole force F every step, and the fluid inside a particle feels none. Each solid's dp gets the
+   momentum it took, -sum_i c_i B_n Omega^s_i = B_n (2 j - rho u - rho u_s) from the moments,
+   plus B_n F; the row's u_x sum takes the covered nodes' (j_x + (1 - B) F_x / 2) / rho. */
+void KernelCollideStreamRow_PSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
+void KernelCollideStreamRow_PSMForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
 
 /* Equilibrium populations, as deviations f_i - w_i, for density 1 + drho and velocity u. */
 void KernelEquilibrium(double drho, const double u[3], double feq[]);
