@@ -41,6 +41,7 @@ demo: build
 bench: build solver/build/stream
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
+	$(PYTHON) bench/psm.py
 
 solver/build/stream: bench/stream.c
 	mkdir -p solver/build
