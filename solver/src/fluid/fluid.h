@@ -4,7 +4,7 @@
 #include <petscdmda.h>
 #include "kernels.h"
 #include "../case/case.h"
-#include "../results/exactsum.h"
+#include "../exactsum.h"
 
 /* The lattice Boltzmann fluid on a DMDA. The DMDA owns the decomposition; the populations are
    stored here as structure of arrays (one contiguous block per population, each with a ghost

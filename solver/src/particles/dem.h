@@ -4,7 +4,7 @@
 #include "particles.h"
 #include "contact.h"
 #include "exchange.h"
-#include "../results/exactsum.h"
+#include "../exactsum.h"
 
 /* The DEM step (DESIGN.md 3 and 4): velocity Verlet for translation and rotation (2.5), contact
    forces from linked cells over the owned box and its halo, fixed wall spheres (rough walls) or

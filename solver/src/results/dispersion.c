@@ -1,6 +1,6 @@
 #include <math.h>
 #include "dispersion.h"
-#include "exactsum.h"
+#include "../exactsum.h"
 
 /* Volume of a sphere of radius a below the plane at height h from its centre. */
 static PetscReal CapBelow(PetscReal a, PetscReal h)
