@@ -1,7 +1,7 @@
 #include <math.h>
 #include "exchange.h"
+#include "record.h"
 
-#define MIGRATE_FIXED 22 // len, id, species, radius, mass, inertia, x[3], v[3], w[3], fh[3], th[3], nhist
 #define BORDER_WIDTH  17 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3]
 
 PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *dom)
@@ -104,7 +104,6 @@ static void WrapPeriodic(const DEMDomain *dom, PetscReal *x)
 
 PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
 {
-  const PetscInt MC = PARTICLES_MAX_CONTACTS;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
@@ -129,62 +128,15 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
           continue;
         }
         PetscCheck(hop == 1 || hop == -1, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " moved more than one subdomain in one step", p->id[i]);
-        PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, k + MIGRATE_FIXED + 4 * (size_t)p->nhist[i]));
-        {
-          PetscReal *b = dom->sendbuf + k;
-          b[0]         = MIGRATE_FIXED + 4 * p->nhist[i];
-          b[1]         = (PetscReal)p->id[i];
-          b[2]         = p->species[i];
-          b[3]         = p->radius[i];
-          b[4]         = p->mass[i];
-          b[5]         = p->inertia[i];
-          for (int e = 0; e < 3; e++) {
-            b[6 + e]  = p->x[3 * i + e];
-            b[9 + e]  = p->v[3 * i + e];
-            b[12 + e] = p->w[3 * i + e];
-            b[15 + e] = p->fh[3 * i + e];
-            b[18 + e] = p->th[3 * i + e];
-          }
-          b[MIGRATE_FIXED - 1] = p->nhist[i];
-          for (PetscInt h = 0; h < p->nhist[i]; h++) {
-            b[MIGRATE_FIXED + 4 * h] = (PetscReal)p->hkey[MC * i + h];
-            for (int e = 0; e < 3; e++) b[MIGRATE_FIXED + 4 * h + 1 + e] = p->hs[3 * (MC * i + h) + e];
-          }
-          k += (size_t)b[0];
-        }
+        PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, k + RECORD_FIXED + 4 * (size_t)p->nhist[i]));
+        ParticleRecordPack(p, i, dom->sendbuf + k);
+        k += (size_t)RecordLength(dom->sendbuf + k);
         ParticlesCopy(p, i, p->nlocal - 1);
         p->nlocal--;
         p->n--;
       }
       PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], (PetscInt)k, &m, 100 + 2 * (2 * d + side)));
-      for (PetscInt q = 0; q < m;) {
-        const PetscReal *b = dom->recvbuf + q;
-        const PetscInt   i = p->nlocal;
-        PetscCall(ParticlesReserve(p, i + 1));
-        p->id[i]      = (PetscInt64)b[1];
-        p->species[i] = (PetscInt)b[2];
-        p->radius[i]  = b[3];
-        p->mass[i]    = b[4];
-        p->inertia[i] = b[5];
-        for (int e = 0; e < 3; e++) {
-          p->x[3 * i + e]  = b[6 + e];
-          p->xb[3 * i + e] = b[6 + e];
-          p->v[3 * i + e]  = b[9 + e];
-          p->w[3 * i + e]  = b[12 + e];
-          p->fh[3 * i + e] = b[15 + e];
-          p->th[3 * i + e] = b[18 + e];
-          p->f[3 * i + e]  = 0;
-          p->t[3 * i + e]  = 0;
-        }
-        p->nhist[i] = (PetscInt)b[MIGRATE_FIXED - 1];
-        for (PetscInt h = 0; h < p->nhist[i]; h++) {
-          p->hkey[MC * i + h] = (PetscInt64)b[MIGRATE_FIXED + 4 * h];
-          for (int e = 0; e < 3; e++) p->hs[3 * (MC * i + h) + e] = b[MIGRATE_FIXED + 4 * h + 1 + e];
-        }
-        p->nlocal++;
-        p->n++;
-        q += (PetscInt)b[0];
-      }
+      for (PetscInt q = 0; q < m; q += RecordLength(dom->recvbuf + q)) PetscCall(ParticleRecordUnpack(p, dom->recvbuf + q));
     }
   }
   for (PetscInt i = 0; i < p->nlocal; i++)

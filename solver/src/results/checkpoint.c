@@ -8,6 +8,7 @@
 #include "output.h"
 #include "../fluid/lattice.h"
 #include "../log.h"
+#include "../particles/record.h"
 
 #define HCALL(call) PetscCheck((call) >= 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "HDF5 call failed: %s", #call)
 
@@ -285,7 +286,7 @@ PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *fl)
 }
 
 /* Dry DEM scenes. One record per particle while it travels (gather, broadcast), DEM units. */
-#define DEM_RECORD 21 // id, species, radius, mass, inertia, x[3], v[3], w[3], f[3], t[3], contacts
+#define DEM_RECORD 21 // the file's columns: the record's first 20 (record.h), then its contacts
 #define DEM_DOUBLE_N 13
 
 /* What must match for a dry checkpoint to belong to a case. */
@@ -432,86 +433,57 @@ static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const Checkpo
    contact history in that order; the caller on rank 0 frees *rec and *hist with PetscFree2. */
 static PetscErrorCode GatherParticles(MPI_Comm comm, const Particles *p, long long *Nout, PetscReal **recout, long long *Hout, PetscReal **histout)
 {
-  const PetscInt MC = PARTICLES_MAX_CONTACTS;
-  PetscMPIInt    rank, size, n[2], *counts = NULL, *displs = NULL;
-  PetscReal     *rec, *hist, *all = NULL, *allh = NULL, *byid = NULL, *histid = NULL;
-  PetscInt       nh = 0;
-  long long      N = 0, H = 0;
+  PetscMPIInt rank, size, n = 0, *counts = NULL, *displs = NULL;
+  PetscReal  *rec, *all = NULL, *byid = NULL, *histid = NULL;
+  long long   N = 0, H = 0, total = 0;
 
   PetscFunctionBeginUser;
   PetscCallMPI(MPI_Comm_rank(comm, &rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
-  for (PetscInt i = 0; i < p->nlocal; i++) nh += p->nhist[i];
-  PetscCall(PetscMalloc2(DEM_RECORD * p->nlocal + 1, &rec, 4 * nh + 1, &hist));
-  nh = 0;
-  for (PetscInt i = 0; i < p->nlocal; i++) {
-    PetscReal *b = rec + DEM_RECORD * i;
-    b[0]         = (PetscReal)p->id[i];
-    b[1]         = p->species[i];
-    b[2]         = p->radius[i];
-    b[3]         = p->mass[i];
-    b[4]         = p->inertia[i];
-    for (int e = 0; e < 3; e++) {
-      b[5 + e]  = p->x[3 * i + e];
-      b[8 + e]  = p->v[3 * i + e];
-      b[11 + e] = p->w[3 * i + e];
-      b[14 + e] = p->f[3 * i + e];
-      b[17 + e] = p->t[3 * i + e];
-    }
-    b[20] = p->nhist[i];
-    for (PetscInt h = 0; h < p->nhist[i]; h++, nh++) {
-      hist[4 * nh] = (PetscReal)p->hkey[MC * i + h];
-      for (int e = 0; e < 3; e++) hist[4 * nh + 1 + e] = p->hs[3 * (MC * i + h) + e];
-    }
+  for (PetscInt i = 0; i < p->nlocal; i++) n += RECORD_FIXED + 4 * (PetscMPIInt)p->nhist[i];
+  PetscCall(PetscMalloc1(n + 1, &rec));
+  for (PetscInt i = 0, off = 0; i < p->nlocal; i++) { // the record migration uses too
+    ParticleRecordPack(p, i, rec + off);
+    off += RecordLength(rec + off);
   }
-  n[0] = (PetscMPIInt)(DEM_RECORD * p->nlocal);
-  n[1] = (PetscMPIInt)(4 * nh);
-  if (!rank) PetscCall(PetscMalloc2(2 * size, &counts, 2 * size, &displs));
-  PetscCallMPI(MPI_Gather(n, 2, MPI_INT, counts, 2, MPI_INT, 0, comm));
-  if (!rank) { // counts[2 q] records, counts[2 q + 1] history of rank q
+  if (!rank) PetscCall(PetscMalloc2(size, &counts, size, &displs));
+  PetscCallMPI(MPI_Gather(&n, 1, MPI_INT, counts, 1, MPI_INT, 0, comm));
+  if (!rank) {
     for (PetscMPIInt q = 0; q < size; q++) {
-      N += counts[2 * q] / DEM_RECORD;
-      H += counts[2 * q + 1] / 4;
+      displs[q] = (PetscMPIInt)total;
+      total += counts[q];
     }
-    PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &all, 4 * H + 1, &allh));
+    PetscCall(PetscMalloc1(total + 1, &all));
   }
-  for (int k = 0; k < 2; k++) {
-    PetscMPIInt *cnt = NULL, *dsp = NULL;
-    if (!rank) {
-      PetscCall(PetscMalloc2(size, &cnt, size, &dsp));
-      for (PetscMPIInt q = 0, off = 0; q < size; q++) {
-        cnt[q] = counts[2 * q + k];
-        dsp[q] = off;
-        off += cnt[q];
-      }
-    }
-    PetscCallMPI(MPI_Gatherv(k ? hist : rec, n[k], MPIU_REAL, k ? allh : all, cnt, dsp, MPIU_REAL, 0, comm));
-    if (!rank) PetscCall(PetscFree2(cnt, dsp));
-  }
-  PetscCall(PetscFree2(rec, hist));
+  PetscCallMPI(MPI_Gatherv(rec, n, MPIU_REAL, all, counts, displs, MPIU_REAL, 0, comm));
+  PetscCall(PetscFree(rec));
   *recout = *histout = NULL;
   *Nout = *Hout = 0;
   if (!rank) {
-    long long *first, *at, h = 0; // where the history of each gathered record starts; the record of each id
-    PetscCall(PetscMalloc2(N + 1, &first, N + 1, &at));
-    PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
-    first[0] = 0;
-    for (long long q = 0; q < N; q++) first[q + 1] = first[q] + (long long)all[DEM_RECORD * q + 20];
-    PetscCheck(first[N] == H, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: %lld contacts gathered, %lld counted", H, first[N]);
+    long long *at, h = 0; // the record of each id
+    for (long long q = 0; q < total; q += RecordLength(all + q)) {
+      N++;
+      H += (long long)all[q + RECORD_NHIST];
+    }
+    PetscCall(PetscMalloc1(N + 1, &at));
     for (long long q = 0; q < N; q++) at[q] = -1;
-    for (long long q = 0; q < N; q++) {
-      const long long id = (long long)all[DEM_RECORD * q];
+    for (long long q = 0; q < total; q += RecordLength(all + q)) {
+      const long long id = (long long)all[q];
       PetscCheck(id >= 0 && id < N && at[id] < 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: particle id %lld out of 0 .. %lld or twice", id, N - 1);
       at[id] = q;
     }
+    /* ordered by id (ids are 0 .. N-1), in the file's columns: the record's first 20, and its contacts */
+    PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
     for (long long i = 0; i < N; i++) {
-      const long long q = at[i];
-      PetscCall(PetscArraycpy(byid + DEM_RECORD * i, all + DEM_RECORD * q, DEM_RECORD));
-      PetscCall(PetscArraycpy(histid + 4 * h, allh + 4 * first[q], 4 * (first[q + 1] - first[q])));
-      h += first[q + 1] - first[q];
+      const PetscReal *b  = all + at[i];
+      const long long  nh = (long long)b[RECORD_NHIST];
+      PetscCall(PetscArraycpy(byid + DEM_RECORD * i, b, DEM_RECORD - 1));
+      byid[DEM_RECORD * i + 20] = (PetscReal)nh;
+      PetscCall(PetscArraycpy(histid + 4 * h, b + RECORD_FIXED, 4 * nh));
+      h += nh;
     }
-    PetscCall(PetscFree2(first, at));
-    PetscCall(PetscFree2(all, allh));
+    PetscCall(PetscFree(at));
+    PetscCall(PetscFree(all));
     PetscCall(PetscFree2(counts, displs));
     *Nout    = N;
     *Hout    = H;
@@ -693,7 +665,6 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
 
 PetscErrorCode CheckpointReadDEM(MPI_Comm comm, const Case *c, const DEMDomain *dom, const char *path, Particles *p, CheckpointDEMState *s, char *why, size_t len)
 {
-  const PetscInt MC = PARTICLES_MAX_CONTACTS;
   PetscMPIInt    rank;
   long long      n[2] = {0, 0};
   PetscReal     *rec = NULL, *hist = NULL;
@@ -717,26 +688,19 @@ PetscErrorCode CheckpointReadDEM(MPI_Comm comm, const Case *c, const DEMDomain *
     const PetscReal *b  = rec + DEM_RECORD * q;
     const PetscInt   nc = (PetscInt)b[20];
     PetscBool        mine = PETSC_TRUE;
-    PetscInt         i;
     for (int d = 0; d < 3; d++)
       if (DEMDomainOwnerIndex(dom, d, b[5 + d]) != dom->coord[d]) mine = PETSC_FALSE;
     if (!mine) {
       h += nc;
       continue;
     }
-    i = p->nlocal;
-    PetscCall(ParticlesAddOwned(p, (PetscInt64)b[0], (PetscInt)b[1], b[2], 1.0, &b[5], &b[8]));
-    p->mass[i]    = b[3]; // the bits of the run, not recomputed
-    p->inertia[i] = b[4];
-    for (int e = 0; e < 3; e++) {
-      p->w[3 * i + e] = b[11 + e];
-      p->f[3 * i + e] = b[14 + e];
-      p->t[3 * i + e] = b[17 + e];
-    }
-    p->nhist[i] = nc;
-    for (PetscInt k = 0; k < nc; k++, h++) {
-      p->hkey[MC * i + k] = (PetscInt64)hist[4 * h];
-      for (int e = 0; e < 3; e++) p->hs[3 * (MC * i + k) + e] = hist[4 * h + 1 + e];
+    { // the file's columns as the record migration uses, forces held over a step left at zero
+      PetscReal r[RECORD_FIXED + 4 * PARTICLES_MAX_CONTACTS] = {0};
+      PetscCall(PetscArraycpy(r, b, DEM_RECORD - 1));
+      r[RECORD_NHIST] = nc;
+      PetscCall(PetscArraycpy(r + RECORD_FIXED, hist + 4 * h, 4 * nc));
+      PetscCall(ParticleRecordUnpack(p, r)); // the bits of the run: mass and inertia are not recomputed
+      h += nc;
     }
   }
   free(rec);
