@@ -307,15 +307,26 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
   PetscCall(PetscMemzero(&t, sizeof(t)));
   PetscCall(PetscOptionsGetReal(NULL, NULL, "-progress_interval", &progress_interval, NULL));
   PetscCall(PetscLogStagePush(LOG_STAGE_SETUP));
-  PetscCall(SceneCreate(comm, c, &s, message, sizeof(message)));
-  if (message[0]) { // a packing that cannot converge or a checkpoint that does not fit: refused, nothing written
+  /* A fluid scene's result file exists before its lattice is built (a kill during start-up
+     leaves it, whole); a particle scene's only once its particles are placed, so that a packing
+     or a checkpoint that does not fit leaves nothing written. */
+  PetscCall(SceneStart(comm, c, &s, message, sizeof(message)));
+  created = PETSC_TRUE;
+  if (!message[0] && !s.has_particles) {
+    if (s.restarted) step = step0 = s.fluid_state.step;
+    PetscCall(ResultCreate(comm, c, s.restarted ? step : -1, &result, &created));
+  }
+  if (!message[0] && created) PetscCall(SceneBuild(&s, message, sizeof(message)));
+  if (message[0]) { // refused, nothing written
     if (!rank) fprintf(stderr, "lbdem: error: %s\n", message);
     *code = EXIT_REFUSED;
     PetscCall(PetscLogStagePop());
     PetscFunctionReturn(0);
   }
-  if (s.restarted) step = step0 = s.has_fluid ? s.fluid_state.step : s.particle_state.step;
-  PetscCall(ResultCreate(comm, c, s.restarted ? step : -1, &result, &created));
+  if (created && s.has_particles) {
+    if (s.restarted) step = step0 = s.has_fluid ? s.fluid_state.step : s.particle_state.step;
+    PetscCall(ResultCreate(comm, c, s.restarted ? step : -1, &result, &created));
+  }
   if (!created) {
     if (!s.rank) fprintf(stderr, "lbdem: error: output.file = %s: %s\n", c->output_file, s.restarted ? "the result file to continue cannot be read, or its copy cannot be written" : "cannot be created");
     *code = EXIT_REFUSED;

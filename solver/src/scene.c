@@ -95,7 +95,7 @@ PetscErrorCode SceneParticleMomentum(Scene *s, ExactInt P[3])
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode SceneCreate(MPI_Comm comm, const Case *c, Scene *s, char *refusal, size_t len)
+PetscErrorCode SceneStart(MPI_Comm comm, const Case *c, Scene *s, char *refusal, size_t len)
 {
   char why[512];
 
@@ -112,11 +112,18 @@ PetscErrorCode SceneCreate(MPI_Comm comm, const Case *c, Scene *s, char *refusal
   s->restarted     = (PetscBool)(c->restart[0] != 0);
   if (s->restarted && s->has_fluid) { // the header first: a checkpoint that does not fit builds nothing
     PetscCall(CheckpointReadState(comm, c, c->restart, &s->fluid_state, why, sizeof(why)));
-    if (why[0]) {
-      PetscCall(PetscSNPrintf(refusal, len, "-restart %s: %s", c->restart, why));
-      PetscFunctionReturn(0);
-    }
+    if (why[0]) PetscCall(PetscSNPrintf(refusal, len, "-restart %s: %s", c->restart, why));
   }
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode SceneBuild(Scene *s, char *refusal, size_t len)
+{
+  const Case    *c    = s->c;
+  const MPI_Comm comm = s->comm;
+
+  PetscFunctionBeginUser;
+  refusal[0] = 0;
   if (s->has_fluid) {
     PetscCall(FluidCreate(comm, c, &s->fl));
     PetscCall(DMViewFromOptions(s->fl.da, NULL, "-dm_view"));

@@ -43,10 +43,12 @@ typedef struct {
   CheckpointDEMState particle_state;
 } Scene;
 
-/* Build the scene of the case and place its particles (packing, explicit positions, or the
-   checkpoint of -restart). A case that cannot start (a packing that does not converge, a
-   checkpoint that does not fit) sets *refusal and builds nothing that needs destroying. */
-PetscErrorCode SceneCreate(MPI_Comm, const Case *, Scene *, char *refusal, size_t len);
+/* SceneStart: what the scene has, and with -restart the fluid checkpoint's header (a checkpoint
+   that does not fit sets *refusal). SceneBuild: the modules, with the particles placed (packing,
+   explicit positions, or the checkpoint); a case that cannot start (a packing that does not
+   converge, a particle checkpoint that does not fit) sets *refusal and keeps nothing built. */
+PetscErrorCode SceneStart(MPI_Comm, const Case *, Scene *, char *refusal, size_t len);
+PetscErrorCode SceneBuild(Scene *, char *refusal, size_t len);
 PetscErrorCode SceneStep(Scene *);
 PetscErrorCode SceneDestroy(Scene *);
 /* Momentum of the particles, exact over all ranks, in the fluid's lattice units. */

@@ -21,8 +21,11 @@ MOVING = [
 VELOCITIES = [0.0, 1.5, 0.0, 0.0, -1.5, 0.5, -0.8, 0.4, -1.2, 0.6, -0.9, 0.7]  # m/s
 
 
-def test_momentum_in_a_periodic_box_without_force(tmp_path):
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_momentum_in_a_periodic_box_without_force(tmp_path, substeps):
+    """With DEM substeps the fluid's force is held over the step's substeps."""
     case = suspension_case(20, 32, 32, MOVING, velocities=VELOCITIES, steps=400)
+    case["dem"] = {"substeps": substeps}
     run = run_case(case, tmp_path)
     assert run.returncode == 0, run.stderr
     s = read_result(run.result).series
