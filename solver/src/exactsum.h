@@ -9,7 +9,7 @@
    2^-64 are dropped; magnitudes up to 2^63 are held. */
 typedef __int128 ExactInt;
 
-static inline ExactInt ExactFromDouble(double x) { return (ExactInt)ldexp(x, 64); }
+static inline ExactInt ExactFromDouble(double x) { return (ExactInt)(x * 0x1p64); } // times 2^64: exact, as ldexp(x, 64)
 static inline double   ExactToDouble(ExactInt v) { return ldexp((double)v, -64); }
 
 PetscErrorCode ExactAllreduce(MPI_Comm, ExactInt[], PetscMPIInt);

@@ -64,9 +64,14 @@ static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a,
   }
   PetscCall(ReserveEntries(cp, cp->nent + (t[0] - b[0] + 1) * (t[1] - b[1] + 1) * (t[2] - b[2] + 1)));
   for (PetscInt k = b[2]; k <= t[2]; k++)
-    for (PetscInt j = b[1]; j <= t[1]; j++)
+    for (PetscInt j = b[1]; j <= t[1]; j++) {
+      /* along the row, the cells wholly inside: those whose farthest corner is within a, an
+         interval found from the farthest distance across the row; the others are computed */
+      const PetscReal fy = PetscMax(fabs(j - X[1]), fabs(j + 1 - X[1])), fz = PetscMax(fabs(k - X[2]), fabs(k + 1 - X[2]));
+      const PetscReal in2 = a * a - fy * fy - fz * fz, in = in2 > 0 ? sqrt(in2) : -1;
+      const PetscInt  ilo = in > 0 ? (PetscInt)ceil(X[0] - in) : 1, ihi = in > 0 ? (PetscInt)floor(X[0] + in) - 1 : 0; // [i, i + 1) inside [X - in, X + in]
       for (PetscInt i = b[0]; i <= t[0]; i++) {
-        const PetscReal eps = CoverageCell(X[0] - i, X[1] - j, X[2] - k, a);
+        const PetscReal eps = i >= ilo && i <= ihi ? 1.0 : CoverageCell(X[0] - i, X[1] - j, X[2] - k, a);
         CouplingEntry  *q;
         if (eps <= 0) continue;
         q       = &cp->ent[cp->nent++];
@@ -82,6 +87,7 @@ static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a,
         q->u[1] = v[1] + w[2] * q->r[0] - w[0] * q->r[2];
         q->u[2] = v[2] + w[0] * q->r[1] - w[1] * q->r[0];
       }
+    }
   PetscFunctionReturn(0);
 }
 
@@ -212,9 +218,11 @@ PetscErrorCode CouplingForces(Coupling *cp)
     {
       ExactInt *a = &cp->acc[6 * e->slot];
       for (int d = 0; d < 3; d++) a[d] += ExactFromDouble(dp[d]);
-      a[3] += ExactFromDouble(e->r[1] * dp[2] - e->r[2] * dp[1]);
-      a[4] += ExactFromDouble(e->r[2] * dp[0] - e->r[0] * dp[2]);
-      a[5] += ExactFromDouble(e->r[0] * dp[1] - e->r[1] * dp[0]);
+      if (cp->torque) { // T = sum r x dp
+        a[3] += ExactFromDouble(e->r[1] * dp[2] - e->r[2] * dp[1]);
+        a[4] += ExactFromDouble(e->r[2] * dp[0] - e->r[0] * dp[2]);
+        a[5] += ExactFromDouble(e->r[0] * dp[1] - e->r[1] * dp[0]);
+      }
     }
   }
   for (PetscInt k = 0; k < p->n; k++)

@@ -96,6 +96,20 @@ static double CollideNodePSM(const double *restrict src, size_t slab, double *re
   for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / (1.0 + d); // Guo's half-force velocity
   usq = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
   uF  = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
+  if (B == 1.0 && nsolids == 1) { // inside one solid: no fluid part, f_-i - f^eq_-i(u) + f^eq_i(u_s)
+    KernelSolid *s   = &solids[0];
+    const double us2 = s->u[0] * s->u[0] + s->u[1] * s->u[1] + s->u[2] * s->u[2];
+    dst[0] = LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * us2)) + f[0] - LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * usq));
+    for (int i = 1; i < LATTICE_Q; i += 2) {
+      double sym, asym, ssym, sasym;
+      PairEquilibrium(i, d, u, usq, &sym, &asym);
+      PairEquilibrium(i, d, s->u, us2, &ssym, &sasym);
+      dst[i * stride]       = f[i + 1] - (sym - asym) + (ssym + sasym);
+      dst[(i + 1) * stride] = f[i] - (sym + asym) + (ssym - sasym);
+    }
+    for (int e = 0; e < 3; e++) s->dp[e] = (forced ? p->force[e] : 0.0) + 2.0 * j[e] - (1.0 + d) * (u[e] + s->u[e]);
+    return forced ? -0.5 * p->force[0] / (1.0 + d) : 0.0;
+  }
   /* The fluid's part, (1 - B) BGK with Guo's source, and B (f_-i - f_i - f^eq_-i(u)) of every
      solid's operator; the solids' f^eq_i(u_s) come below. */
   {
