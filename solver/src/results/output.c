@@ -367,7 +367,7 @@ static PetscErrorCode WriteXdmf(Result *r)
   dot = strrchr(path, '.');
   if (dot && !strchr(dot, '/')) *dot = 0;
   PetscCall(PetscStrlcat(path, ".xdmf", sizeof(path)));
-  l = (XdmfLayout){base ? base + 1 : r->path, r->fields ? r->nx : 0, r->ny, r->nz, r->dx, (PetscInt)r->snap_n, 0, (PetscInt)r->snap_rows, r->snap_time};
+  l = (XdmfLayout){base ? base + 1 : r->path, r->fields ? r->nx : 0, r->ny, r->nz, r->dx, (0.5 - r->lattice_offset) * r->dx, (PetscInt)r->snap_n, 0, (PetscInt)r->snap_rows, r->snap_time};
   PetscCall(XdmfWrite(path, &l));
   PetscFunctionReturn(0);
 }
@@ -644,6 +644,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
   r->profile_interval = c->profile_interval;
   r->nx               = c->nx;
   r->ny               = c->ny_lattice; // fields cover the whole lattice
+  r->lattice_offset   = c->lattice_offset;
   r->nz               = c->nz;
   r->dx               = c->dx;
   r->dt               = c->dt;

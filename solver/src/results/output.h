@@ -52,6 +52,7 @@ typedef struct {
   PetscReal  *snap_time;
   PetscInt    nx, ny, nz;
   PetscReal   dx, dt;
+  PetscReal   lattice_offset; // the channel's y = 0 in lattice rows (rough walls with fluid)
 } Result;
 
 typedef struct {

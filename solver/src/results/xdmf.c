@@ -24,7 +24,7 @@ static void FluidGrid(FILE *fp, const XdmfLayout *l, PetscInt s)
 
   fprintf(fp, "     <Grid Name=\"fluid\" GridType=\"Uniform\">\n      <Time Value=\"%.17g\"/>\n", (double)l->time[s]);
   fprintf(fp, "      <Topology TopologyType=\"3DCoRectMesh\" Dimensions=\"%" PetscInt_FMT " %" PetscInt_FMT " %" PetscInt_FMT "\"/>\n", l->nz, l->ny, l->nx);
-  fprintf(fp, "      <Geometry GeometryType=\"ORIGIN_DXDYDZ\">\n        <DataItem Dimensions=\"3\" Format=\"XML\">%.17g %.17g %.17g</DataItem>\n", 0.5 * (double)l->dx, 0.5 * (double)l->dx, 0.5 * (double)l->dx);
+  fprintf(fp, "      <Geometry GeometryType=\"ORIGIN_DXDYDZ\">\n        <DataItem Dimensions=\"3\" Format=\"XML\">%.17g %.17g %.17g</DataItem>\n", 0.5 * (double)l->dx, (double)l->y0, 0.5 * (double)l->dx); // z, y, x
   fprintf(fp, "        <DataItem Dimensions=\"3\" Format=\"XML\">%.17g %.17g %.17g</DataItem>\n      </Geometry>\n", (double)l->dx, (double)l->dx, (double)l->dx);
   fprintf(fp, "      <Attribute Name=\"velocity\" AttributeType=\"Vector\" Center=\"Node\">\n");
   Slab(fp, l->h5, "/snapshots/fields/velocity", s, l->count, 4, vec, DOUBLE);

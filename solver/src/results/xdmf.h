@@ -12,6 +12,7 @@ typedef struct {
   const char *h5;         // the result file's name, as the XDMF refers to it (same folder)
   PetscInt    nx, ny, nz; // fields: lattice nodes (0: no fields)
   PetscReal   dx;
+  PetscReal   y0;         // fields: y of the first row of node centres in the particles' frame (m)
   PetscInt    particles; // particles in each snapshot (0: none)
   PetscInt    species;   // datasets under /snapshots/particles: id, radius, species (N)
   PetscInt    count;     // snapshots written
