@@ -130,6 +130,7 @@ class Particles(_Strict):
     psd: Psd | None = None
     contact: Contact | None = None
     hydrodynamic_torque: bool | None = None
+    hydrodynamic_radius: Literal["contact", "calibrated"] | None = None
     seed: NonNegativeInt | None = None
     positions: list[float] | None = Field(default=None, max_length=4_000_000)
     velocities: list[float] | None = Field(default=None, max_length=3_000_000)

@@ -142,7 +142,7 @@ PetscErrorCode SceneBuild(Scene *s, char *refusal, size_t len)
       PetscFunctionReturn(0);
     }
   }
-  if (s->coupled) PetscCall(CouplingCreate(&s->fl, &s->dem, c->lattice_offset, c->tau, c->density / c->particle_density, c->hydrodynamic_torque, &s->cp));
+  if (s->coupled) PetscCall(CouplingCreate(&s->fl, &s->dem, c->lattice_offset, c->tau, c->density / c->particle_density, c->hydrodynamic_torque, c->hydrodynamic_radius_calibrated, &s->cp));
 
   if (s->has_particles) {
     DEM                     *dem = &s->dem;

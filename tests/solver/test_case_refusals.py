@@ -147,6 +147,11 @@ def test_suspension_warns_below_two_and_a_half_lattice_spacings(tmp_path):
     assert any("a_min / dx = 2.25 is below 2.5" in w for w in report["warnings"])
 
 
+def test_hydrodynamic_radius_is_contact_or_calibrated(tmp_path):
+    msg = refused(tmp_path, suspension_case(hydrodynamic_radius="bigger"))
+    assert "particles.hydrodynamic_radius = bigger" in msg and "contact" in msg and "calibrated" in msg
+
+
 def test_rough_walls_with_fluid_need_a_whole_lattice_across(tmp_path):
     # W + 2 a_w = 6.4 + 2.2 um = 21.5 dx: the lattice cannot end on the wall spheres' centre planes
     case = suspension_case(radius=1.1e-6)

@@ -6,7 +6,9 @@ force per sphere that balances the pressure gradient in steady flow.
 Measured with the paper's method (NT weighting (2.8), NEBB operator (2.10), tau = 1): the PSM
 underestimates the drag, by 18% at a/dx = 4, 9% at 6, 5.5% at 8 and 2.4% at 12 (phi = 0.12), an
 error that falls at second order; see solver/PSM.md for the table. The issue asked for 2% at
-a/dx = 8: the paper's method does not reach it without a hydrodynamic-radius calibration."""
+a/dx = 8: the paper's method does not reach it. particles.hydrodynamic_radius: calibrated covers
+the cells of a + 0.9 dx^2 / a instead, the constant fitted at phi = 0.12 from a/dx = 8 and 12;
+it is checked here at a/dx = 4, 6 and 8 and at phi = 0.065, which took no part in the fit."""
 
 from __future__ import annotations
 
@@ -20,10 +22,10 @@ from suspension_cases import DX, NU, RHO, sangani_acrivos_sc, suspension_case
 G = 1.0e4  # Pa/m: Re far below 1
 
 
-def drag(tmp_path, a_dx: float, n: int, steps: int) -> dict:
+def drag(tmp_path, a_dx: float, n: int, steps: int, radius: str = "contact") -> dict:
     a, L = a_dx * DX, n * DX
-    case = suspension_case(n, n, n, [L / 2, L / 2, L / 2, a], gradient=G, steps=steps, series=100, fixed=True)
-    run = run_case(case, tmp_path / f"a{a_dx:g}-n{n}", timeout=300)
+    case = suspension_case(n, n, n, [L / 2, L / 2, L / 2, a], gradient=G, steps=steps, series=100, fixed=True, hydrodynamic_radius=radius)
+    run = run_case(case, tmp_path / f"a{a_dx:g}-n{n}-{radius}", timeout=300)
     assert run.returncode == 0, run.stderr
     s = read_result(run.result).series
     U = s["mean_velocity"]
@@ -64,3 +66,10 @@ def test_drag_at_a_second_volume_fraction(tmp_path, ladder):
     assert r["steady"] < 1e-6 and r["force_balance"] == pytest.approx(1.0, abs=1e-6)
     assert -0.08 < r["error"] < 0, r
     assert np.isfinite(r["K"])
+
+
+@pytest.mark.parametrize(("a_dx", "n", "steps"), [(4, 13, 2500), (8, 26, 4500), (6, 24, 6000)])
+def test_calibrated_hydrodynamic_radius_within_two_percent(tmp_path, a_dx, n, steps):
+    r = drag(tmp_path, a_dx, n, steps, radius="calibrated")
+    assert r["steady"] < 1e-6 and r["force_balance"] == pytest.approx(1.0, abs=1e-6)
+    assert abs(r["error"]) < 0.02, r

@@ -379,8 +379,13 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
   PetscCall(GetReal(c, "particles.contact.poisson_ratio", 0.3, &c->poisson_ratio, NULL));
   PetscCall(GetReal(c, "particles.contact.restitution", 0.8, &c->restitution, NULL));
   PetscCall(GetReal(c, "particles.contact.friction", 0.5, &c->friction, NULL));
-  if (fluid) PetscCall(GetBool(c, "particles.hydrodynamic_torque", PETSC_FALSE, &c->hydrodynamic_torque));
-  else {
+  if (fluid) {
+    static const char *const radius[] = {"contact", "calibrated"};
+    PetscInt                 k;
+    PetscCall(GetBool(c, "particles.hydrodynamic_torque", PETSC_FALSE, &c->hydrodynamic_torque));
+    PetscCall(GetChoice(c, "particles.hydrodynamic_radius", radius, 2, 0, &k));
+    c->hydrodynamic_radius_calibrated = (PetscBool)(k == 1);
+  } else {
     PetscCall(GetString("particles.hydrodynamic_torque", s, sizeof(s), &set));
     if (set) CaseError(c, "particles.hydrodynamic_torque = %s: a dry scene has no fluid, so no hydrodynamic torque", s);
   }
@@ -655,6 +660,7 @@ PetscErrorCode CaseModules(const Case *c, const char *modules[], PetscInt *n)
     modules[(*n)++] = c->walls == WALLS_ROUGH ? "rough_walls" : c->walls == WALLS_SMOOTH ? "smooth_walls" : "periodic_y";
     if (c->gravity[0] != 0 || c->gravity[1] != 0 || c->gravity[2] != 0) modules[(*n)++] = "gravity";
     if (c->hydrodynamic_torque) modules[(*n)++] = "hydrodynamic_torque";
+    if (c->hydrodynamic_radius_calibrated) modules[(*n)++] = "calibrated_radius";
     PetscFunctionReturn(0);
   }
   modules[(*n)++] = CaseHasWalls(c) ? "smooth_walls" : "periodic_y";
@@ -723,7 +729,7 @@ static void JSONMessages(FILE *fp, const CaseMessages *m)
 PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
 {
   PetscMPIInt rank;
-  const char *modules[8];
+  const char *modules[12];
   PetscInt    nmod;
   FILE       *fp = stdout;
 
@@ -811,7 +817,7 @@ static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
     }
   }
   k += snprintf(s + k, len - k, "  contact:\n    young_modulus: %.17g\n    poisson_ratio: %.17g\n    restitution: %.17g\n    friction: %.17g\n  fixed: %s\n  gravity: [%.17g, %.17g, %.17g]\n", (double)c->young_modulus, (double)c->poisson_ratio, (double)c->restitution, (double)c->friction, c->fixed ? "true" : "false", (double)c->gravity[0], (double)c->gravity[1], (double)c->gravity[2]);
-  if (c->has_fluid) snprintf(s + k, len - k, "  hydrodynamic_torque: %s\ndem:\n  substeps: %" PetscInt_FMT "\n", c->hydrodynamic_torque ? "true" : "false", c->dem_substeps);
+  if (c->has_fluid) snprintf(s + k, len - k, "  hydrodynamic_torque: %s\n  hydrodynamic_radius: %s\ndem:\n  substeps: %" PetscInt_FMT "\n", c->hydrodynamic_torque ? "true" : "false", c->hydrodynamic_radius_calibrated ? "calibrated" : "contact", c->dem_substeps);
   else snprintf(s + k, len - k, "dem:\n  dt: %.17g\n  substeps: %" PetscInt_FMT "\n", (double)c->dem_dt, c->dem_substeps);
   *text = s;
   PetscFunctionReturn(0);

@@ -3,7 +3,7 @@
 #include "coverage.h"
 #include "../log.h"
 
-PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, Coupling *cp)
+PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, PetscBool calibrated, Coupling *cp)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscMemzero(cp, sizeof(*cp)));
@@ -12,7 +12,8 @@ PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal t
   cp->offset = offset;
   cp->tau    = tau;
   cp->to_dem = to_dem;
-  cp->torque = torque;
+  cp->torque   = torque;
+  cp->radius_k = calibrated ? COUPLING_RADIUS_K : 0;
   PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->solids.row_first));
   PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->count));
   fl->solids = &cp->solids;
@@ -119,7 +120,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
   cp->nent = cp->nwall_ent;
   for (PetscInt k = 0; k < p->n; k++) {
     const PetscReal X[3] = {p->xb[3 * k], p->xb[3 * k + 1] + cp->offset, p->xb[3 * k + 2]};
-    PetscCall(AddSphere(cp, X, p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
+    PetscCall(AddSphere(cp, X, p->radius[k] + cp->radius_k / p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
   }
   /* by row (counting sort), then by x and key within the row */
   PetscCall(PetscArrayzero(cp->count, rows + 1));

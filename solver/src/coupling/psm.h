@@ -36,6 +36,7 @@ typedef struct {
   PetscReal     tau;
   PetscReal     to_dem;   // momentum, fluid lattice units (rho_f dx^4 / dt) to DEM units (rho_p ...)
   PetscBool     torque;   // particles.hydrodynamic_torque
+  PetscReal     radius_k; // the hydrodynamic radius is a + radius_k / a (0: the contact radius)
   FluidSolids   solids;   // what FluidStep reads
   PetscInt      nent, capent, *count;
   CouplingEntry *ent, *sorted;
@@ -51,7 +52,12 @@ typedef struct {
   PetscInt      covered_nodes;  // this rank, last map
 } Coupling;
 
-PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, Coupling *);
+/* The hydrodynamic radius of a particle of radius a (lattice spacings) with calibrated: a +
+   COUPLING_RADIUS_K / a, fitted to the drag of simple cubic arrays at phi = 0.12 (a/dx = 8, 12)
+   and checked at phi = 0.065 and a/dx = 4, 6 (solver/PSM.md); otherwise a. */
+#define COUPLING_RADIUS_K 0.9
+
+PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, PetscBool calibrated, Coupling *);
 PetscErrorCode CouplingMap(Coupling *);
 PetscErrorCode CouplingForces(Coupling *);
 /* A new run's fluid at the covered nodes: moving with the solids, eps u_s (their mean where they
