@@ -31,6 +31,7 @@ PetscErrorCode CouplingDestroy(Coupling *cp)
   PetscCall(PetscFree2(cp->ent, cp->sorted));
   PetscCall(PetscFree2(cp->acc, cp->chunks));
   PetscCall(PetscFree(cp->wall_ent));
+  PetscCall(PetscFree(cp->order));
   PetscFunctionReturn(0);
 }
 
@@ -122,23 +123,30 @@ PetscErrorCode CouplingMap(Coupling *cp)
     const PetscReal X[3] = {p->xb[3 * k], p->xb[3 * k + 1] + cp->offset, p->xb[3 * k + 2]};
     PetscCall(AddSphere(cp, X, p->radius[k] + cp->radius_k / p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
   }
-  /* by row (counting sort), then by x and key within the row */
+  /* by row (counting sort), then by x and key within the row, sorting indices; the entries are
+     copied once, in that order */
+  if (cp->nent > cp->caporder) {
+    cp->caporder = PetscMax(cp->nent, 2 * cp->caporder);
+    PetscCall(PetscFree(cp->order));
+    PetscCall(PetscMalloc1(cp->caporder, &cp->order));
+  }
   PetscCall(PetscArrayzero(cp->count, rows + 1));
   for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].row + 1]++;
   for (PetscInt r = 0; r < rows; r++) cp->count[r + 1] += cp->count[r];
-  for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[cp->count[cp->ent[q].row]++] = cp->ent[q];
+  for (PetscInt q = 0; q < cp->nent; q++) cp->order[cp->count[cp->ent[q].row]++] = q;
   for (PetscInt r = rows; r > 0; r--) cp->count[r] = cp->count[r - 1];
   cp->count[0] = 0;
   for (PetscInt r = 0; r < rows; r++)
     for (PetscInt q = cp->count[r] + 1; q < cp->count[r + 1]; q++) { // insertion sort: rows hold few
-      const CouplingEntry e = cp->sorted[q];
-      PetscInt            m = q;
-      while (m > cp->count[r] && EntryBefore(&e, &cp->sorted[m - 1])) {
-        cp->sorted[m] = cp->sorted[m - 1];
+      const PetscInt e = cp->order[q];
+      PetscInt       m = q;
+      while (m > cp->count[r] && EntryBefore(&cp->ent[e], &cp->ent[cp->order[m - 1]])) {
+        cp->order[m] = cp->order[m - 1];
         m--;
       }
-      cp->sorted[m] = e;
+      cp->order[m] = e;
     }
+  for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[q] = cp->ent[cp->order[q]];
   /* covered nodes: the summed coverage, B (2.8), each solid's share */
   if (cp->nent > so->cap_solids) {
     so->cap_solids = PetscMax(cp->nent, 2 * so->cap_solids);

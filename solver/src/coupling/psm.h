@@ -38,7 +38,7 @@ typedef struct {
   PetscBool     torque;   // particles.hydrodynamic_torque
   PetscReal     radius_k; // the hydrodynamic radius is a + radius_k / a (0: the contact radius)
   FluidSolids   solids;   // what FluidStep reads
-  PetscInt      nent, capent, *count;
+  PetscInt      nent, capent, *count, *order, caporder;
   CouplingEntry *ent, *sorted;
   PetscInt      nwall_ent;
   CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map
