@@ -90,6 +90,21 @@ def test_series_profiles_plots_log(client: Any, finished: dict[str, Any]) -> Non
     assert "mpirun" in log.text.splitlines()[0]
 
 
+def test_case_and_check_report(client: Any, finished: dict[str, Any]) -> None:
+    job = finished["id"]
+    r = client.get(f"/jobs/{job}/case")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("application/yaml")
+    case = yaml.safe_load(r.text)
+    assert case["name"] == "tiny" and case["run"]["steps"] == 200
+    assert "file" not in case.get("output", {})  # the server's file names, not the user's
+    assert r.text == (job_folder(job) / "case.yaml").read_text()
+    r = client.get(f"/jobs/{job}/check")
+    assert r.status_code == 200
+    report = r.json()
+    assert report["ok"] and report["steps"] == 200 and report["lattice"]["nx"] == 8
+    assert client.get("/jobs/" + "0" * 32 + "/check").status_code == 404
+
+
 def test_list_filter_paginate(client: Any, finished: dict[str, Any]) -> None:
     ids = []
     for steps in (100, 120):
@@ -174,6 +189,8 @@ def test_openapi_lists_every_route(client: Any) -> None:
         "/jobs/{job_id}/result",
         "/jobs/{job_id}/series",
         "/jobs/{job_id}/log",
+        "/jobs/{job_id}/case",
+        "/jobs/{job_id}/check",
         "/jobs/{job_id}/plots/{name}.png",
         "/cases",
         "/cases/check",

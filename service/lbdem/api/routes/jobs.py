@@ -1,4 +1,4 @@
-"""/jobs: submit, list, show, download, series, plots, log, cancel or remove."""
+"""/jobs: submit, list, show, its case and check report, download, series, plots, log, cancel."""
 
 from __future__ import annotations
 
@@ -14,7 +14,15 @@ from fastapi.responses import FileResponse, PlainTextResponse
 from ...jobs import CASE, CHECK, LOG, RESULT, JobRecord, JobStore, now
 from ...plots import PlotUnavailable, figure, png
 from ...results import read_profiles, read_series
-from ...schema import TERMINAL, JobCreate, JobPublic, JobsPublic, JobStatus, safe_name
+from ...schema import (
+    TERMINAL,
+    CheckReport,
+    JobCreate,
+    JobPublic,
+    JobsPublic,
+    JobStatus,
+    safe_name,
+)
 from ..deps import CoordDep, JobDep, OwnerDep, SettingsDep, StoreDep, SubmissionDep
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -102,6 +110,28 @@ def list_jobs(
 def get_job(job: JobDep) -> JobPublic:
     """One job: state, progress, timestamps, message."""
     return job.public()
+
+
+@router.get(
+    "/{job_id}/case",
+    response_class=PlainTextResponse,
+    responses={200: {"content": {"application/yaml": {}}}},
+)
+def get_case(job: JobDep, store: StoreDep) -> PlainTextResponse:
+    """The case as the solver runs it (YAML)."""
+    path = store.folder(job.id) / CASE
+    if not path.exists():
+        raise HTTPException(status_code=404, detail="the job has no case file")
+    return PlainTextResponse(path.read_text(), media_type="application/yaml")
+
+
+@router.get("/{job_id}/check", response_model=CheckReport)
+def get_check(job: JobDep, store: StoreDep) -> CheckReport:
+    """The solver's -check report of the case, taken when the job was submitted."""
+    path = store.folder(job.id) / CHECK
+    if not path.exists():
+        raise HTTPException(status_code=404, detail="the job has no check report")
+    return CheckReport.model_validate_json(path.read_bytes())
 
 
 def _result_path(job: JobRecord, store: JobStore, *, whole: bool) -> str:
