@@ -13,14 +13,17 @@ export OMPI_MCA_rmaps_base_oversubscribe := 1
 MPIRUN  := mpirun --allow-run-as-root --oversubscribe
 
 APT_PACKAGES := build-essential pkg-config petsc-dev libopenmpi-dev openmpi-bin libhdf5-openmpi-dev hdf5-tools redis-server python3-venv
+# The web page's browser tests (tests/service/test_web_ui.py) drive Debian's Chromium; the
+# Docker image builds with APT_TEST_PACKAGES= so the service's image carries no browser.
+APT_TEST_PACKAGES ?= chromium chromium-driver
 
 .PHONY: deps build test demo bench serve clean
 
 deps: .deps-stamp
 
 .deps-stamp: service/pyproject.toml
-	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
-	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(APT_PACKAGES); fi
+	@if ! dpkg -s $(APT_PACKAGES) $(APT_TEST_PACKAGES) >/dev/null 2>&1; then \
+	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends $(APT_PACKAGES) $(APT_TEST_PACKAGES); fi
 	python3 -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
 	$(VENV)/bin/pip install -q -e 'service[dev]'

@@ -20,7 +20,7 @@ COPY cases cases
 # -march=native would tie the image to the CPU it was built on; x86-64-v3 (AVX2) runs on any
 # server CPU of the last decade. Override with --build-arg SOLVER_CFLAGS=... .
 ARG SOLVER_CFLAGS="-O3 -march=x86-64-v3"
-RUN make build CFLAGS="$SOLVER_CFLAGS" && rm -rf /root/.cache
+RUN make build CFLAGS="$SOLVER_CFLAGS" APT_TEST_PACKAGES= && rm -rf /root/.cache
 
 RUN useradd --create-home --uid 1000 lbdem \
  && mkdir -p /data && chown lbdem:lbdem /data
