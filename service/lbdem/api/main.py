@@ -10,7 +10,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from .. import __version__
 from ..config import Settings, settings
 from .deps import get_settings
-from .routes import cases, health, jobs
+from .routes import cases, health, jobs, ui
 
 
 class _TooLarge(Exception):
@@ -85,6 +85,9 @@ def create_app(app_settings: Settings | None = None) -> FastAPI:
     app.include_router(jobs.router)
     app.include_router(cases.router)
     app.include_router(health.router)
+    app.include_router(ui.router)
+    app.include_router(ui.root_router)
+    app.mount("/ui/static", ui.static, name="ui-static")
     app.add_middleware(BodyLimit, max_bytes=s.max_request_bytes)
     return app
 
