@@ -130,7 +130,9 @@ def test_path_like_names(client: Any) -> None:
         r = client.post("/jobs", json={"case": tiny_case(output={"checkpoint_file": bad})})
         assert r.status_code == 422 and locs(r) == ["body.case.output.checkpoint_file"]
     for bad in ("..", "..%2F..%2Fetc", "x" * 32, "0" * 31, "%2e%2e"):
-        assert client.get(f"/jobs/{bad}").status_code == 404, bad
+        r = client.get(f"/jobs/{bad}", follow_redirects=False)
+        # The client resolves /jobs/.. to /, which redirects to the web page: no job either way.
+        assert r.status_code == 404 or (bad == ".." and r.headers["location"] == "/ui/"), bad
         assert client.get(f"/jobs/{bad}/result").status_code == 404, bad
     assert client.get("/jobs/0123456789abcdef0123456789abcdef/plots/..%2Fx.png").status_code == 404
 
