@@ -207,6 +207,7 @@ async function jobsPage() {
       $("#jobs-empty").hidden = false;
       if (r.status !== 401 && r.status !== 403) notice(detailText(r.data) || `error ${r.status}`);
     }
+    clearTimeout(timer); // a refresh asked for by the filter may have run meanwhile
     timer = setTimeout(refresh, POLL_MS);
   }
 
@@ -290,6 +291,13 @@ async function jobPage() {
   let lastPlots = 0;
   let lastLog = 0;
   let finalDone = false;
+  let timer = null;
+
+  // One polling loop: a poll asked for early (after a button) replaces the pending one.
+  function schedule(ms) {
+    clearTimeout(timer);
+    timer = setTimeout(poll, ms);
+  }
 
   async function loadStatic() {
     const c = await api("GET", `/jobs/${id}/case`, { as: "text" });
@@ -393,7 +401,7 @@ async function jobPage() {
         await Promise.all([refreshPlots(), refreshLog()]);
       }
       if (!ended) finalDone = false;
-      setTimeout(poll, ended ? 5 * POLL_MS : POLL_MS);
+      schedule(ended ? 5 * POLL_MS : POLL_MS);
     } else {
       notice(
         r.status === 404
@@ -401,7 +409,7 @@ async function jobPage() {
           : detailText(r.data) || `error ${r.status}`,
       );
       $("#job-status").textContent = r.status === 404 ? "not found" : "?";
-      if (r.status !== 404) setTimeout(poll, 5 * POLL_MS);
+      if (r.status !== 404) schedule(5 * POLL_MS);
     }
   }
 
@@ -409,7 +417,7 @@ async function jobPage() {
     const r = await api("DELETE", `/jobs/${id}`);
     if (r.ok) notice(r.status === 202 ? "cancel requested" : "cancelled", "info");
     else notice(detailText(r.data) || `error ${r.status}`);
-    poll();
+    schedule(0);
   });
   $("#resume").addEventListener("click", async () => {
     const r = await api("POST", `/jobs/${id}/resume`);
@@ -417,6 +425,7 @@ async function jobPage() {
     else if (r.status === 404 || r.status === 405) notice("this service cannot resume jobs");
     else notice(detailText(r.data) || `error ${r.status}`);
     finalDone = false;
+    schedule(0);
   });
   $("#download").addEventListener("click", async () => {
     const r = await api("GET", `/jobs/${id}/result`, { as: "blob" });
