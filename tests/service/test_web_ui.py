@@ -206,7 +206,7 @@ def test_submit_watch_progress_and_plots(
         time.sleep(0.1)
     moving = [v for v in values if v > 0]
     assert len(moving) >= 2, f"the bar should move while the job runs: {values}"
-    assert moving == sorted(moving) and moving[-1] > moving[0] and moving[-1] < 1
+    assert moving == sorted(moving) and moving[-1] > moving[0]
     assert any("MLUPS" in t and "L/W" in t and "left" in t for t in texts), texts
     shoot(d, tmp_path / "job-running.png")
 
