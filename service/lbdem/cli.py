@@ -1,4 +1,4 @@
-"""The ``lbdem`` command: run, submit, status, fetch, cancel, plot, compare."""
+"""The ``lbdem`` command: run, submit, status, fetch, cancel, resume, plot, compare."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ import httpx
 from .schema import TERMINAL, CaseError, read_case_file
 
 #: Exit codes of ``submit --wait`` and ``run``, after the solver's (DESIGN.md 6).
-STATUS_EXIT = {"completed": 0, "failed": 1, "unstable": 3, "cancelled": 4}
+STATUS_EXIT = {"completed": 0, "failed": 1, "unstable": 3, "stopped": 4, "cancelled": 4}
 
 
 class ProgressBar:
@@ -223,6 +223,23 @@ def cmd_cancel(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_resume(args: argparse.Namespace) -> int:
+    """Queue a stopped job again from its checkpoint; with --wait, follow it to its end."""
+    client = _client(args)
+    try:
+        job = client.request("POST", f"/jobs/{args.job}/resume").json()
+        print(job["status"])
+        if not args.wait:
+            return 0
+        job = wait_for(client, args.job, args.poll)
+    except ApiError as exc:
+        return _fail(str(exc))
+    except httpx.HTTPError as exc:
+        return _fail(f"cannot reach {args.url}: {exc}")
+    sys.stderr.write(f"{job['status']}: {job.get('message', '')}\n")
+    return STATUS_EXIT.get(job["status"], 1)
+
+
 # Results.
 
 
@@ -336,6 +353,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("job")
     service(p)
     p.set_defaults(func=cmd_cancel)
+
+    p = sub.add_parser("resume", help="queue a stopped job again from its checkpoint")
+    p.add_argument("job")
+    p.add_argument("--wait", action="store_true", help="follow the job to its end")
+    p.add_argument("--poll", type=float, default=1.0, help="seconds between polls")
+    service(p)
+    p.set_defaults(func=cmd_resume)
 
     p = sub.add_parser("plot", help="plot the paper's views of a result file to PNG")
     p.add_argument("result")

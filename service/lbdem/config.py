@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shlex
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field, computed_field, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -51,6 +52,25 @@ class Settings(BaseSettings):
     visibility_timeout: float | None = None
     progress_write_interval: float = Field(default=1.0, ge=0)
     queue: str = "lbdem"
+    #: Steps between checkpoints the service gives a case without output.checkpoint_interval
+    #: (0: none), so that a lost or stopped attempt goes on from close to where it was.
+    checkpoint_interval: int = Field(default=10_000, ge=0)
+
+    # How attempts run: mpirun on the worker's host, or a Slurm batch job each.
+    launcher: Literal["local", "slurm"] = "local"
+    slurm_partition: str = ""
+    slurm_account: str = ""
+    #: Extra sbatch options (split like a shell would, never run by one), e.g. "--qos=long".
+    slurm_sbatch_args: str = ""
+    #: Extra srun options inside the batch script.
+    slurm_srun_args: str = ""
+    #: srun's --mpi plugin; "auto": pmix when `srun --mpi=list` offers it, else mpirun inside
+    #: the batch job; "mpirun": always mpirun inside the batch job.
+    slurm_mpi: str = "auto"
+    #: Seconds between the worker's looks at squeue and the output file of a Slurm job.
+    slurm_poll_interval: float = Field(default=2.0, gt=0)
+    #: Folder of sbatch, squeue, scancel, scontrol, sacct and srun; empty: from PATH.
+    slurm_bin_dir: str = ""
 
     @computed_field  # type: ignore[prop-decorator]
     @property

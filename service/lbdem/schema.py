@@ -264,8 +264,9 @@ def read_case_file(text: str) -> Case:
 
 # The job API's schema family.
 
-JobStatus = Literal["queued", "running", "completed", "failed", "unstable", "cancelled"]
-TERMINAL: frozenset[str] = frozenset({"completed", "failed", "unstable", "cancelled"})
+JobStatus = Literal["queued", "running", "completed", "stopped", "failed", "unstable", "cancelled"]
+#: States in which nothing runs: the job ended. A stopped job can be resumed (queued again).
+TERMINAL: frozenset[str] = frozenset({"completed", "stopped", "failed", "unstable", "cancelled"})
 
 
 class JobBase(BaseModel):
@@ -299,12 +300,21 @@ class Progress(BaseModel):
 
 
 class Attempt(BaseModel):
+    """One run of a job: which worker started it, through which launcher, how it ended."""
+
     attempt: int
     worker: str
+    #: The worker process that ran the attempt.
     pid: int
     started_at: datetime
     ended_at: datetime | None = None
     outcome: str | None = None
+    #: ``local`` (mpirun on the worker's host) or ``slurm`` (a batch job).
+    launcher: str = "local"
+    #: The mpirun process id (local) or the Slurm job id (slurm).
+    launcher_id: str | None = None
+    #: The solver's exit code (negative: killed by that signal), when known.
+    exit_code: int | None = None
 
 
 class JobPublic(JobBase):

@@ -126,7 +126,7 @@ def wait_job(
     c: Any, job_id: str, timeout: float = 60, headers: dict[str, str] | None = None
 ) -> Any:
     """Poll GET /jobs/{id} until the job has ended; returns the record."""
-    ended = {"completed", "failed", "unstable", "cancelled"}
+    ended = {"completed", "stopped", "failed", "unstable", "cancelled"}
 
     def done() -> Any:
         r = c.get(f"/jobs/{job_id}", headers=headers or {})

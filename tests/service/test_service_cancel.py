@@ -86,8 +86,9 @@ def test_wall_time_limit_stops_the_solver(client: Any) -> None:
     r = client.post("/jobs", json={"case": case})
     assert r.status_code == 201
     job = wait_job(client, r.json()["id"], timeout=60)
-    assert job["status"] == "failed"
+    assert job["status"] == "stopped"  # exit 4: resumable from its checkpoint
     assert job["exit_code"] == 4
+    assert job["attempts"][-1]["exit_code"] == 4
     assert job["message"].startswith("stopped at step ")
     assert "max_wall_time reached" in job["message"]
     assert 0 < job["progress"]["step"] < LONG_STEPS

@@ -8,10 +8,12 @@ has ended is never run again.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
 import uuid
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,19 +32,15 @@ from ..jobs import (
     JobStore,
     now,
 )
+from ..launchers import Ended, Handle, Launcher, LaunchError, LaunchSpec, launcher_for
 from ..schema import TERMINAL, Attempt, Progress, read_case_file
 from ..solver import (
     EXIT_COMPLETED,
     EXIT_REFUSED,
     EXIT_STOPPED,
     EXIT_UNSTABLE,
-    Run,
-    end_session,
     eta_seconds,
     last_error_line,
-    run_command,
-    session_members,
-    start_ticks,
 )
 from .celery import app
 
@@ -119,9 +117,42 @@ def _wait_for_lease(coord: Coordination, store: JobStore, job_id: str, token: st
         time.sleep(min(0.5, settings.poll_interval))
 
 
-def _begin(store: JobStore, job_id: str, worker: str) -> JobRecord:
+#: Outcomes of attempts lost through no fault of the job; LBDEM_MAX_ATTEMPTS of them fail it.
+LOST = "worker lost"
+LOST_TO_LAUNCHER = "lost: "
+
+
+def _lost_count(rec: JobRecord) -> int:
+    return sum(
+        1 for a in rec.attempts if a.outcome and (a.outcome == LOST or a.outcome.startswith("lost"))
+    )
+
+
+def _new_attempt(rec: JobRecord, worker: str, launcher: str) -> None:
+    """Append a new attempt (or fail the job when too many were lost) and mark it running."""
+    if _lost_count(rec) >= settings.max_attempts:
+        rec.status, rec.finished_at = "failed", now()
+        rec.message = f"gave up: the job lost its worker {_lost_count(rec)} times"
+        return
+    rec.attempts.append(
+        Attempt(
+            attempt=len(rec.attempts) + 1,
+            worker=worker,
+            pid=os.getpid(),
+            started_at=now(),
+            launcher=launcher,
+        )
+    )
+    rec.status, rec.message = "running", ""
+    rec.started_at = rec.started_at or now()
+    rec.finished_at = None
+    rec.progress = Progress(steps=rec.progress.steps)
+    rec.solver_pid = rec.solver_start_ticks = None
+
+
+def _begin(store: JobStore, job_id: str, worker: str, launcher: str = "local") -> JobRecord:
     """Move the record to running with a new attempt, ending what a lost attempt left."""
-    leftover: list[tuple[int, int | None]] = []
+    leftover: list[tuple[str, str | None, dict[str, Any]]] = []
 
     def change(rec: JobRecord) -> None:
         if rec.status in TERMINAL:
@@ -132,28 +163,40 @@ def _begin(store: JobStore, job_id: str, worker: str) -> JobRecord:
             return
         for lost in rec.attempts:
             if lost.ended_at is None:
-                lost.ended_at, lost.outcome = now(), "worker lost"
-                if rec.solver_pid is not None:
-                    leftover.append((rec.solver_pid, rec.solver_start_ticks))
-        if len(rec.attempts) >= settings.max_attempts:
-            rec.status, rec.finished_at = "failed", now()
-            rec.message = f"gave up: the job lost its worker {len(rec.attempts)} times"
-            return
-        rec.attempts.append(
-            Attempt(attempt=len(rec.attempts) + 1, worker=worker, pid=os.getpid(), started_at=now())
-        )
-        rec.status, rec.message = "running", ""
-        rec.started_at = rec.started_at or now()
-        rec.progress = Progress(steps=rec.progress.steps)
-        rec.solver_pid = rec.solver_start_ticks = None
+                lost.ended_at, lost.outcome = now(), LOST
+                if lost.launcher == "local":
+                    if rec.solver_pid is not None:
+                        extra = {"start_ticks": rec.solver_start_ticks}
+                        leftover.append(("local", str(rec.solver_pid), extra))
+                else:
+                    leftover.append((lost.launcher, lost.launcher_id, {}))
+        _new_attempt(rec, worker, launcher)
 
     record = store.update(job_id, change)
-    for sid, ticks in leftover:
-        # A live leader with another start time is a new process that reuses the pid.
-        leader = start_ticks(sid)
-        if (leader is None or leader == ticks) and session_members(sid):
-            gone = end_session(sid, settings.cancel_grace)
-            _log(store.folder(job_id) / LOG, f"ended the solver left by a lost attempt: {gone}")
+    for kind, launcher_id, extra in leftover:
+        said = launcher_for(settings, kind).end_lost(launcher_id, job_id, extra)
+        if said:
+            _log(store.folder(job_id) / LOG, said)
+    if record.status != "running":
+        raise _Skip(record.status)
+    return record
+
+
+def _again(
+    store: JobStore, job_id: str, worker: str, launcher: str, outcome: str, code: int | None
+) -> JobRecord:
+    """End the current attempt with that outcome and begin the next one."""
+
+    def change(rec: JobRecord) -> None:
+        if rec.attempts:
+            last = rec.attempts[-1]
+            last.ended_at, last.outcome, last.exit_code = now(), outcome, code
+        if rec.cancel_requested:
+            rec.status, rec.finished_at, rec.message = "cancelled", now(), "cancelled by request"
+            return
+        _new_attempt(rec, worker, launcher)
+
+    record = store.update(job_id, change)
     if record.status != "running":
         raise _Skip(record.status)
     return record
@@ -190,70 +233,99 @@ class _LeaseKeeper:
 
 
 def _execute(store: JobStore, coord: Coordination, job_id: str, token: str, worker: str) -> str:
-    with _LeaseKeeper(coord, job_id, token) as keeper:  # until the monitor renews it
-        record = _begin(store, job_id, worker)
-        folder = store.folder(job_id)
-        log_path = folder / LOG
+    launcher = launcher_for(settings)
+    with _LeaseKeeper(coord, job_id, token):  # ending a lost attempt may take a while
+        record = _begin(store, job_id, worker, launcher.name)
+    folder = store.folder(job_id)
+    log_path = folder / LOG
+    case = read_case_file((folder / CASE).read_text())
+    limit = min(settings.max_wall_time, case.run.max_wall_time or settings.max_wall_time)
+    from_start = ""  # why this delivery runs from the start although a checkpoint was there
+    while True:
         attempt = len(record.attempts)
-        restart = _restart_file(folder) if attempt > 1 else None
-        if restart is None:
-            for name in (RESULT, CHECKPOINT, CHECKPOINT + ".tmp"):
-                (folder / name).unlink(missing_ok=True)
-        else:
-            _log(log_path, f"attempt {attempt}: resuming from {restart.name}")
-        case = read_case_file((folder / CASE).read_text())
-        limit = min(settings.max_wall_time, case.run.max_wall_time or settings.max_wall_time)
-        if keeper.lost:
-            logger.error("job %s: lease lost while starting; leaving it to its holder", job_id)
-            return "lease lost"
-        run = Run(
-            run_command(settings, record.ranks, CASE, RESULT, restart and restart.name),
-            cwd=folder,
-            log_path=log_path,
-        )
+        with _LeaseKeeper(coord, job_id, token) as keeper:  # until the monitor renews it
+            restart = _restart_file(folder) if attempt > 1 and not from_start else None
+            if restart is None:
+                for name in (RESULT, CHECKPOINT, CHECKPOINT + ".tmp"):
+                    (folder / name).unlink(missing_ok=True)
+            else:
+                _log(log_path, f"attempt {attempt}: resuming from {restart.name}")
+            if keeper.lost:
+                logger.error("job %s: lease lost while starting; leaving it to its holder", job_id)
+                return "lease lost"
+            spec = LaunchSpec(
+                job_id=job_id,
+                folder=folder,
+                ranks=record.ranks,
+                case=CASE,
+                output=RESULT,
+                log_path=log_path,
+                time_limit=limit + settings.wall_time_slack,
+                restart=restart.name if restart is not None else None,
+            )
+            try:
+                handle = launcher.start(spec)
+            except LaunchError as exc:
+                return _finish(store, job_id, "failed", str(exc), None)
+
+            def note(rec: JobRecord, handle: Handle = handle) -> None:
+                rec.solver_pid, rec.solver_start_ticks = handle.pid, handle.start_ticks
+                rec.attempts[-1].launcher_id = handle.launcher_id
+
+            store.update(job_id, note)
+            watch = _Watch()
+            monitor = threading.Thread(
+                target=_monitor,
+                args=(coord, job_id, token, launcher, handle, watch, spec.time_limit),
+            )
+            monitor.start()
+        end: dict[str, Any] = {}
         try:
-            run.start()
-        except OSError as exc:
-            return _finish(store, job_id, "failed", f"could not start mpirun: {exc}", None)
-
-        def note_pid(rec: JobRecord) -> None:
-            rec.solver_pid, rec.solver_start_ticks = run.pid, run.start_ticks
-
-        store.update(job_id, note_pid)
-        watch = _Watch()
-        monitor = threading.Thread(
-            target=_monitor,
-            args=(coord, job_id, token, run, watch, limit + settings.wall_time_slack),
-        )
-        monitor.start()
-    end: dict[str, Any] = {}
-    try:
-        end = _follow(store, job_id, run)
-        code = run.wait()
-    finally:
+            end = _follow(store, job_id, launcher.follow(handle))
+            ended = launcher.wait(handle)
+        except BaseException:
+            watch.complete = True
+            monitor.join()
+            launcher.end(handle, settings.cancel_grace)
+            with contextlib.suppress(Exception):
+                launcher.wait(handle)
+            raise
         watch.complete = True
         monitor.join()
-        if run.proc is not None and run.proc.poll() is None:
-            run.stop(settings.cancel_grace)
-            run.wait()
-    if watch.lease_lost:
-        logger.error("job %s: lease lost mid-run; leaving the record to its new holder", job_id)
-        return "lease lost"
-    status, message = _outcome(code, end, watch, limit, log_path)
-    return _finish(store, job_id, status, message, code)
+        if watch.lease_lost:
+            logger.error("job %s: lease lost mid-run; leaving the record to its new holder", job_id)
+            return "lease lost"
+        code = ended.code
+        if ended.again and not watch.cancelled:
+            _log(log_path, f"attempt {attempt}: {ended.message}; running it again")
+            lost = LOST_TO_LAUNCHER + str(ended.message)
+            record = _again(store, job_id, worker, launcher.name, lost, code)
+            continue
+        if code == EXIT_REFUSED and restart is not None and not watch.cancelled:
+            reason = last_error_line(log_path) or "refused"
+            from_start = f"the solver refused the checkpoint ({reason}), so it ran from the start"
+            _log(log_path, f"attempt {attempt}: {from_start}")
+            record = _again(store, job_id, worker, launcher.name, "checkpoint refused", code)
+            continue
+        status, message = _outcome(code, end, watch, limit, log_path, ended)
+        if from_start:
+            message = f"{message}; {from_start}"
+        return _finish(store, job_id, status, message, code)
 
 
-def _follow(store: JobStore, job_id: str, run: Run) -> dict[str, Any]:
+def _follow(store: JobStore, job_id: str, events: Iterator[dict[str, Any]]) -> dict[str, Any]:
     """Turn progress lines into the record until the output ends; returns the end event."""
     last_write = 0.0
     end: dict[str, Any] = {}
-    for event in run.events():
+    for event in events:
         kind = event["event"]
         if kind == "end":
             end = event
             continue
         pending = _apply_event(event)
-        if kind == "start" or time.monotonic() - last_write >= settings.progress_write_interval:
+        if kind in ("start", "waiting") or (
+            time.monotonic() - last_write >= settings.progress_write_interval
+        ):
             store.update(job_id, pending)
             last_write = time.monotonic()
     return end
@@ -261,7 +333,11 @@ def _follow(store: JobStore, job_id: str, run: Run) -> dict[str, Any]:
 
 def _apply_event(event: dict[str, Any]) -> Any:
     def change(rec: JobRecord) -> None:
+        if event["event"] == "waiting":
+            rec.message = str(event.get("message", ""))
+            return
         if event["event"] == "start":
+            rec.message = ""
             rec.modules = [str(m) for m in event.get("modules", [])]
             rec.progress.steps = int(event.get("steps", rec.progress.steps))
             return
@@ -278,9 +354,16 @@ def _apply_event(event: dict[str, Any]) -> Any:
 
 
 def _monitor(
-    coord: Coordination, job_id: str, token: str, run: Run, watch: _Watch, limit: float
+    coord: Coordination,
+    job_id: str,
+    token: str,
+    launcher: Launcher,
+    handle: Handle,
+    watch: _Watch,
+    limit: float,
 ) -> None:
-    """Renew the lease, watch for a cancel and the wall-time limit; end the tree on either."""
+    """Renew the lease, watch for a cancel and the wall-time limit (unless the launcher keeps
+    it itself); end the attempt on either."""
     started = time.monotonic()
     renewed = started
     while not watch.complete:
@@ -295,16 +378,21 @@ def _monitor(
         except Exception as exc:  # Redis away for a moment: keep the solver running.
             logger.warning("job %s: monitor: %s", job_id, exc)
             continue
-        if time.monotonic() - started > limit:
+        if not launcher.enforces_time_limit and time.monotonic() - started > limit:
             watch.timed_out = True
         if watch.cancelled or watch.timed_out or watch.lease_lost:
-            if not run.stop(settings.cancel_grace):
+            if not launcher.end(handle, settings.cancel_grace):
                 logger.error("job %s: solver processes survived SIGKILL", job_id)
             return
 
 
 def _outcome(
-    code: int, end: dict[str, Any], watch: _Watch, limit: float, log_path: Path
+    code: int | None,
+    end: dict[str, Any],
+    watch: _Watch,
+    limit: float,
+    log_path: Path,
+    ended: Ended | None = None,
 ) -> tuple[str, str]:
     """The job's end state and message from the exit code, the end line and the monitor."""
     step = end.get("step")
@@ -312,17 +400,24 @@ def _outcome(
     said = str(end.get("message", "")).strip()
     if watch.cancelled:
         return "cancelled", f"cancelled by request{at}"
+    if ended is not None and ended.status is not None:
+        message = f"{ended.message}{at}"
+        if ended.status == "stopped":
+            message += "; resumable from its checkpoint"
+        return ended.status, message
     if watch.timed_out:
-        return "failed", f"stopped at the wall-time limit of {limit:g} s{at}"
+        return "stopped", f"stopped at the wall-time limit of {limit:g} s{at}"
     if code == EXIT_COMPLETED:
         return "completed", said or "completed"
     if code == EXIT_UNSTABLE:
         return "unstable", said or f"unstable{at}"
     if code == EXIT_STOPPED:
-        return "failed", f"stopped{at}: {said or 'by a signal or its time limit'}"
+        return "stopped", f"stopped{at}: {said or 'by a signal or its time limit'}"
     error = last_error_line(log_path) or said
     if code == EXIT_REFUSED:
         return "failed", f"refused: {error}"
+    if code is None:
+        return "failed", f"the solver's exit code is unknown{at}: {error or 'see the log'}"
     if code < 0:
         return "failed", f"solver killed by signal {-code}{at}"
     return "failed", f"solver exited {code}{at}: {error or 'see the log'}"
@@ -334,7 +429,8 @@ def _finish(store: JobStore, job_id: str, status: str, message: str, code: int |
         rec.finished_at = now()
         rec.result_available = (store.folder(job_id) / RESULT).exists()
         if rec.attempts:
-            rec.attempts[-1].ended_at, rec.attempts[-1].outcome = now(), status
+            last = rec.attempts[-1]
+            last.ended_at, last.outcome, last.exit_code = now(), status, code
         if status == "completed" and rec.progress.steps:
             rec.progress.step = max(rec.progress.step, rec.progress.steps)
             rec.progress.fraction, rec.progress.eta_seconds = 1.0, 0.0

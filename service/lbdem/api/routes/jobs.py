@@ -11,7 +11,7 @@ from fastapi import APIRouter, HTTPException, Query, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, PlainTextResponse
 
-from ...jobs import CASE, CHECK, LOG, RESULT, JobRecord, JobStore, now
+from ...jobs import CASE, CHECK, CHECKPOINT, LOG, RESULT, JobRecord, JobStore, now
 from ...plots import PlotUnavailable, figure, png
 from ...results import read_profiles, read_series
 from ...schema import TERMINAL, JobCreate, JobPublic, JobsPublic, JobStatus, safe_name
@@ -210,6 +210,37 @@ def get_log(
         if tail is not None:
             f.seek(max(0, path.stat().st_size - tail))
         return PlainTextResponse(f.read().decode(errors="replace"))
+
+
+@router.post("/{job_id}/resume", status_code=202, response_model=JobPublic)
+def resume_job(job: JobDep, store: StoreDep, s: SettingsDep) -> JobPublic:
+    """Queue a stopped job again: it goes on from its checkpoint, in the same result file."""
+    from ...worker.tasks import run_job
+
+    def resume(record: JobRecord) -> None:
+        if record.status != "stopped":
+            raise HTTPException(
+                status_code=409,
+                detail=f"only a stopped job can be resumed; this one is {record.status}",
+            )
+        record.status, record.finished_at, record.exit_code = "queued", None, None
+        has_checkpoint = (store.folder(record.id) / CHECKPOINT).is_file()
+        record.message = (
+            "queued to resume from its checkpoint"
+            if has_checkpoint
+            else "queued to run again from the start (it left no checkpoint)"
+        )
+
+    record = store.update(job.id, resume)
+    try:
+        run_job.apply_async((job.id,), queue=s.queue)
+    except Exception as exc:
+        reason = f"could not be queued: {exc}"
+        store.update(job.id, lambda r: _fail(r, reason))
+        raise HTTPException(
+            status_code=503, detail=f"the job queue is unavailable: {exc}"
+        ) from None
+    return record.public()
 
 
 @router.delete(
