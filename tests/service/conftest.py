@@ -26,8 +26,10 @@ from service_helpers import (
     BASE,
     ENV,
     REDIS_PORT,
+    REPO,
     VENV_BIN,
     free_port,
+    processes_in,
     solver_processes,
     tiny_case,
     wait_until,
@@ -54,15 +56,18 @@ def _kill_group(proc: subprocess.Popen[bytes], sig: int = signal.SIGTERM, wait: 
 class Worker:
     """One Celery worker subprocess (its own process group), restartable."""
 
-    def __init__(self, redis: Any) -> None:
+    def __init__(self, redis: Any, env: dict[str, str] | None = None, tag: str = "test") -> None:
         self.redis = redis
+        self.env = {**ENV, **(env or {})}
+        self.tag = tag
         self.proc: subprocess.Popen[bytes] | None = None
         self.count = 0
 
     def start(self) -> None:
         self.count += 1
-        name = f"test{self.count}@lbdem"
-        self.log = open(BASE / f"worker{self.count}.log", "wb")  # noqa: SIM115
+        name = f"{self.tag}{self.count}@lbdem"
+        prefix = "worker" if self.tag == "test" else f"worker-{self.tag}"
+        self.log = open(BASE / f"{prefix}{self.count}.log", "wb")  # noqa: SIM115
         self.proc = subprocess.Popen(
             [
                 str(VENV_BIN / "celery"),
@@ -74,14 +79,14 @@ class Worker:
                 "--concurrency",
                 "1",
                 "--queues",
-                "lbdem",
+                self.env.get("LBDEM_QUEUE", "lbdem"),
                 "--hostname",
                 name,
                 "--without-gossip",
                 "--without-mingle",
             ],
             cwd=BASE,
-            env={**os.environ, **ENV},
+            env={**os.environ, **self.env},
             stdout=self.log,
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
@@ -213,6 +218,41 @@ def cases_dir() -> Path:
         yaml.safe_dump(tiny_case(name="channel-regression"))
     )
     return folder
+
+
+@pytest.fixture(scope="session")
+def worker_class() -> type[Worker]:
+    """The Worker class, for tests that start workers of their own."""
+    return Worker
+
+
+@pytest.fixture(scope="session")
+def slurm_cluster() -> Iterator[dict[str, str]]:
+    """A one-host Slurm (munged, slurmctld, slurmd) from service/scripts/slurm-local.sh, all of
+    it under the tests' folder; yields the environment its clients need (SLURM_CONF)."""
+    missing = [b for b in ("munged", "slurmctld", "slurmd", "sbatch") if not _which_sbin(b)]
+    if missing:
+        pytest.skip(
+            f"Slurm is not installed ({', '.join(missing)} missing): "
+            "`make deps` installs Debian's slurm-wlm and munge"
+        )
+    folder = BASE / "slurm"
+    script = REPO / "service" / "scripts" / "slurm-local.sh"
+    up = subprocess.run(
+        ["bash", str(script), "up", str(folder)], capture_output=True, text=True, timeout=120
+    )
+    assert up.returncode == 0, f"slurm-local.sh up failed:\n{up.stdout}\n{up.stderr}"
+    env = {"SLURM_CONF": str(folder / "slurm.conf")}
+    yield env
+    subprocess.run(["bash", str(script), "down", str(folder)], timeout=60)
+    # slurmstepd outlives slurmd: end what a failed test may have left, by session.
+    for pid in processes_in(folder):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+
+
+def _which_sbin(name: str) -> str | None:
+    return shutil.which(name) or shutil.which(name, path="/usr/sbin:/sbin")
 
 
 def pytest_sessionfinish() -> None:
