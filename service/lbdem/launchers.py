@@ -400,8 +400,9 @@ class SlurmLauncher(Launcher):
         state = handle.state.get("slurm_state") or ""
         details = self._details(handle.launcher_id)
         state = details.get("JobState", state) or state
-        code = handle.state.get("code")
-        if code is None and ":" in details.get("ExitCode", ""):
+        code = handle.state.get("code")  # the batch script's own "# exit N" line
+        lost = state in ("PREEMPTED", "NODE_FAIL", "BOOT_FAIL")
+        if code is None and not lost and ":" in details.get("ExitCode", ""):
             exit_code, sig = (int(x) for x in details["ExitCode"].split(":")[:2])
             code = -sig if sig else exit_code
         spec: LaunchSpec = handle.state["limit"]
@@ -417,8 +418,8 @@ class SlurmLauncher(Launcher):
             return Ended(code, "stopped", f"{where} was cancelled outside the service (CANCELLED)")
         if state == "OUT_OF_MEMORY":
             return Ended(code, "failed", f"{where} ran out of memory (OUT_OF_MEMORY)")
-        if state in ("PREEMPTED", "NODE_FAIL", "BOOT_FAIL"):
-            return Ended(code, None, f"{where} ended by Slurm ({state})", again=True)
+        if lost:  # srun itself may exit 0 after a node failure: the code means nothing
+            return Ended(None, None, f"{where} ended by Slurm ({state})", again=True)
         if state in ("DEADLINE", "") and code is None:
             return Ended(code, "failed", f"{where} ended: {state or 'state unknown'}")
         return Ended(code)

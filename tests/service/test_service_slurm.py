@@ -154,6 +154,14 @@ class SlurmSampler:
         self._thread.join()
 
 
+def first_progress_after(log: str, mark: str = "resuming from") -> int:
+    """The first progress step the solver reported after the mark in the log."""
+    resumed = log[log.index(mark) :]
+    return int(
+        next(json.loads(line)["step"] for line in resumed.splitlines() if '"progress"' in line)
+    )
+
+
 def series_bytes(path: Path) -> dict[str, bytes]:
     with h5py.File(path, "r") as f:
         return {n: f["series"][n][...].tobytes() for n in f["series"] if n != "wall_time"}
@@ -255,11 +263,7 @@ def test_killed_worker_attempt_is_ended_by_its_slurm_id_and_resumed(
     log = (folder / "solver.log").read_text()
     assert f"ended the Slurm job left by a lost attempt: {first}: True" in log
     assert "attempt 2: resuming from result.h5.checkpoint.h5" in log
-    resumed = log[log.index("resuming from") :]
-    first_step = next(
-        json.loads(line)["step"] for line in resumed.splitlines() if '"progress"' in line
-    )
-    assert first_step > 20_000  # from a checkpoint, not from step 0
+    assert first_progress_after(log) > 20_000  # from a checkpoint, not from step 0
     assert processes_in(folder) == [] and slurm_jobs_of(job_id) == []
     reference = BASE / "slurm-direct-kill"
     reference.mkdir()
@@ -328,3 +332,44 @@ def test_cancelled_in_slurm_by_someone_else_is_stopped(slurm_api: Any) -> None:
     )
     assert processes_in(folder_of(job_id)) == []
     assert slurm_api.delete(f"/jobs/{job_id}").status_code == 204  # a stopped job is removed
+
+
+def test_node_failure_runs_the_attempt_again_from_its_checkpoint(slurm_api: Any) -> None:
+    case = tiny_case(steps=120_000, name="nodefail", output={"series_interval": 500})
+    case["output"]["checkpoint_interval"] = 10_000
+    job_id = slurm_api.post("/jobs", json={"case": case}).json()["id"]
+    folder = folder_of(job_id)
+    job = wait_until(
+        lambda: (j := slurm_api.get(f"/jobs/{job_id}").json())["progress"]["step"] > 25_000 and j,
+        60,
+        what="two checkpoints written",
+    )
+    first = job["attempts"][0]["launcher_id"]
+    node = slurm("sinfo", "-h", "-N", "-o", "%N").split()[0]
+    # The node goes down under the running job: Slurm ends it as NODE_FAIL (and, with
+    # ReturnToService=2, takes the node back as soon as its slurmd answers).
+    slurm("scontrol", "update", f"NodeName={node}", "State=DOWN", "Reason=lbdem-test")
+    try:
+        job = wait_job(slurm_api, job_id, timeout=90)
+    finally:
+        if "down" in slurm("sinfo", "-h", "-N", "-o", "%T"):
+            slurm("scontrol", "update", f"NodeName={node}", "State=RESUME")
+    assert slurm_job(first)["JobState"] == "NODE_FAIL"
+    assert job["status"] == "completed", job
+    assert [a["outcome"] for a in job["attempts"]] == [
+        f"lost: Slurm job {first} ended by Slurm (NODE_FAIL)",
+        "completed",
+    ]
+    assert [a["exit_code"] for a in job["attempts"]] == [None, 0]  # killed, no exit of its own
+    log = (folder / "solver.log").read_text()
+    assert f"attempt 1: Slurm job {first} ended by Slurm (NODE_FAIL); running it again" in log
+    assert "attempt 2: resuming from result.h5.checkpoint.h5" in log
+    assert first_progress_after(log) > 20_000  # from a checkpoint, not from step 0
+    assert processes_in(folder) == [] and slurm_jobs_of(job_id) == []
+    reference = BASE / "slurm-direct-nodefail"
+    reference.mkdir()
+    (reference / "in.yaml").write_text(
+        yaml.safe_dump({**case, "run": {**case["run"], "max_wall_time": 120.0}})
+    )
+    direct = direct_run(reference / "in.yaml", reference / "run")
+    assert compare_results(folder / "result.h5", direct) == []

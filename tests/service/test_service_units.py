@@ -269,3 +269,87 @@ def test_next_attempt_ends_the_tree_a_lost_attempt_left(tmp_path: Path) -> None:
     assert begun.status == "running" and begun.solver_pid is None
     log = (store.folder(job_id) / "solver.log").read_text()
     assert "ended the solver left by a lost attempt: True" in log
+
+
+@pytest.mark.parametrize(
+    ("slurm_state", "ours", "status", "message", "again"),
+    [
+        (
+            "TIMEOUT",
+            False,
+            "stopped",
+            "Slurm job 7 reached its time limit (TIMEOUT, --time=00:03:00)",
+            False,
+        ),
+        (
+            "CANCELLED",
+            False,
+            "stopped",
+            "Slurm job 7 was cancelled outside the service (CANCELLED)",
+            False,
+        ),
+        ("CANCELLED", True, None, None, False),
+        ("OUT_OF_MEMORY", False, "failed", "Slurm job 7 ran out of memory (OUT_OF_MEMORY)", False),
+        ("PREEMPTED", False, None, "Slurm job 7 ended by Slurm (PREEMPTED)", True),
+        ("NODE_FAIL", False, None, "Slurm job 7 ended by Slurm (NODE_FAIL)", True),
+        ("COMPLETED", False, None, None, False),
+        ("FAILED", False, None, None, False),
+    ],
+)
+def test_slurm_end_states_map_to_job_states(
+    slurm_state: str, ours: bool, status: str | None, message: str | None, again: bool
+) -> None:
+    from lbdem.config import Settings
+    from lbdem.launchers import Handle, LaunchSpec, SlurmLauncher
+
+    launcher = SlurmLauncher(Settings(launcher="slurm"))
+    details = {"JobState": slurm_state, "ExitCode": "4:0", "TimeLimit": "00:03:00"}
+    launcher._details = lambda _id: details  # type: ignore[method-assign]
+    spec = LaunchSpec("a" * 32, Path("/nonexistent"), 2, "case.yaml", "result.h5", Path("log"), 130)
+    handle = Handle("7", state={"limit": spec, "ending": ours})
+    ended = launcher.wait(handle)
+    code = None if again else 4  # srun may exit 0 after a node failure: no code then
+    assert (ended.code, ended.status, ended.message, ended.again) == (code, status, message, again)
+
+
+def test_slurm_batch_job_carries_ranks_folder_and_time() -> None:
+    from lbdem.config import Settings
+    from lbdem.launchers import LaunchSpec, SlurmLauncher, batch_script, time_minutes
+
+    s = Settings(
+        launcher="slurm",
+        slurm_partition="long",
+        slurm_account="proj42",
+        slurm_sbatch_args="--qos=big --mem-per-cpu=2G",
+        slurm_mpi="pmix",
+    )
+    spec = LaunchSpec(
+        "b" * 32,
+        Path("/data/jobs/x"),
+        8,
+        "case.yaml",
+        "result.h5",
+        Path("/data/jobs/x/solver.log"),
+        86_400 + 60,
+        "result.h5.checkpoint.h5",
+    )
+    launcher = SlurmLauncher(s)
+    cmd = launcher.sbatch_command(spec)
+    assert cmd[:2] == ["sbatch", "--parsable"]
+    assert "--ntasks=8" in cmd and "--chdir=/data/jobs/x" in cmd
+    assert f"--job-name=lbdem-{'b' * 32}" in cmd and "--no-requeue" in cmd
+    assert "--time=1441" in cmd and time_minutes(30) == 1 and time_minutes(60) == 1
+    assert cmd[-5:] == [
+        "--partition=long",
+        "--account=proj42",
+        "--qos=big",
+        "--mem-per-cpu=2G",
+        "/data/jobs/x/attempt.sbatch",
+    ]
+    line = launcher.run_line(spec)
+    assert line[:2] == ["srun", "--mpi=pmix"]
+    assert line[-4:] == ["-output", "result.h5", "-restart", "result.h5.checkpoint.h5"]
+    script = batch_script(line, spec.job_id)
+    assert script.startswith("#!/bin/bash\n") and "trap " in script and 'exit "$code"' in script
+    mpirun = SlurmLauncher(Settings(launcher="slurm", slurm_mpi="mpirun", mpirun_args=""))
+    assert mpirun.run_line(spec)[:3] == ["mpirun", "-n", "8"]
