@@ -13,10 +13,17 @@ export OMPI_MCA_rmaps_base_oversubscribe := 1
 MPIRUN  := mpirun --allow-run-as-root --oversubscribe
 
 APT_PACKAGES := build-essential pkg-config petsc-dev libopenmpi-dev openmpi-bin libhdf5-openmpi-dev hdf5-tools redis-server python3-venv
+# Only the tests of the slurm launcher need these (a one-host Slurm: make slurm-up).
+SLURM_PACKAGES := slurm-wlm munge
+SLURM_DIR ?= out/slurm
 
-.PHONY: deps build test demo bench serve clean
+.PHONY: deps slurm-deps build test demo bench serve slurm-up slurm-down clean
 
-deps: .deps-stamp
+deps: .deps-stamp slurm-deps
+
+slurm-deps:
+	@if ! dpkg -s $(SLURM_PACKAGES) >/dev/null 2>&1; then \
+	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(SLURM_PACKAGES); fi
 
 .deps-stamp: service/pyproject.toml
 	@if ! dpkg -s $(APT_PACKAGES) >/dev/null 2>&1; then \
@@ -26,10 +33,10 @@ deps: .deps-stamp
 	$(VENV)/bin/pip install -q -e 'service[dev]'
 	touch $@
 
-build: deps
+build: .deps-stamp
 	$(MAKE) -C solver
 
-test: build
+test: build slurm-deps
 	$(VENV)/bin/pytest tests
 
 demo: build
@@ -48,6 +55,13 @@ solver/build/stream: bench/stream.c
 
 serve: build
 	PORT=$(PORT) bash service/scripts/serve.sh
+
+# A one-host Slurm under $(SLURM_DIR) for LBDEM_LAUNCHER=slurm; prints the SLURM_CONF to export.
+slurm-up: slurm-deps
+	bash service/scripts/slurm-local.sh up $(SLURM_DIR)
+
+slurm-down:
+	bash service/scripts/slurm-local.sh down $(SLURM_DIR)
 
 clean:
 	$(MAKE) -C solver clean

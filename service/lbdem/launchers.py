@@ -296,6 +296,8 @@ class SlurmLauncher(Launcher):
         script.chmod(0o755)
         cmd = self.sbatch_command(spec)
         with open(spec.log_path, "a") as log:
+            if self.settings.slurm_mpi == "auto" and not srun_has_pmix(self._tool("srun")):
+                log.write("# srun offers no --mpi=pmix here: the batch job runs mpirun\n")
             log.write("$ " + " ".join(cmd) + "\n")
             offset = log.tell()
         try:

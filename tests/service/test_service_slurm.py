@@ -18,6 +18,7 @@ import h5py
 import pytest
 import yaml
 
+from lbdem.launchers import srun_has_pmix
 from lbdem.results import compare_results
 
 from service_helpers import (
@@ -208,8 +209,10 @@ def test_submit_progress_result_bitwise_the_local_launchers(
     assert len(a) > 5 and a == b
     # The same files: the log has the solver's lines and the batch script's exit line.
     log = (folder_of(slurm_id) / "solver.log").read_text()
-    assert log.startswith("$ sbatch --parsable --job-name=lbdem-")
-    assert "$ srun --mpi=pmix " in log and log.rstrip().endswith("# exit 0")
+    assert any(x.startswith("$ sbatch --parsable --job-name=lbdem-") for x in log.splitlines()[:2])
+    # srun starts the ranks through pmix; without it the batch job runs mpirun (said here).
+    inside = "$ srun --mpi=pmix " if srun_has_pmix("srun") else "$ mpirun "
+    assert inside in log and log.rstrip().endswith("# exit 0")
     assert slurm_api.get(f"/jobs/{slurm_id}/log").text == log
 
 
