@@ -224,7 +224,15 @@ def batch_script(run: list[str], job_id: str) -> str:
         f"echo {shlex.quote('$ ' + line)}\n"
         f"{line} &\n"
         "pid=$!\n"
-        'while true; do wait "$pid"; code=$?; kill -0 "$pid" 2>/dev/null || break; done\n'
+        "# wait returns early (above 128) when the trap ran; wait again while the run is alive,\n"
+        "# and once it is gone, a wait the trap cut short still has its exit code to fetch.\n"
+        "while true; do\n"
+        '  wait "$pid"; code=$?\n'
+        '  kill -0 "$pid" 2>/dev/null && continue\n'
+        '  if [ "$code" -gt 128 ]; then wait "$pid" 2>/dev/null; again=$?\n'
+        '    [ "$again" -ne 127 ] && code=$again; fi\n'
+        "  break\n"
+        "done\n"
         'echo "# exit $code"\n'
         'exit "$code"\n'
     )

@@ -214,6 +214,12 @@ def test_submit_progress_result_bitwise_the_local_launchers(
     inside = "$ srun --mpi=pmix " if srun_has_pmix("srun") else "$ mpirun "
     assert inside in log and log.rstrip().endswith("# exit 0")
     assert slurm_api.get(f"/jobs/{slurm_id}/log").text == log
+    # What the launcher adds: submit to completed for a 20-step job, each way.
+    for name, c in (("slurm", slurm_api), ("local", client)):
+        t0 = time.monotonic()
+        tiny = c.post("/jobs", json={"case": tiny_case(steps=20)}).json()["id"]
+        assert wait_job(c, tiny, timeout=60)["status"] == "completed"
+        print(f"20-step job, submit to completed: {name} {time.monotonic() - t0:.2f} s")
 
 
 def test_cancel_ends_the_slurm_job_and_leaves_no_process(slurm_api: Any) -> None:
