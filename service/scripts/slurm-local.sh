@@ -68,7 +68,8 @@ munged --force --socket="$socket" --key-file="$key" --pid-file="$dir/munged.pid"
 cat > "$dir/slurm.conf" <<EOF
 # Written by service/scripts/slurm-local.sh for one host ($host).
 ClusterName=lbdemtest
-SlurmctldHost=$host
+# Loopback addresses: nothing depends on how (or whether) this host's name resolves.
+SlurmctldHost=$host(127.0.0.1)
 SlurmctldPort=$(free_port)
 SlurmdPort=$(free_port)
 SlurmUser=$user
@@ -99,7 +100,7 @@ SlurmdTimeout=30
 AccountingStorageType=accounting_storage/none
 JobAcctGatherType=jobacct_gather/none
 JobCompType=jobcomp/none
-NodeName=$host CPUs=$cpus RealMemory=$mem State=UNKNOWN
+NodeName=$host NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$mem State=UNKNOWN
 PartitionName=debug Nodes=$host Default=YES MaxTime=INFINITE State=UP OverSubscribe=NO
 EOF
 
