@@ -73,3 +73,26 @@ def test_calibrated_hydrodynamic_radius_within_two_percent(tmp_path, a_dx, n, st
     r = drag(tmp_path, a_dx, n, steps, radius="calibrated")
     assert r["steady"] < 1e-6 and r["force_balance"] == pytest.approx(1.0, abs=1e-6)
     assert abs(r["error"]) < 0.02, r
+
+
+def test_a_settling_sphere_meets_the_drag_of_the_fixed_one(tmp_path, ladder):
+    """A free sphere twice as dense as the fluid settling under gravity in the periodic box, the
+    box's net force balanced by a pressure gradient on everything (-m g / V): in the sphere's
+    frame the same flow as the fixed array (Galilean invariance), so the same K, with the
+    velocity relative to the suspension, v_p - <u>. This checks the moving solid's boundary
+    velocity, its share of the force and its DEM integration against the fixed case."""
+    a_dx, n, steps = 8, 26, 4500
+    a, L = a_dx * DX, n * DX
+    V, mp, Gc = L**3, 2000.0 * 4.0 / 3.0 * math.pi * a**3, 1.0e4
+    g = Gc * V / mp
+    case = suspension_case(n, n, n, [L / 2, L / 2, L / 2, a], gradient=-Gc, steps=steps, series=100, gravity=[g, 0.0, 0.0])
+    case["particles"]["density"] = 2000.0
+    run = run_case(case, tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr
+    s = read_result(run.result).series
+    U = s["momentum_x"] / mp - s["mean_velocity"]
+    assert abs(U[-1] - U[-2]) / U[-1] < 1e-6  # terminal
+    assert s["hydrodynamic_force_x"][-1] == pytest.approx(-mp * g, rel=1e-6)  # the fluid holds the weight
+    assert np.all(s["momentum_error"] < 1e-10)
+    K = Gc * V / (6.0 * math.pi * RHO * NU * a * U[-1])
+    assert K == pytest.approx(ladder[8]["K"], rel=1e-3)
