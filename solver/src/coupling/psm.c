@@ -70,9 +70,17 @@ static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a,
       /* along the row, the cells wholly inside: those whose farthest corner is within a, an
          interval found from the farthest distance across the row; the others are computed */
       const PetscReal fy = PetscMax(fabs(j - X[1]), fabs(j + 1 - X[1])), fz = PetscMax(fabs(k - X[2]), fabs(k + 1 - X[2]));
-      const PetscReal in2 = a * a - fy * fy - fz * fz, in = in2 > 0 ? sqrt(in2) : -1;
+      const PetscReal ny = j > X[1] ? j - X[1] : (j + 1 < X[1] ? X[1] - j - 1 : 0), nz = k > X[2] ? k - X[2] : (k + 1 < X[2] ? X[2] - k - 1 : 0);
+      const PetscReal in2 = a * a - fy * fy - fz * fz, in = in2 > 0 ? sqrt(in2) : -1, out2 = a * a - ny * ny - nz * nz;
       const PetscInt  ilo = in > 0 ? (PetscInt)ceil(X[0] - in) : 1, ihi = in > 0 ? (PetscInt)floor(X[0] + in) - 1 : 0; // [i, i + 1) inside [X - in, X + in]
-      for (PetscInt i = b[0]; i <= t[0]; i++) {
+      PetscInt        i0 = b[0], i1 = t[0];
+      if (out2 <= 0) continue; // the row misses the sphere
+      { // and the cells beyond its chord, a cell short of it for rounding
+        const PetscReal half = sqrt(out2);
+        i0 = PetscMax(i0, (PetscInt)floor(X[0] - half) - 1);
+        i1 = PetscMin(i1, (PetscInt)floor(X[0] + half) + 1);
+      }
+      for (PetscInt i = i0; i <= i1; i++) {
         const PetscReal eps = i >= ilo && i <= ihi ? 1.0 : CoverageCell(X[0] - i, X[1] - j, X[2] - k, a);
         CouplingEntry  *q;
         if (eps <= 0) continue;

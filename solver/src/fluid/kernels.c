@@ -82,70 +82,58 @@ static inline void PairEquilibrium(int i, double d, const double u[3], double us
 
 static double CollideNodePSM(const double *restrict src, size_t slab, double *restrict dst, size_t stride, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
 {
-  const double omega = p->omega, w = 1.0 - B, wo = w * omega; // the fluid's share of the node and its relaxation
-  const double F[3] = {forced ? w * p->force[0] : 0.0, forced ? w * p->force[1] : 0.0, forced ? w * p->force[2] : 0.0};
-  const double source = 1.0 - 0.5 * wo; // Guo's prefactor for the relaxation (1 - B) omega
-  double       f[LATTICE_Q], out[LATTICE_Q], d = 0, j[3] = {-0.0, -0.0, -0.0}, u[3], usq, uF;
+  /* The 27 directions as arrays of doubles, so that the loops below run in vector registers. */
+  static const double CX[LATTICE_Q] = {0, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, -1, 1};
+  static const double CY[LATTICE_Q] = {0, 0, 0, 1, -1, 0, 0, 1, -1, -1, 1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, -1, 1, 1, -1};
+  static const double CZ[LATTICE_Q] = {0, 0, 0, 0, 0, 1, -1, 0, 0, 0, 0, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, 1, -1};
+  const double        omega = p->omega, w = 1.0 - B, wo = w * omega; // the fluid's share of the node and its relaxation
+  const double        F[3] = {forced ? w * p->force[0] : 0.0, forced ? w * p->force[1] : 0.0, forced ? w * p->force[2] : 0.0};
+  const double        source = 1.0 - 0.5 * wo; // Guo's prefactor for the relaxation (1 - B) omega
+  double              f[LATTICE_Q], feq[LATTICE_Q], acc[LATTICE_Q], d = 0, j[3] = {0, 0, 0}, u[3], usq, uF, rho;
 
+#pragma GCC unroll 27
+  for (int i = 0; i < LATTICE_Q; i++) f[i] = src[i * slab + pull[i]];
+#pragma GCC unroll 27
   for (int i = 0; i < LATTICE_Q; i++) {
-    f[i] = src[i * slab + pull[i]];
     d += f[i];
-    for (int e = 0; e < 3; e++)
-      if (LATTICE_C[i][e]) j[e] = LATTICE_C[i][e] > 0 ? j[e] + f[i] : j[e] - f[i];
+    j[0] += CX[i] * f[i];
+    j[1] += CY[i] * f[i];
+    j[2] += CZ[i] * f[i];
   }
-  for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / (1.0 + d); // Guo's half-force velocity
+  rho = 1.0 + d;
+  for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / rho; // Guo's half-force velocity
   usq = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
   uF  = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
-  if (B == 1.0 && nsolids == 1) { // inside one solid: no fluid part, f_-i - f^eq_-i(u) + f^eq_i(u_s)
-    KernelSolid *s   = &solids[0];
-    const double us2 = s->u[0] * s->u[0] + s->u[1] * s->u[1] + s->u[2] * s->u[2];
-    dst[0] = LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * us2)) + f[0] - LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * usq));
-    for (int i = 1; i < LATTICE_Q; i += 2) {
-      double sym, asym, ssym, sasym;
-      PairEquilibrium(i, d, u, usq, &sym, &asym);
-      PairEquilibrium(i, d, s->u, us2, &ssym, &sasym);
-      dst[i * stride]       = f[i + 1] - (sym - asym) + (ssym + sasym);
-      dst[(i + 1) * stride] = f[i] - (sym + asym) + (ssym - sasym);
-    }
-    for (int e = 0; e < 3; e++) s->dp[e] = (forced ? p->force[e] : 0.0) + 2.0 * j[e] - (1.0 + d) * (u[e] + s->u[e]);
-    return forced ? -0.5 * p->force[0] / (1.0 + d) : 0.0;
+#pragma GCC unroll 27
+  for (int i = 0; i < LATTICE_Q; i++) {
+    const double cu = CX[i] * u[0] + CY[i] * u[1] + CZ[i] * u[2];
+    feq[i]          = LATTICE_W[i] * (d + rho * (3.0 * cu + 4.5 * cu * cu - 1.5 * usq));
+    acc[i]          = 0;
   }
-  /* The fluid's part, (1 - B) BGK with Guo's source, and B (f_-i - f_i - f^eq_-i(u)) of every
-     solid's operator; the solids' f^eq_i(u_s) come below. */
-  {
-    const double feq0 = LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * usq));
-    out[0]            = f[0] + wo * (feq0 - f[0]) - B * feq0;
-    if (forced) out[0] -= source * LATTICE_W[0] * 3.0 * uF;
-  }
-  for (int i = 1; i < LATTICE_Q; i += 2) {
-    double sym, asym;
-    PairEquilibrium(i, d, u, usq, &sym, &asym);
-    out[i]     = f[i] + wo * (sym + asym - f[i]) + B * (f[i + 1] - f[i] - (sym - asym));
-    out[i + 1] = f[i + 1] + wo * (sym - asym - f[i + 1]) + B * (f[i] - f[i + 1] - (sym + asym));
-    if (forced) {
-      const double cu = Dot(LATTICE_C[i], u[0], u[1], u[2]), cF = Dot(LATTICE_C[i], F[0], F[1], F[2]);
-      const double t = source * LATTICE_W[i] * (9.0 * cu * cF - 3.0 * uF), a = source * LATTICE_W[i] * 3.0 * cF;
-      out[i] += t + a;
-      out[i + 1] += t - a;
-    }
-  }
-  /* Each solid: + B_n f^eq_i(rho, u_s) (2.10); the momentum it takes, -sum_i c_i B_n Omega^s_i,
+  /* Each solid: B_n f^eq_i(rho, u_s) (2.10); the momentum it takes, -sum_i c_i B_n Omega^s_i,
      is B_n (2 j - rho u - rho u_s) from the moments of the populations, plus its share B_n F of
      the body force. */
   for (int n = 0; n < nsolids; n++) {
     KernelSolid *s   = &solids[n];
-    const double us2 = s->u[0] * s->u[0] + s->u[1] * s->u[1] + s->u[2] * s->u[2];
-    out[0] += s->B * LATTICE_W[0] * (d + (1.0 + d) * (-1.5 * us2));
-    for (int i = 1; i < LATTICE_Q; i += 2) {
-      double sym, asym;
-      PairEquilibrium(i, d, s->u, us2, &sym, &asym);
-      out[i] += s->B * (sym + asym);
-      out[i + 1] += s->B * (sym - asym);
+    const double us2 = s->u[0] * s->u[0] + s->u[1] * s->u[1] + s->u[2] * s->u[2], Bn = s->B;
+#pragma GCC unroll 27
+    for (int i = 0; i < LATTICE_Q; i++) {
+      const double cu = CX[i] * s->u[0] + CY[i] * s->u[1] + CZ[i] * s->u[2];
+      acc[i] += Bn * LATTICE_W[i] * (d + rho * (3.0 * cu + 4.5 * cu * cu - 1.5 * us2));
     }
-    for (int e = 0; e < 3; e++) s->dp[e] = s->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - (1.0 + d) * (u[e] + s->u[e]));
+    for (int e = 0; e < 3; e++) s->dp[e] = Bn * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (u[e] + s->u[e]));
   }
-  for (int i = 0; i < LATTICE_Q; i++) dst[i * stride] = out[i];
-  return forced ? -0.5 * B * p->force[0] / (1.0 + d) : 0.0; // u_x here less u_x of the plain kernel
+  /* The fluid's part, (1 - B) BGK with Guo's source, and B (f_-i - f_i - f^eq_-i(u)) of every
+     solid's operator, with the solids' f^eq_i(u_s) */
+#pragma GCC unroll 27
+  for (int i = 0; i < LATTICE_Q; i++) {
+    const int    o  = LATTICE_OPP[i];
+    const double cu = CX[i] * u[0] + CY[i] * u[1] + CZ[i] * u[2], cF = CX[i] * F[0] + CY[i] * F[1] + CZ[i] * F[2];
+    double       g  = f[i] + wo * (feq[i] - f[i]) + B * (f[o] - f[i] - feq[o]) + acc[i];
+    if (forced) g += source * LATTICE_W[i] * (3.0 * (cF - uF) + 9.0 * cu * cF);
+    dst[i * stride] = g;
+  }
+  return forced ? -0.5 * B * p->force[0] / rho : 0.0; // u_x here less u_x of the plain kernel
 }
 
 static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced, const KernelCover *cover)
