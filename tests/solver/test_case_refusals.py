@@ -147,6 +147,17 @@ def test_suspension_warns_below_two_and_a_half_lattice_spacings(tmp_path):
     assert any("a_min / dx = 2.25 is below 2.5" in w for w in report["warnings"])
 
 
+def test_a_lone_particle_must_clear_its_own_image(tmp_path):
+    # one particle of 1.2 um in a periodic box of 16 nodes (6.4 um) across z: 2 a + 2 dx = 3.2 um passes,
+    # 7 nodes (2.8 um) do not
+    case = suspension_case(radius=1.2e-6)
+    case["walls"] = {"type": "none"}
+    case["domain"]["depth"] = 7 * 0.4e-6
+    case["particles"]["positions"] = [0.8e-6, 3.2e-6, 1.2e-6, 1.2e-6]
+    msg = refused(tmp_path, case)
+    assert "domain.depth = 2.8e-06: a periodic length must keep the particle clear of its own image, 2 a + 2 dx = 3.2e-06 m" in msg
+
+
 def test_hydrodynamic_radius_is_contact_or_calibrated(tmp_path):
     msg = refused(tmp_path, suspension_case(hydrodynamic_radius="bigger"))
     assert "particles.hydrodynamic_radius = bigger" in msg and "contact" in msg and "calibrated" in msg
