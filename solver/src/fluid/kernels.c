@@ -70,16 +70,6 @@ static inline double Dot(const int c[3], double vx, double vy, double vz)
   return s;
 }
 
-/* The equilibria of a pair (i, -i), i odd, as deviations: w (d + rho (9/2 (c.u)^2 - 3/2 u^2))
-   plus or minus 3 w rho (c.u). */
-static inline void PairEquilibrium(int i, double d, const double u[3], double usq, double *sym, double *asym)
-{
-  const double cu = Dot(LATTICE_C[i], u[0], u[1], u[2]);
-
-  *sym  = LATTICE_W[i] * (d + (1.0 + d) * (4.5 * cu * cu - 1.5 * usq));
-  *asym = 3.0 * LATTICE_W[i] * (1.0 + d) * cu;
-}
-
 static double CollideNodePSM(const double *restrict src, size_t slab, double *restrict dst, size_t stride, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
 {
   /* The 27 directions as arrays of doubles, so that the loops below run in vector registers. */

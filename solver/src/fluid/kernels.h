@@ -44,7 +44,7 @@ void KernelStreamFence(void);
 
 /* One solid at one node of the partially saturated method (DESIGN.md 4; the paper's 2.8-2.11):
    its share B_n of the node's weighting, its rigid-body velocity at the node, and, filled by
-   KernelCollideNodePSM, the momentum it receives, -sum_i c_i B_n Omega^s_i. */
+   the PSM row kernel below, the momentum it receives, -sum_i c_i B_n Omega^s_i. */
 typedef struct {
   double B;     // B_n = B(eps) eps_n / sum eps, so that the shares add to the node's B (2.8)
   double u[3];  // u_s of this solid at the node
