@@ -298,7 +298,6 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
   RunStatus    status = STATUS_COMPLETED;
   const char  *modules[12];
   char         message[1024] = "", list[256] = "";
-
   PetscMPIInt  rank;
 
   PetscFunctionBeginUser;
