@@ -26,19 +26,11 @@ NX, NY, NZ = 50, 80, 50  # the channel: W = 32 um (80 dx; the lattice adds 2 a_w
 STEPS = 150
 RUNS = 3
 
+# the scaled P2 case, on a larger lattice
 SUSPENSION = {
+    **yaml.safe_load((REPO / "cases" / "scaled" / "p2-phi030.yaml").read_text()),
     "name": "bench-psm",
     "domain": {"length": NX * DX, "width": NY * DX, "depth": NZ * DX},
-    "lattice": {"dx": DX, "tau": 1.0},
-    "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e6},
-    "walls": {"type": "rough"},
-    "particles": {
-        "volume_fraction": 0.3,
-        "density": 1000.0,
-        "psd": {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6},
-        "contact": {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5},
-    },
-    "dem": {"substeps": "auto"},
     "run": {"steps": STEPS},
     "output": {"series_interval": 1000, "profile_interval": 100000},
 }

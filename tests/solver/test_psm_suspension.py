@@ -8,28 +8,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import channel_case, read_result, run_case
+import yaml
+from conftest import REPO, channel_case, read_result, run_case
 
 DX = 0.4e-6
 
 
-def p2_case(steps: int = 2000) -> dict:
-    return {
-        "name": "p2-phi030-scaled",
-        "domain": {"length": 16e-6, "width": 16e-6, "depth": 16e-6},
-        "lattice": {"dx": DX, "tau": 1.0},
-        "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e6},
-        "walls": {"type": "rough"},
-        "particles": {
-            "volume_fraction": 0.3,
-            "density": 1000.0,
-            "psd": {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6},
-            "contact": {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5},
-        },
-        "dem": {"substeps": "auto"},
-        "run": {"steps": steps},
-        "output": {"series_interval": 100, "profile_interval": 500, "profile_bins": 10},
-    }
+def p2_case() -> dict:
+    return yaml.safe_load((REPO / "cases" / "scaled" / "p2-phi030.yaml").read_text())
 
 
 @pytest.fixture(scope="module")
