@@ -208,11 +208,13 @@ def time_minutes(seconds: float) -> int:
 
 
 def batch_script(run: list[str], job_id: str) -> str:
-    """The batch script of one attempt: the run in the background, its exit code kept.
+    """The batch script of one attempt: the run in the foreground, its exit code kept.
 
-    Slurm signals the batch shell too when it ends a job at its time limit; the trap keeps
-    the shell waiting for the solver, which checkpoints and exits 4, and the exit code
-    reaches the log and the job's own exit code.
+    Slurm signals the batch shell too when it ends a job at its time limit. A trapped signal
+    waits until the foreground command ends (bash's rule), so the shell outlives the solver,
+    which checkpoints and exits 4, and that exit code reaches the log and the job's own.
+    (A run in the background with ``wait`` loses the code: bash's ``wait`` cut short by the
+    trap may return 127 or -1 for a child that ended at the same moment.)
     """
     line = " ".join(shlex.quote(a) for a in run)
     return (
@@ -222,17 +224,8 @@ def batch_script(run: list[str], job_id: str) -> str:
         "trap 'echo \"# batch script: SIGTERM\"' TERM\n"
         "export HDF5_USE_FILE_LOCKING=FALSE\n"
         f"echo {shlex.quote('$ ' + line)}\n"
-        f"{line} &\n"
-        "pid=$!\n"
-        "# wait returns early (above 128) when the trap ran; wait again while the run is alive,\n"
-        "# and once it is gone, a wait the trap cut short still has its exit code to fetch.\n"
-        "while true; do\n"
-        '  wait "$pid"; code=$?\n'
-        '  kill -0 "$pid" 2>/dev/null && continue\n'
-        '  if [ "$code" -gt 128 ]; then wait "$pid" 2>/dev/null; again=$?\n'
-        '    [ "$again" -ne 127 ] && code=$again; fi\n'
-        "  break\n"
-        "done\n"
+        f"{line}\n"
+        "code=$?\n"
         'echo "# exit $code"\n'
         'exit "$code"\n'
     )

@@ -353,3 +353,27 @@ def test_slurm_batch_job_carries_ranks_folder_and_time() -> None:
     assert script.startswith("#!/bin/bash\n") and "trap " in script and 'exit "$code"' in script
     mpirun = SlurmLauncher(Settings(launcher="slurm", slurm_mpi="mpirun", mpirun_args=""))
     assert mpirun.run_line(spec)[:3] == ["mpirun", "-n", "8"]
+
+
+def test_batch_script_keeps_the_solvers_exit_code_when_slurm_signals_everything(
+    tmp_path: Path,
+) -> None:
+    """At its time limit Slurm sends SIGTERM to the batch shell and to the run at once; the run
+    (here a stand-in that exits 4 on SIGTERM, as the solver does after its checkpoint) must
+    decide the script's exit code, at any moment the signal arrives."""
+    import os
+    import signal
+
+    from lbdem.launchers import batch_script
+
+    solver = ["bash", "-c", 'trap "exit 4" TERM; while :; do sleep 0.01; done']
+    script = tmp_path / "attempt.sbatch"
+    script.write_text(batch_script(solver, "c" * 32))
+    for delay in [0.02 * (k % 10 + 1) for k in range(40)]:
+        proc = subprocess.Popen(
+            ["bash", str(script)], stdout=subprocess.PIPE, text=True, start_new_session=True
+        )
+        time.sleep(delay)
+        os.killpg(proc.pid, signal.SIGTERM)  # the whole job, as slurmstepd does
+        out, _ = proc.communicate(timeout=10)
+        assert (proc.returncode, out.splitlines()[-1]) == (4, "# exit 4"), out
