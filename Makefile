@@ -20,7 +20,7 @@ APT_TEST_PACKAGES ?= chromium chromium-driver
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps build test demo bench serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps build test demo bench fuzz serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -52,6 +52,14 @@ bench: build solver/build/stream
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py
+
+# Many more mutated cases than CI draws, from a random seed (or LBDEM_FUZZ_SEED=N to replay one).
+LBDEM_FUZZ_EXAMPLES ?= 3000
+fuzz: build
+	@seed=$${LBDEM_FUZZ_SEED:-$$(od -An -N4 -tu4 /dev/urandom | tr -d ' ')}; \
+	echo "fuzz: LBDEM_FUZZ_SEED=$$seed LBDEM_FUZZ_EXAMPLES=$(LBDEM_FUZZ_EXAMPLES)"; \
+	LBDEM_FUZZ_SEED=$$seed LBDEM_FUZZ_EXAMPLES=$(LBDEM_FUZZ_EXAMPLES) $(VENV)/bin/pytest -p no:cacheprovider tests/fuzz \
+	  || { echo "fuzz: failed; replay with: make fuzz LBDEM_FUZZ_SEED=$$seed LBDEM_FUZZ_EXAMPLES=$(LBDEM_FUZZ_EXAMPLES)"; exit 1; }
 
 solver/build/stream: bench/stream.c
 	mkdir -p solver/build

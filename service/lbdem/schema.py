@@ -7,6 +7,7 @@ the keys the user set, so the solver's own defaults stay the one source of truth
 
 from __future__ import annotations
 
+import math
 import re
 from datetime import datetime
 from typing import Annotated, Any, Literal
@@ -19,6 +20,7 @@ from pydantic import (
     PositiveFloat,
     PositiveInt,
     ValidationError,
+    field_validator,
     model_validator,
 )
 
@@ -29,7 +31,8 @@ FileName = Annotated[str, Field(pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    # inf and nan are refused where they are read (the solver refuses them too)
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class Domain(_Strict):
@@ -188,12 +191,15 @@ class Case(_Strict):
     output: Output | None = None
     stability: Stability | None = None
 
-    def nodes(self) -> int:
-        """Lattice nodes the domain needs at this spacing (nx ny nz)."""
+    def nodes(self) -> float:
+        """Lattice nodes the domain needs at this spacing (nx ny nz), as a real: inf where the
+        count is beyond a double."""
         d, dx = self.domain, self.lattice.dx
-        return (
-            max(1, round(d.length / dx)) * max(1, round(d.width / dx)) * max(1, round(d.depth / dx))
-        )
+        n = 1.0
+        for length in (d.length, d.width, d.depth):
+            spacings = length / dx
+            n *= max(1.0, float(round(spacings))) if math.isfinite(spacings) else math.inf
+        return n
 
     def to_yaml(self) -> str:
         """The case as YAML, with only the keys that were given."""
@@ -356,3 +362,11 @@ class CheckReport(BaseModel):
     mach: float | None = None
     steps: int | None = None
     memory_bytes: int | None = None
+
+    @field_validator("steps", "memory_bytes", mode="before")
+    @classmethod
+    def _whole(cls, value: Any) -> Any:
+        """JSON numbers the solver wrote as reals (1.2e+20): whole numbers of any size."""
+        if isinstance(value, float) and math.isfinite(value) and value == int(value):
+            return int(value)
+        return value

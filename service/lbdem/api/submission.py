@@ -109,7 +109,7 @@ def _limits_before_check(case: Case, ranks: int, s: Settings) -> list[dict[str, 
         errors.append(
             _error(
                 ["body", "case", "domain"],
-                f"{case.nodes()} lattice nodes exceed the limit of {s.max_nodes}",
+                f"{case.nodes():.6g} lattice nodes exceed the limit of {s.max_nodes}",
                 "limit",
             )
         )

@@ -4,6 +4,7 @@
 #include <petscsys.h>
 #include "case.h"
 #include "stability.h"
+#include "limits.h"
 #include "../fluid/lattice.h"
 
 /* Reading the case: every key of DESIGN.md 4a is read here as a string and parsed strictly, so
@@ -79,7 +80,7 @@ static PetscErrorCode GetReal(Case *c, const char *key, PetscReal def, PetscReal
   *v = def;
   PetscCall(GetString(key, s, sizeof(s), &given));
   if (given && !ParseReal(s, v)) {
-    CaseError(c, "%s = %s: not a number", key, s);
+    CaseError(c, "%s = %s: %s", key, s, strstr(s, "inf") || strstr(s, "nan") || strstr(s, "Inf") || strstr(s, "NaN") ? "not a finite number" : "not a number");
     *v    = NAN; // reported once: the range checks below pass over NaN
     given = PETSC_FALSE;
   }
@@ -112,8 +113,11 @@ static PetscErrorCode GetInt(Case *c, const char *key, PetscInt def, PetscInt *v
   *v = def;
   PetscCall(GetString(key, s, sizeof(s), &given));
   if (given) {
-    if (!ParseReal(s, &r) || r != floor(r) || fabs(r) > 1e15) {
+    if (!ParseReal(s, &r) || r != floor(r)) {
       CaseError(c, "%s = %s: not a whole number", key, s);
+      given = PETSC_FALSE;
+    } else if (r > PETSC_MAX_INT || r < PETSC_MIN_INT) {
+      CaseError(c, "%s = %s: beyond the whole numbers PETSc's PetscInt (%d bits) holds, %d to %d", key, s, (int)(8 * sizeof(PetscInt)), PETSC_MIN_INT, PETSC_MAX_INT);
       given = PETSC_FALSE;
     } else *v = (PetscInt)r;
   }
@@ -154,6 +158,10 @@ static PetscInt Nodes(Case *c, const char *key, PetscReal length)
   const PetscReal n = length / c->dx;
 
   if (!(length > 0) || !(c->dx > 0)) return 0; // refused elsewhere
+  if (n > PETSC_MAX_INT) {
+    CaseError(c, "%s = %g: %.4g lattice spacings of lattice.dx = %g, more than the %d that PETSc's PetscInt (%d bits) counts; at most %g m", key, (double)length, (double)n, (double)c->dx, PETSC_MAX_INT, (int)(8 * sizeof(PetscInt)), (double)(c->dx * PETSC_MAX_INT));
+    return 0;
+  }
   if (fabs(n - round(n)) > 1e-6 * PetscMax(1.0, n) || round(n) < 1) {
     CaseError(c, "%s = %g: not a whole multiple of lattice.dx = %g (%.6g spacings)", key, (double)length, (double)c->dx, (double)n);
     return 0;
@@ -374,7 +382,7 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
       SETERRQ(PETSC_COMM_SELF, PETSC_ERR_PLIB, "unknown psd type");
     }
   }
-  PetscCall(GetReal(c, "particles.contact.young_modulus", 0, &c->young_modulus, &set));
+  PetscCall(GetReal(c, "particles.contact.young_modulus", NAN, &c->young_modulus, &set));
   if (!set) CaseError(c, "particles.contact.young_modulus: missing; give it in Pa");
   PetscCall(GetReal(c, "particles.contact.poisson_ratio", 0.3, &c->poisson_ratio, NULL));
   PetscCall(GetReal(c, "particles.contact.restitution", 0.8, &c->restitution, NULL));
@@ -462,9 +470,13 @@ static void ValidateParticles(Case *c)
     c->volume_fraction = p->phi;
     PsdMoments(p);
   } else if (c->psd.K > 0) {
-    if (!(c->volume_fraction > 0)) CaseError(c, "particles.volume_fraction = %g: must be positive", (double)c->volume_fraction);
-    else if (V > 0) {
+    if (c->volume_fraction <= 0) CaseError(c, "particles.volume_fraction = %g: must be positive", (double)c->volume_fraction);
+    else if (V > 0 && isfinite(V) && c->volume_fraction > 0) {
+      LimitsCheckParticleCount(c, PsdNumber(&c->psd, c->volume_fraction, V));
+      if (c->errors.n) return;
       PsdCounts(&c->psd, c->volume_fraction, V);
+      LimitsCheckParticleCount(c, c->psd.number); // the rounding carry may pile onto a tiny species
+      if (c->errors.n) return;
       if (c->volume_fraction >= c->psd.phi_rcp) CaseError(c, "particles.volume_fraction = %g: at or above the random close packing limit phi_rcp = %.4f of this distribution (2.13; M1 = %.4g m, M2 = %.4g m^2, M3 = %.4g)", (double)c->volume_fraction, (double)c->psd.phi_rcp, (double)c->psd.M1, (double)c->psd.M2, (double)c->psd.M3);
       else if (c->psd.N < 1) CaseError(c, "particles.volume_fraction = %g: fills the box with no particle", (double)c->volume_fraction);
     }
@@ -698,8 +710,11 @@ PetscErrorCode CaseLoad(MPI_Comm comm, int argc, char **argv, Case *c)
   PetscCall(ReportLeftovers(c));
   DeriveLattice(c);
   ValidateRanges(c);
-  if (c->errors.n || c->nx * c->ny * c->nz == 0 || !isfinite(c->dt) || !isfinite(c->force)) PetscFunctionReturn(0); // the criteria below need a sane lattice
+  if (c->errors.n) PetscFunctionReturn(0);
+  LimitsCheckLattice(c);
+  if (c->errors.n) PetscFunctionReturn(0); // the criteria below need a sane lattice
   PetscCall(StabilityCheck(c, size));
+  LimitsCheckReport(c);
   PetscFunctionReturn(0);
 }
 
@@ -726,6 +741,31 @@ static void JSONMessages(FILE *fp, const CaseMessages *m)
   fputc(']', fp);
 }
 
+/* A real as JSON: null where it is not finite (JSON has no inf or nan). */
+static void JSONRealValue(FILE *fp, double v)
+{
+  if (isfinite(v)) fprintf(fp, "%.17g", v);
+  else fputs("null", fp);
+}
+
+static void JSONReal(FILE *fp, const char *key, double v)
+{
+  fprintf(fp, ", \"%s\": ", key);
+  JSONRealValue(fp, v);
+}
+
+static void JSONInt(FILE *fp, const char *key, PetscInt v) { fprintf(fp, ", \"%s\": %" PetscInt_FMT, key, v); }
+
+static void JSONReals(FILE *fp, const char *key, const PetscReal *v, PetscInt n)
+{
+  fprintf(fp, ", \"%s\": [", key);
+  for (PetscInt j = 0; j < n; j++) {
+    if (j) fputs(", ", fp);
+    JSONRealValue(fp, v[j]);
+  }
+  fputc(']', fp);
+}
+
 PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
 {
   PetscMPIInt rank;
@@ -748,25 +788,55 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
     fprintf(fp, "%s", i ? ", " : "");
     JSONString(fp, modules[i]);
   }
-  fprintf(fp, "], \"lattice\": {\"nx\": %" PetscInt_FMT ", \"ny\": %" PetscInt_FMT ", \"nz\": %" PetscInt_FMT ", \"nodes\": %.0f, \"dx\": %.17g, \"dt\": %.17g, \"tau\": %.17g, \"viscosity\": %.17g, \"force\": %.17g}", c->nx, c->ny, c->nz, (double)c->nx * c->ny * c->nz, (double)c->dx, (double)c->dt, (double)c->tau, (double)c->nu, (double)c->force);
+  fprintf(fp, "], \"lattice\": {\"nx\": %" PetscInt_FMT, c->nx);
+  JSONInt(fp, "ny", c->ny);
+  JSONInt(fp, "nz", c->nz);
+  JSONReal(fp, "nodes", (double)c->nx * c->ny * c->nz);
+  JSONReal(fp, "dx", c->dx);
+  JSONReal(fp, "dt", c->dt);
+  JSONReal(fp, "tau", c->tau);
+  JSONReal(fp, "viscosity", c->nu);
+  JSONReal(fp, "force", c->force);
+  fputc('}', fp);
   if (c->has_particles) {
     const Psd *p = &c->psd;
-    if (c->has_fluid) fprintf(fp, ", \"mach\": %.17g, \"resolution\": %.17g, \"covered_fraction\": %.17g, \"coupling_memory_bytes\": %.0f, \"ny_lattice\": %" PetscInt_FMT ", \"lattice_offset\": %.17g", (double)c->mach, (double)c->psm_resolution, (double)c->covered_fraction, (double)c->coupling_memory_bytes, c->ny_lattice, (double)c->lattice_offset);
-    else fputs(", \"mach\": null", fp);
-    fprintf(fp, ", \"dem_dt_ratio\": %.17g, \"dem_substeps\": %" PetscInt_FMT ", \"dem_dt_max\": %.17g", (double)c->dem_dt_ratio, c->dem_substeps, (double)c->dem_dt_max);
+    if (c->has_fluid) {
+      JSONReal(fp, "mach", c->mach);
+      JSONReal(fp, "resolution", c->psm_resolution);
+      JSONReal(fp, "covered_fraction", c->covered_fraction);
+      JSONReal(fp, "coupling_memory_bytes", c->coupling_memory_bytes);
+      JSONInt(fp, "ny_lattice", c->ny_lattice);
+      JSONReal(fp, "lattice_offset", c->lattice_offset);
+    } else fputs(", \"mach\": null", fp);
+    JSONReal(fp, "dem_dt_ratio", c->dem_dt_ratio);
+    JSONInt(fp, "dem_substeps", c->dem_substeps);
+    JSONReal(fp, "dem_dt_max", c->dem_dt_max);
     fputs(", \"species\": {\"radius\": [", fp);
-    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->radius[j]);
-    fputs("], \"number_fraction\": [", fp);
-    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->number_fraction[j]);
-    fputs("], \"count\": [", fp);
+    for (PetscInt j = 0; j < p->K; j++) {
+      if (j) fputs(", ", fp);
+      JSONRealValue(fp, p->radius[j]);
+    }
+    fputc(']', fp);
+    JSONReals(fp, "number_fraction", p->number_fraction, p->K);
+    fputs(", \"count\": [", fp);
     for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%" PetscInt_FMT, j ? ", " : "", p->count[j]);
-    fputs("], \"bulk_volume_fraction\": [", fp);
-    for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%.17g", j ? ", " : "", (double)p->bulk_volume_fraction[j]);
-    fprintf(fp, "], \"M1\": %.17g, \"M2\": %.17g, \"M3\": %.17g, \"phi_rcp\": %.17g, \"volume_fraction\": %.17g}, \"particle_count\": %" PetscInt_FMT, (double)p->M1, (double)p->M2, (double)p->M3, (double)p->phi_rcp, (double)p->phi, p->N);
-  } else fprintf(fp, ", \"mach\": %.17g, \"dem_dt_ratio\": null, \"dem_substeps\": null", (double)c->mach);
-  if (c->steps >= 0) fprintf(fp, ", \"steps\": %" PetscInt_FMT, c->steps);
+    fputc(']', fp);
+    JSONReals(fp, "bulk_volume_fraction", p->bulk_volume_fraction, p->K);
+    JSONReal(fp, "M1", p->M1);
+    JSONReal(fp, "M2", p->M2);
+    JSONReal(fp, "M3", p->M3);
+    JSONReal(fp, "phi_rcp", p->phi_rcp);
+    JSONReal(fp, "volume_fraction", p->phi);
+    fputc('}', fp);
+    JSONInt(fp, "particle_count", p->N);
+  } else {
+    JSONReal(fp, "mach", c->mach);
+    fputs(", \"dem_dt_ratio\": null, \"dem_substeps\": null", fp);
+  }
+  if (c->steps >= 0) JSONInt(fp, "steps", c->steps);
   else fputs(", \"steps\": null", fp);
-  fprintf(fp, ", \"ranks\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"memory_bytes\": %.0f", c->split[0], c->split[1], c->split[2], (double)c->memory_bytes);
+  fprintf(fp, ", \"ranks\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]", c->split[0], c->split[1], c->split[2]);
+  JSONReal(fp, "memory_bytes", round(c->memory_bytes));
   fputs(", \"output\": ", fp);
   JSONString(fp, c->output_file);
   fputs("}\n", fp);

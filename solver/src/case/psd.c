@@ -26,20 +26,31 @@ void PsdWeibullFractions(PetscReal l1, PetscReal l2, PetscReal step, PetscInt K,
 
 static PetscReal Volume(PetscReal a) { return 4.0 / 3.0 * PETSC_PI * a * a * a; }
 
+PetscReal PsdNumber(const Psd *p, PetscReal phi, PetscReal V)
+{
+  PetscReal mean = 0;
+
+  for (PetscInt j = 0; j < p->K; j++) mean += p->fraction[j] * Volume(p->radius[j]);
+  return mean > 0 ? phi * V / mean : 0;
+}
+
 void PsdCounts(Psd *p, PetscReal phi, PetscReal V)
 {
-  PetscReal mean = 0, carry = 0;
+  PetscReal mean = 0, carry = 0, number = 0;
 
   /* Error diffusion from the largest species down: each rounds its share of the volume plus what
      the larger ones left over, so the smallest species ends within half of its own volume. */
   for (PetscInt j = 0; j < p->K; j++) mean += p->fraction[j] * Volume(p->radius[j]);
   for (PetscInt j = p->K - 1; j >= 0; j--) {
     const PetscReal want = phi * V * p->fraction[j] * Volume(p->radius[j]) / mean + carry, v = Volume(p->radius[j]);
-    p->count[j]          = p->fraction[j] > 0 || want > 0.5 * v ? (PetscInt)PetscMax(0, llround(want / v)) : 0;
+    const PetscReal n    = p->fraction[j] > 0 || want > 0.5 * v ? PetscMax(0, round(want / v)) : 0;
+    p->count[j]          = n < PETSC_MAX_INT / PSD_MAX_SPECIES ? (PetscInt)n : PETSC_MAX_INT / PSD_MAX_SPECIES; // no overflow; -check refuses by p->number
+    number += n;
     carry                = want - p->count[j] * v;
   }
-  p->N   = 0;
-  p->phi = 0;
+  p->N      = 0;
+  p->phi    = 0;
+  p->number = number;
   for (PetscInt j = 0; j < p->K; j++) p->N += p->count[j];
   for (PetscInt j = 0; j < p->K; j++) {
     p->number_fraction[j]      = p->N ? (PetscReal)p->count[j] / p->N : 0;

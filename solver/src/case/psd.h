@@ -30,6 +30,7 @@ typedef struct {
   PetscReal number_fraction[PSD_MAX_SPECIES]; // count / N
   PetscReal bulk_volume_fraction[PSD_MAX_SPECIES];
   PetscInt  N;                                // particles in all
+  PetscReal number;                           // particles in all before any count is capped
   PetscReal phi;                              // bulk volume fraction built
   PetscReal M1, M2, M3, phi_rcp;              // of the counts built (m, m^2, 1, 1)
 } Psd;
@@ -47,6 +48,9 @@ void PsdWeibullFractions(PetscReal l1, PetscReal l2, PetscReal step, PetscInt K,
    volume built is within half a smallest particle of phi V and each count within about one particle
    of its number fraction. Fills count, number_fraction, bulk_volume_fraction, phi. */
 void PsdCounts(Psd *, PetscReal phi, PetscReal V);
+
+/* The number of particles PsdCounts builds, about, as a real (before any count is rounded). */
+PetscReal PsdNumber(const Psd *, PetscReal phi, PetscReal V);
 
 /* Moments M1, M2, M3 and phi_rcp (2.13) of the counts. */
 void PsdMoments(Psd *);

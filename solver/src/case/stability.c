@@ -1,6 +1,7 @@
 #include <math.h>
 #include <unistd.h>
 #include "stability.h"
+#include "limits.h"
 #include "../fluid/lattice.h"
 
 #define TAU_WARN 0.55 // BGK grows fragile as tau approaches 1/2
@@ -34,22 +35,37 @@ static PetscReal ExpectedVelocity(const Case *c, PetscReal duration)
   return u + fabs(c->initial_amplitude);
 }
 
-/* Steps the stop rule implies; the length rule is estimated from clear-fluid flow. */
+/* Steps the stop rule implies (the rule that stops first); the length rule is estimated from
+   clear-fluid flow. The count must fit the step counter. */
 static void ImpliedSteps(Case *c)
 {
-  PetscReal steps = PETSC_MAX_REAL;
+  PetscReal   steps = PETSC_MAX_REAL, value = 0;
+  const char *key   = NULL;
 
-  if (c->run_steps > 0) steps = (PetscReal)c->run_steps;
-  if (c->run_time > 0) steps = PetscMin(steps, ceil(c->run_time / c->dt - 1e-9));
+  if (c->run_steps > 0) {
+    steps = (PetscReal)c->run_steps;
+    key   = "run.steps";
+    value = (PetscReal)c->run_steps;
+  }
+  if (c->run_time > 0 && ceil(c->run_time / c->dt - 1e-9) < steps) {
+    steps = ceil(c->run_time / c->dt - 1e-9);
+    key   = "run.time";
+    value = c->run_time;
+  }
   if (c->run_length_over_width > 0) {
     const PetscReal L = c->run_length_over_width * c->width, g = fabs(c->pressure_gradient) / c->density;
     PetscReal       t = PETSC_MAX_REAL;
     if (g > 0 && c->walls == WALLS_NONE) t = sqrt(2.0 * L / g);
     else if (g > 0) t = L / (g * c->width * c->width / (12.0 * c->viscosity));
-    else if (steps == PETSC_MAX_REAL) CaseError(c, "run.length_over_width = %g: the fluid does not move without fluid.pressure_gradient, so the channel length is never reached", (double)c->run_length_over_width);
-    if (t < PETSC_MAX_REAL) steps = PetscMin(steps, ceil(t / c->dt));
+    else if (!key) CaseError(c, "run.length_over_width = %g: the fluid does not move without fluid.pressure_gradient, so the channel length is never reached", (double)c->run_length_over_width);
+    if (t < PETSC_MAX_REAL && ceil(t / c->dt) < steps) {
+      steps = ceil(t / c->dt);
+      key   = "run.length_over_width";
+      value = c->run_length_over_width;
+    }
   }
-  c->steps = steps < 1e15 ? (PetscInt)steps : -1;
+  c->steps = -1;
+  if (key && LimitsCheckSteps(c, key, value, steps)) c->steps = (PetscInt)steps;
 }
 
 static PetscReal PhysicalMemory(void)
@@ -82,7 +98,15 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
   w  = sqrt(kn / mmin);
   z  = gn / (2.0 * mmin * w);
   c->dem_dt_max = 2.0 / w * (sqrt(1.0 + z * z) - z);
-  ratio1        = c->dem_dt / c->dem_dt_max;
+  if (!(isfinite(c->dem_dt_max) && c->dem_dt_max > 0)) {
+    CaseError(c, "particles.contact.young_modulus = %g: with particles.density = %g the step limit (2.7) of the smallest particle (radius %g m) is dt_max = %g s, not a finite positive number; the ratio of stiffness to mass is beyond what a double holds", (double)c->young_modulus, (double)c->particle_density, (double)amin, (double)c->dem_dt_max);
+    return;
+  }
+  ratio1 = c->dem_dt / c->dem_dt_max;
+  if (!(ceil(ratio1 / c->max_dem_dt_ratio - 1e-12) <= PETSC_MAX_INT)) {
+    CaseError(c, "%s: dt_DEM / dt_max = %.4g (dt_max = %g s from (2.7), particles.contact.young_modulus = %g Pa) needs %.4g DEM substeps per step for stability.max_dem_dt_ratio = %g, more than the %d a PetscInt holds", c->has_fluid ? "dem.substeps" : "dem.dt", (double)ratio1, (double)c->dem_dt_max, (double)c->young_modulus, ceil(ratio1 / c->max_dem_dt_ratio - 1e-12), (double)c->max_dem_dt_ratio, PETSC_MAX_INT);
+    return;
+  }
   if (c->dem_substeps_auto) c->dem_substeps = PetscMax(1, (PetscInt)ceil(ratio1 / c->max_dem_dt_ratio - 1e-12));
   c->dem_dt_ratio = ratio1 / c->dem_substeps;
   if (c->dem_dt_ratio > c->max_dem_dt_ratio) {
@@ -183,11 +207,14 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     StabilityDEM(c, size);
     /* A dry scene allocates no populations: the particles with their contact history. */
     c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 96.0 * 32);
+    if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "particles.volume_fraction = %g: the %" PetscInt_FMT " particles need %.3g GB, more than the %.3g GB of this machine", (double)c->volume_fraction, c->psd.N, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
     PetscFunctionReturn(0);
   }
-  /* Two copies of 27 populations with a ghost layer, plus one row of scratch and row sums. */
+  /* Two copies of 27 populations with a ghost layer, plus one row of scratch and row sums; a
+     snapshot gathers 4 values per node on rank 0 and sorts them into 4 more. */
   c->memory_bytes = 2.0 * LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny_lattice + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
+  if (c->snapshot_interval > 0) c->memory_bytes += 8.0 * sizeof(double) * c->nx * c->ny_lattice * c->nz;
   if (c->has_particles) StabilityPSM(c, size);
-  if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the lattice of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes needs %.3g GB, more than the %.3g GB of this machine", c->nx, c->ny, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
+  if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the lattice of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes needs %.3g GB, more than the %.3g GB of this machine", c->nx, c->ny_lattice, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
   PetscFunctionReturn(0);
 }

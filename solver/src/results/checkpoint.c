@@ -9,6 +9,9 @@
 #include "../fluid/lattice.h"
 #include "../log.h"
 #include "../particles/record.h"
+#include "../case/limits.h"
+
+_Static_assert(RECORD_FIXED == LIMITS_RECORD_FIXED, "the particle limit of -check (case/limits.h) counts the record's reals");
 
 #define HCALL(call) PetscCheck((call) >= 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "HDF5 call failed: %s", #call)
 
