@@ -240,3 +240,25 @@ def test_check_steps_from_the_time_rule(tmp_path):
     case = channel_case(time=1.0e-6)  # dt = 2.667e-8 s at dx = 0.4 um
     report = json.loads(run_case(case, tmp_path, args=("-check",)).stdout)
     assert report["steps"] == 38  # ceil(1e-6 / 2.6667e-8 = 37.5)
+
+
+def test_suspension_mach_uses_the_krieger_dougherty_viscosity(tmp_path):
+    """The paper's densest case (section 3.2: P2 at phi = 0.55, G = 16 MPa/m, W = 100 um) runs at
+    C/c_s <= 0.233: the clear-fluid centreline G W^2 / (8 rho nu) would be Mach 2.3. The
+    estimate divides it by eta_s/eta_f = (1 - phi/phi_rcp)^(-2.5 phi_rcp), the correlation of
+    the paper's figure 20, with phi_rcp from (2.13); the length rule's steps likewise."""
+    case = channel_case(gradient=1.6e7, walls="rough", length_over_width=1800)
+    case["domain"] = {"length": 64e-6, "width": 100e-6, "depth": 38e-6}
+    case["output"]["profile_bins"] = 25
+    p2 = {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6}
+    case["particles"] = {"volume_fraction": 0.55, "density": 1000.0, "psd": p2, "contact": {"young_modulus": 1.0e7}}
+    case["dem"] = {"substeps": "auto"}
+    report = check_report(tmp_path, case)
+    assert report["ok"] is True, report["errors"]
+    phi, rcp, dt = report["species"]["volume_fraction"], report["species"]["phi_rcp"], report["lattice"]["dt"]
+    eta = (1 - phi / rcp) ** (-2.5 * rcp)
+    u = 1.6e7 * 100e-6**2 / (8 * 1000 * 1e-6 * eta) * dt / 0.4e-6
+    assert report["mach"] == pytest.approx(u * 3**0.5, rel=1e-9)
+    assert 0.1 < report["mach"] < 0.233
+    mean = 1.6e7 * 100e-6**2 / (12 * 1000 * 1e-6 * eta)  # mean velocity, m/s
+    assert report["steps"] == pytest.approx(1800 * 100e-6 / mean / dt, abs=1)

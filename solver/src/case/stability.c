@@ -25,18 +25,30 @@ PetscBool StabilitySplitRanks(PetscInt ny, PetscInt nz, PetscInt size, PetscInt 
   return split[1] ? PETSC_TRUE : PETSC_FALSE;
 }
 
-/* Largest velocity the run can expect (m/s): the clear-fluid Poiseuille centreline
-   G W^2 / (8 rho nu) between walls, free acceleration G t / rho in a periodic box. */
+/* The suspension's relative viscosity eta_s / eta_f at the bulk volume fraction: Krieger &
+   Dougherty (1959) with phi_rcp of (2.13), (1 - phi / phi_rcp)^(-2.5 phi_rcp), the correlation
+   the paper compares with (its figure 20); 1 for clear fluid. */
+static PetscReal RelativeViscosity(const Case *c)
+{
+  const PetscReal phi = c->psd.phi, rcp = c->psd.phi_rcp;
+
+  if (!(c->has_fluid && c->has_particles && phi > 0 && rcp > phi)) return 1.0;
+  return pow(1.0 - phi / rcp, -2.5 * rcp);
+}
+
+/* Largest velocity the run can expect (m/s): the Poiseuille centreline G W^2 / (8 rho nu eta_r)
+   between walls, with the suspension's relative viscosity eta_r (1 for clear fluid); free
+   acceleration G t / rho in a periodic box. The run-time guard watches the Mach number itself. */
 static PetscReal ExpectedVelocity(const Case *c, PetscReal duration)
 {
   const PetscReal g = fabs(c->pressure_gradient) / c->density;
-  PetscReal       u = c->walls == WALLS_NONE ? g * duration : g * c->width * c->width / (8.0 * c->viscosity);
+  PetscReal       u = c->walls == WALLS_NONE ? g * duration : g * c->width * c->width / (8.0 * c->viscosity * RelativeViscosity(c));
 
   return u + fabs(c->initial_amplitude);
 }
 
-/* Steps the stop rule implies (the rule that stops first); the length rule is estimated from
-   clear-fluid flow. The count must fit the step counter. */
+/* Steps the stop rule implies (the rule that stops first); the length rule is estimated from the
+   mean Poiseuille velocity G W^2 / (12 rho nu eta_r). The count must fit the step counter. */
 static void ImpliedSteps(Case *c)
 {
   PetscReal   steps = PETSC_MAX_REAL, value = 0;
@@ -56,7 +68,7 @@ static void ImpliedSteps(Case *c)
     const PetscReal L = c->run_length_over_width * c->width, g = fabs(c->pressure_gradient) / c->density;
     PetscReal       t = PETSC_MAX_REAL;
     if (g > 0 && c->walls == WALLS_NONE) t = sqrt(2.0 * L / g);
-    else if (g > 0) t = L / (g * c->width * c->width / (12.0 * c->viscosity));
+    else if (g > 0) t = L / (g * c->width * c->width / (12.0 * c->viscosity * RelativeViscosity(c)));
     else if (!key) CaseError(c, "run.length_over_width = %g: the fluid does not move without fluid.pressure_gradient, so the channel length is never reached", (double)c->run_length_over_width);
     if (t < PETSC_MAX_REAL && ceil(t / c->dt) < steps) {
       steps = ceil(t / c->dt);
