@@ -182,3 +182,23 @@ def test_raw_yaml_body_is_accepted(client: Any) -> None:
     )
     assert r.status_code == 201, r.text
     assert r.json()["ranks"] == 2
+
+
+def test_non_finite_and_extreme_numbers(client: Any) -> None:
+    """.inf and .nan in pasted YAML are refused where they are read (422, never 500); a domain
+    too large to count in a double is the service's limit; the solver's refusal of an overflow
+    comes back as 422 with its message."""
+    case = tiny_case()
+    text = yaml.safe_dump(case).replace("depth: 1.6e-06", "depth: .inf")
+    assert "depth: .inf" in text
+    r = client.post("/cases/check", json={"case_yaml": text})
+    assert r.status_code == 422 and locs(r) == ["body.case_yaml.domain.depth"]
+    assert "finite number" in msgs(r)
+    huge = tiny_case(domain={"length": 1e300, "width": 6.4e-6, "depth": 1.6e-6})
+    huge["lattice"]["dx"] = 1e-300
+    r = client.post("/cases/check", json={"case": huge})
+    assert r.status_code == 422 and "inf lattice nodes exceed the limit of 100000" in msgs(r)
+    thin = tiny_case(fluid={"viscosity": 1.0e-300})  # the solver's refusal: a force of inf
+    r = client.post("/cases/check", json={"case": thin})
+    assert r.status_code == 422 and r.json()["detail"][0]["type"] == "solver_refused"
+    assert "(from fluid.viscosity = 1e-300 m^2/s) is inf, not a finite number" in msgs(r)
