@@ -20,7 +20,7 @@ APT_TEST_PACKAGES ?= chromium chromium-driver
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps build test demo bench fuzz serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps build test demo bench fuzz regress serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -52,6 +52,11 @@ bench: build solver/build/stream
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py
+
+# The tiny cases of cases/regression against their references (tests/solver/test_regression.py
+# runs the same in `make test`).
+regress: build
+	$(PYTHON) cases/regression/regress.py
 
 # Many more mutated cases than CI draws, from a random seed (or LBDEM_FUZZ_SEED=N to replay one).
 LBDEM_FUZZ_EXAMPLES ?= 3000

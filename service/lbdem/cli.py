@@ -287,7 +287,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from .results import compare_results
 
     try:
-        diffs = compare_results(args.a, args.b, rtol=args.rtol, atol=args.atol)
+        diffs = compare_results(
+            args.a, args.b, rtol=args.rtol, atol=args.atol, skip=set(args.skip), scaled=args.scaled
+        )
     except OSError as exc:
         return _fail(str(exc), 2)
     if not diffs:
@@ -389,6 +391,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("b")
     p.add_argument("--rtol", type=float, default=0.0)
     p.add_argument("--atol", type=float, default=0.0)
+    p.add_argument(
+        "--skip", action="append", default=[], help="a dataset to leave out (repeatable)"
+    )
+    p.add_argument(
+        "--scaled", action="store_true", help="atol grows by rtol times each dataset's magnitude"
+    )
     p.set_defaults(func=cmd_compare)
     return parser
 

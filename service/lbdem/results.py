@@ -344,6 +344,14 @@ class Difference:
     first_row: int | None = None
 
 
+def _magnitude(x: np.ndarray) -> float:
+    """The largest finite magnitude of a numeric array (0 for none)."""
+    if x.dtype.kind not in "fiu" or x.size == 0:
+        return 0.0
+    finite = np.abs(x[np.isfinite(x)].astype(np.float64))
+    return float(finite.max()) if finite.size else 0.0
+
+
 def _compare_arrays(
     name: str, a: np.ndarray, b: np.ndarray, rtol: float, atol: float
 ) -> Difference | None:
@@ -374,11 +382,19 @@ def _compare_arrays(
 
 
 def compare_results(
-    a: str | Path, b: str | Path, rtol: float = 0.0, atol: float = 0.0
+    a: str | Path,
+    b: str | Path,
+    rtol: float = 0.0,
+    atol: float = 0.0,
+    skip: frozenset[str] | set[str] = frozenset(),
+    scaled: bool = False,
 ) -> list[Difference]:
     """Series (wall-clock ones aside) and profiles that differ; empty when the files agree.
 
     With rtol = atol = 0 the comparison is exact (bitwise for the same dtype, NaN equals NaN).
+    ``skip`` names datasets ("momentum_error" or "series/momentum_error") left out; with
+    ``scaled`` each dataset's atol grows by rtol times its largest magnitude in b, so values
+    near zero in a dataset of large ones are compared at that dataset's scale.
     """
     out: list[Difference] = []
     series_a, _ = read_series(a)
@@ -389,12 +405,15 @@ def compare_results(
             if kind == "series" and name in WALL_CLOCK_SERIES:
                 continue
             full = f"{kind}/{name}"
+            if name in skip or full in skip:
+                continue
             if name not in da:
                 out.append(Difference(full, "only in the second file"))
             elif name not in db:
                 out.append(Difference(full, "only in the first file"))
             else:
-                diff = _compare_arrays(full, da[name], db[name], rtol, atol)
+                tol = atol + (rtol * _magnitude(db[name]) if scaled else 0.0)
+                diff = _compare_arrays(full, da[name], db[name], rtol, tol)
                 if diff is not None:
                     out.append(diff)
     return out

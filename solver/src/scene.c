@@ -38,7 +38,7 @@ static PetscErrorCode PlaceParticles(DEM *dem, const Case *c, const SceneUnits *
       }
     PetscCall(PackingRandom(dem->comm, dem->dom.L, (PetscBool)(c->walls != WALLS_NONE), N, a, c->seed, PACKING_TOLERANCE, c->packing_iterations, x, info));
     if (!info->converged) {
-      PetscCall(PetscSNPrintf(msg, len, "particles.volume_fraction = %g: the random packing did not converge: the largest overlap is %.3g of the smaller radius after %" PetscInt_FMT " iterations (%.1f s), above the %g it must reach (phi_rcp = %.4f)", (double)c->volume_fraction, (double)info->max_overlap, info->iterations, (double)info->seconds, PACKING_TOLERANCE, (double)c->psd.phi_rcp));
+      PetscCall(PetscSNPrintf(msg, len, "particles.volume_fraction = %g: the random packing did not converge: the largest overlap is %.3g of the smaller radius after %" PetscInt_FMT " iterations (%.1f s), above the %g it must reach (phi_rcp = %.4f); more particles.packing_iterations (%" PetscInt_FMT " now) or a lower volume fraction", (double)c->volume_fraction, (double)info->max_overlap, info->iterations, (double)info->seconds, PACKING_TOLERANCE, (double)c->psd.phi_rcp, c->packing_iterations));
       PetscCall(PetscFree3(x, a, sp));
       PetscFunctionReturn(0);
     }
