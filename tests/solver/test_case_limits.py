@@ -155,8 +155,8 @@ def test_dry_scene_memory_against_the_machine(tmp_path):
         side, side, side, psd={"type": "monodisperse", "radius": a}, volume_fraction=0.3
     )
     message, _ = refusal(tmp_path, case)
-    assert "particles.volume_fraction = 0.3: the " in message and "more than the" in message
-    assert "GB of this machine" in message
+    assert message.count("lbdem: error:") == 1 and "domain: the " in message
+    assert "particles and the decomposition of" in message and "GB of this machine" in message
 
 
 def test_stiffness_beyond_a_double_refuses_the_dem_step(tmp_path):
@@ -190,3 +190,19 @@ def test_substeps_beyond_petscint(tmp_path):
         f"DEM substeps per step for stability.max_dem_dt_ratio = 0.5, more than the {INT_MAX}"
         in message
     )
+
+
+def test_dry_scene_weighs_the_decomposition_it_shares(tmp_path):
+    """Two particles in a channel 1 m long: the DMDA of 2.5e6 x 20 x 20 nodes whose
+    decomposition they share holds 22 B per node (measured: 15.5 GB before the run's first
+    step), so the estimate counts it and the case is refused on this machine."""
+    with open("/proc/meminfo") as f:
+        total = int(f.readline().split()[1]) * 1024
+    if 24 * 1e9 < 0.9 * total:
+        pytest.skip("this machine holds a DMDA of 1e9 nodes")
+    case = dry_case(
+        1.0, 8e-6, 8e-6, walls="smooth", positions=[2e-6, 4e-6, 4e-6, 1e-6, 5e-6, 4e-6, 4e-6, 1e-6]
+    )
+    message, report = refusal(tmp_path, case)
+    assert "domain: the 2 particles and the decomposition of 2500000 x 20 x 20 nodes" in message
+    assert report["memory_bytes"] >= 22 * 1e9

@@ -5,6 +5,9 @@
 #include "../fluid/lattice.h"
 
 #define TAU_WARN 0.55 // BGK grows fragile as tau approaches 1/2
+/* What PETSc's DMDA itself holds per node (local-to-global map, scatters): measured, 22 B per
+   node for a dry scene of 4e6 and 1.6e7 nodes on one rank (max RSS). */
+#define DMDA_BYTES_PER_NODE 24.0
 
 PetscBool StabilitySplitRanks(PetscInt ny, PetscInt nz, PetscInt size, PetscInt split[3])
 {
@@ -217,14 +220,16 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
   }
   if (c->has_particles && !c->has_fluid) {
     StabilityDEM(c, size);
-    /* A dry scene allocates no populations: the particles with their contact history. */
-    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 96.0 * 32);
-    if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "particles.volume_fraction = %g: the %" PetscInt_FMT " particles need %.3g GB, more than the %.3g GB of this machine", (double)c->volume_fraction, c->psd.N, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
+    /* A dry scene allocates no populations: the particles with their contact history, and the
+       DMDA whose decomposition the particles share. */
+    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 96.0 * 32) + DMDA_BYTES_PER_NODE * c->nx * c->ny * c->nz;
+    if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the %" PetscInt_FMT " particles and the decomposition of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes they share need %.3g GB, more than the %.3g GB of this machine", c->psd.N, c->nx, c->ny, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
     PetscFunctionReturn(0);
   }
   /* Two copies of 27 populations with a ghost layer, plus one row of scratch and row sums; a
      snapshot gathers 4 values per node on rank 0 and sorts them into 4 more. */
   c->memory_bytes = 2.0 * LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny_lattice + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
+  c->memory_bytes += DMDA_BYTES_PER_NODE * c->nx * c->ny_lattice * c->nz;
   if (c->snapshot_interval > 0) c->memory_bytes += 8.0 * sizeof(double) * c->nx * c->ny_lattice * c->nz;
   if (c->has_particles) StabilityPSM(c, size);
   if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the lattice of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes needs %.3g GB, more than the %.3g GB of this machine", c->nx, c->ny_lattice, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
