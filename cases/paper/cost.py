@@ -1,0 +1,145 @@
+"""The cost of the paper's cases, from the solver's -check: the table of cases/README.md.
+
+    .venv/bin/python cases/paper/cost.py [--solver solver/build/lbdem] [--mlups 4.67]
+
+For each case under cases/paper: the lattice the solver steps (with rough walls it reaches the
+wall spheres' centre planes, ny_lattice rows across), its particles, the steps -check expects
+for run.length_over_width, lattice updates = nodes x steps, -check's memory estimate on one
+rank, core-hours at MLUPS million lattice updates per second per core (default: the coupled
+step's one-rank figure of bench/README.md, run 1), the largest rank count the solver's
+decomposition takes (y and z only, each subdomain at least 2 a_max + dx thick: cases/README.md)
+and the wall-clock hours on that many cores if the speed per core held.
+
+A case -check refuses only for its rough-wall lattice (W + 2 a_w not a whole number of dx, see
+the case's header) is costed with the nearest wall-sphere radius the solver takes, a whole
+number of half spacings, passed as -walls_sphere_radius, and marked so.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+SOLVER = REPO / "solver" / "build" / "lbdem"
+MLUPS = 4.67  # bench/README.md: suspension, one rank, run 1 (median of 3), 2026-12-15
+WALL_RULE = "walls.sphere_radius"
+
+
+def cases() -> list[Path]:
+    return sorted(HERE.rglob("*.yaml"))
+
+
+def check(path: Path, *args: str, solver: Path = SOLVER) -> dict[str, Any]:
+    """The -check report of a case on one rank (the exit code added as rc)."""
+    proc = subprocess.run(
+        [str(solver), str(path), "-check", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"},
+    )
+    line = next((s for s in proc.stdout.splitlines() if s.startswith("{")), None)
+    if line is None:
+        raise RuntimeError(f"{path}: no -check report (exit {proc.returncode}): {proc.stderr}")
+    return {**json.loads(line), "rc": proc.returncode}
+
+
+def wall_refusal_only(report: dict[str, Any]) -> bool:
+    return not report["ok"] and all(e.startswith(WALL_RULE) for e in report["errors"])
+
+
+def workable_wall_radius(report: dict[str, Any]) -> float:
+    """The wall-sphere radius nearest a_min that the solver takes: a whole number of dx / 2."""
+    dx = report["lattice"]["dx"]
+    amin = min(report["species"]["radius"])
+    return round(2 * amin / dx) * dx / 2
+
+
+def max_ranks(report: dict[str, Any]) -> int:
+    """The most ranks the decomposition takes: py x pz across y and z, a subdomain at least
+    2 a_max + dx thick where there is more than one rank across (cases/README.md)."""
+    lat = report["lattice"]
+    ny, nz, dx = report["ny_lattice"], lat["nz"], lat["dx"]
+    reach = max(report["species"]["radius"])
+    if report.get("wall_radius"):
+        reach = max(reach, report["wall_radius"])
+    halo = (2 * reach + dx) / dx
+    py = max(p for p in range(1, ny + 1) if p == 1 or ny // p >= halo)
+    pz = max(p for p in range(1, nz + 1) if p == 1 or nz // p >= halo)
+    return py * pz
+
+
+def costed(path: Path, report: dict[str, Any], solver: Path = SOLVER) -> dict[str, Any]:
+    """The report a case is costed with: its own, or with a workable wall radius (noted)."""
+    if report["ok"]:
+        return report
+    if not wall_refusal_only(report):
+        raise RuntimeError(f"{path}: -check refuses it: {report['errors']}")
+    aw = workable_wall_radius(report)
+    again = check(path, "-walls_sphere_radius", repr(aw), solver=solver)
+    if not again["ok"]:
+        raise RuntimeError(f"{path}: refused with walls.sphere_radius = {aw}: {again['errors']}")
+    return {**again, "wall_radius": aw, "refused": report["errors"][0]}
+
+
+def row(path: Path, report: dict[str, Any], mlups: float) -> dict[str, Any]:
+    lat = report["lattice"]
+    nodes = lat["nx"] * report["ny_lattice"] * lat["nz"]
+    updates = nodes * report["steps"]
+    core_hours = updates / (mlups * 1e6) / 3600
+    ranks = max_ranks(report)
+    return {
+        "case": path.relative_to(HERE).as_posix(),
+        "lattice": f"{lat['nx']} x {report['ny_lattice']} x {lat['nz']}",
+        "nodes": nodes,
+        "particles": report["particle_count"],
+        "steps": report["steps"],
+        "updates": updates,
+        "memory": report["memory_bytes"],
+        "core_hours": core_hours,
+        "ranks": ranks,
+        "hours": core_hours / ranks,
+        "wall_radius": report.get("wall_radius"),
+    }
+
+
+def table(rows: list[dict[str, Any]], mlups: float) -> str:
+    head = (
+        "| case | lattice | nodes | particles | steps | lattice updates | memory (GB) "
+        f"| core-hours at {mlups:g} MLUPS | most ranks | hours on them |\n"
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+    )
+    lines = []
+    for r in rows:
+        mark = f" (a_w = {r['wall_radius'] * 1e6:.1f} um)*" if r["wall_radius"] else ""
+        lines.append(
+            f"| `{r['case']}`{mark} | {r['lattice']} | {r['nodes'] / 1e6:.2f} M | {r['particles']} "
+            f"| {r['steps'] / 1e6:.2f} M | {r['updates']:.2e} | {r['memory'] / 1e9:.2f} "
+            f"| {r['core_hours']:,.0f} | {r['ranks']} | {r['hours']:.0f} |"
+        )
+    updates, hours = sum(r["updates"] for r in rows), sum(r["core_hours"] for r in rows)
+    lines.append(f"| all {len(rows)} | | | | | {updates:.2e} | | {hours:,.0f} | | |")
+    return head + "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--solver", type=Path, default=SOLVER)
+    ap.add_argument(
+        "--mlups", type=float, default=MLUPS, help="million lattice updates a second per core"
+    )
+    a = ap.parse_args(argv)
+    rows = [row(p, costed(p, check(p, solver=a.solver), a.solver), a.mlups) for p in cases()]
+    sys.stdout.write(table(rows, a.mlups))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
