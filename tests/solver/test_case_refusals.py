@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from conftest import channel_case, run_case
+from conftest import channel_case, read_result, run_case
 
 REFUSED = 2
 
@@ -163,12 +163,24 @@ def test_hydrodynamic_radius_is_contact_or_calibrated(tmp_path):
     assert "particles.hydrodynamic_radius = bigger" in msg and "contact" in msg and "calibrated" in msg
 
 
-def test_rough_walls_with_fluid_need_a_whole_lattice_across(tmp_path):
-    # W + 2 a_w = 6.4 + 2.2 um = 21.5 dx: the lattice cannot end on the wall spheres' centre planes
+def test_rough_walls_of_any_radius_move_the_lattice_edge_behind_the_sphere_centres(tmp_path):
+    """W + 2 a_w = 6.4 + 2.2 um = 21.5 dx: the lattice's edges move out to the next half spacing
+    behind the wall spheres' centre planes, ceil(2 a_w / dx) / 2 = 3 dx below y = 0 (the
+    centres 0.25 dx inside it), and the suspension runs on 1 and 2 ranks alike, conserving
+    momentum (the paper's rough walls have a_w = a_min of any size)."""
     case = suspension_case(radius=1.1e-6)
     case["walls"] = {"type": "rough"}
-    assert "walls.sphere_radius = 1.1e-06: the lattice spans W + 2 a_w = 8.6e-06 m across the rough walls, which must be a whole multiple of lattice.dx = 4e-07 (it is 21.5 of them)" in refused(tmp_path, case)
-
+    case["run"] = {"steps": 40}
+    case["output"]["series_interval"] = 10
+    report = check_report(tmp_path / "check", case)
+    assert report["ok"] and (report["ny_lattice"], report["lattice_offset"]) == (22, 3.0)
+    one = run_case(case, tmp_path / "one")
+    two = run_case(case, tmp_path / "two", ranks=2)
+    assert one.returncode == 0 and two.returncode == 0, (one.stderr, two.stderr)
+    a, b = read_result(one.result), read_result(two.result)
+    for name in ("mean_velocity", "momentum_error", "hydrodynamic_force_x"):
+        assert (a.series[name] == b.series[name]).all(), name
+    assert abs(a.series["momentum_error"]).max() < 1e-12
 
 def test_output_file_that_cannot_be_created(tmp_path):
     run = run_case(channel_case(), tmp_path, args=("-output", str(tmp_path / "no" / "such" / "dir.h5")))

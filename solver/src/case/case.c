@@ -599,20 +599,22 @@ static void DeriveLattice(Case *c)
 
 /* Rough walls with fluid: the lattice reaches from the centre plane of the lower wall spheres
    to that of the upper ones, y in [-a_w, W + a_w], and is solid behind them (halfway
-   bounce-back at its edges). Elsewhere it spans the channel. */
+   bounce-back at its edges). Where W + 2 a_w is not a whole number of dx, each edge moves out
+   to the next half spacing behind the centre plane (lattice_offset = ceil(2 a_w / dx) / 2), so
+   any a_w (the paper's a_w = a_min) fits. Elsewhere the lattice spans the channel. */
 static void DeriveWallLattice(Case *c)
 {
   c->ny_lattice     = c->ny;
   c->lattice_offset = 0;
   if (!(c->has_fluid && c->has_particles && c->walls == WALLS_ROUGH) || !(c->wall_radius > 0) || !(c->dx > 0)) return;
   {
-    const PetscReal n = (c->width + 2 * c->wall_radius) / c->dx;
-    if (fabs(n - round(n)) > 1e-6 * PetscMax(1.0, n)) {
-      CaseError(c, "walls.sphere_radius = %g: the lattice spans W + 2 a_w = %g m across the rough walls, which must be a whole multiple of lattice.dx = %g (it is %.6g of them)", (double)c->wall_radius, (double)(c->width + 2 * c->wall_radius), (double)c->dx, (double)n);
+    const PetscReal twice = 2 * c->wall_radius / c->dx, behind = ceil(twice - 1e-6 * PetscMax(1.0, twice));
+    if (behind > PETSC_MAX_INT - c->ny) {
+      CaseError(c, "walls.sphere_radius = %g: %.4g lattice spacings, more than PETSc's PetscInt counts", (double)c->wall_radius, (double)twice);
       return;
     }
-    c->ny_lattice     = (PetscInt)round(n);
-    c->lattice_offset = 0.5 * (c->ny_lattice - c->ny);
+    c->ny_lattice     = c->ny + (PetscInt)behind;
+    c->lattice_offset = 0.5 * behind;
   }
 }
 
