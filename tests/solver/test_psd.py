@@ -22,7 +22,9 @@ BIG = 400e-6  # a box big enough that counts round at the 1e-6 level (only -chec
 
 
 def psd_case(psd, phi=0.3, size=BIG):
-    return dry_case(size, size, size, walls="rough", volume_fraction=phi, psd=psd)
+    case = dry_case(size, size, size, walls="rough", volume_fraction=phi, psd=psd)
+    case["lattice"]["dx"] = 2.0e-6  # a dry scene's DMDA of 200^3 nodes, not 1000^3 (24 GB)
+    return case
 
 
 @pytest.mark.parametrize("name", list(TABLE))
