@@ -165,12 +165,21 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
     """The result takes its name only once it is in SWMR mode with its whole layout, so a kill
     while the file is made leaves no file, or one that opens."""
     rng = random.Random(7)
+    # The start-up's length on this machine now (it grows under load): the kills land in twice it.
+    probe = tmp_path / "probe"
+    probe.mkdir()
+    proc, began = start(probe, case_for()), time.monotonic()
+    while not (probe / "case.h5").exists() and time.monotonic() - began < 60:
+        time.sleep(0.005)
+    startup = time.monotonic() - began
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
     opened = 0
     for trial in range(12):
         work = tmp_path / f"early{trial}"
         work.mkdir()
         proc = start(work, case_for())
-        time.sleep(rng.uniform(0.0, 0.7))
+        time.sleep(rng.uniform(0.0, 2.0 * startup))
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
         if (work / "case.h5").exists():
