@@ -143,6 +143,7 @@ class Dem(_Strict):
     substeps: PositiveInt | Literal["auto"] | None = None
     dt: PositiveFloat | None = None
     check_exchange: bool | None = None
+    skin: NonNegativeFloat | None = None
 
 
 class Run(_Strict):

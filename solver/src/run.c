@@ -245,6 +245,7 @@ static PetscErrorCode WriteCheckpoint(Scene *s, PetscInt step, double wall, Pets
   if (s->has_particles) {
     DEM     *dem  = &s->dem;
     PetscInt n[2] = {dem->stats.contacts, dem->dom.outside};
+    PetscCall(DEMStoreHistory(dem)); // the lists' contact history into the particles' records
     ps.step        = step;
     ps.wall_time   = wall;
     ps.max_overlap = step % c->series_interval ? overlap : dem->stats.max_overlap;

@@ -408,6 +408,8 @@ static PetscErrorCode ReadParticles(Case *c, PetscBool particles, PetscBool flui
   if (set && !strcmp(s, "auto")) c->dem_substeps_auto = PETSC_TRUE;
   else PetscCall(GetInt(c, "dem.substeps", 1, &c->dem_substeps, NULL));
   PetscCall(GetBool(c, "dem.check_exchange", PETSC_FALSE, &c->dem_check_exchange));
+  PetscCall(GetReal(c, "dem.skin", -1, &c->dem_skin, &set));
+  if (set && !(c->dem_skin >= 0)) CaseError(c, "dem.skin = %g: must be zero (lists rebuilt every step) or positive (m)", (double)c->dem_skin);
   PetscCall(GetReal(c, "stability.max_overlap", 0.1, &c->max_overlap, NULL));
   PetscFunctionReturn(0);
 }
@@ -476,6 +478,7 @@ static void ValidateParticles(Case *c)
       c->max_radius = c->psd.radius[j];
     }
   if (c->walls == WALLS_ROUGH && c->wall_radius == 0) c->wall_radius = c->min_radius;
+  if (c->dem_skin < 0) c->dem_skin = 0.1 * c->min_radius;
   if (c->walls == WALLS_ROUGH && c->wall_radius < 0) CaseError(c, "walls.sphere_radius = %g: must be positive", (double)c->wall_radius);
 }
 
@@ -817,8 +820,8 @@ static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
     }
   }
   k += snprintf(s + k, len - k, "  contact:\n    young_modulus: %.17g\n    poisson_ratio: %.17g\n    restitution: %.17g\n    friction: %.17g\n  fixed: %s\n  gravity: [%.17g, %.17g, %.17g]\n", (double)c->young_modulus, (double)c->poisson_ratio, (double)c->restitution, (double)c->friction, c->fixed ? "true" : "false", (double)c->gravity[0], (double)c->gravity[1], (double)c->gravity[2]);
-  if (c->has_fluid) snprintf(s + k, len - k, "  hydrodynamic_torque: %s\n  hydrodynamic_radius: %s\ndem:\n  substeps: %" PetscInt_FMT "\n", c->hydrodynamic_torque ? "true" : "false", c->hydrodynamic_radius_calibrated ? "calibrated" : "contact", c->dem_substeps);
-  else snprintf(s + k, len - k, "dem:\n  dt: %.17g\n  substeps: %" PetscInt_FMT "\n", (double)c->dem_dt, c->dem_substeps);
+  if (c->has_fluid) snprintf(s + k, len - k, "  hydrodynamic_torque: %s\n  hydrodynamic_radius: %s\ndem:\n  substeps: %" PetscInt_FMT "\n  skin: %.17g\n", c->hydrodynamic_torque ? "true" : "false", c->hydrodynamic_radius_calibrated ? "calibrated" : "contact", c->dem_substeps, (double)c->dem_skin);
+  else snprintf(s + k, len - k, "dem:\n  dt: %.17g\n  substeps: %" PetscInt_FMT "\n  skin: %.17g\n", (double)c->dem_dt, c->dem_substeps, (double)c->dem_skin);
   *text = s;
   PetscFunctionReturn(0);
 }

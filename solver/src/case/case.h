@@ -83,6 +83,7 @@ typedef struct {
   PetscReal  coupling_memory_bytes;    // suspensions: the coupling arrays and the particles
   PetscInt   packing_iterations;       // particles.packing_iterations: FIRE iterations allowed
   PetscBool  dem_check_exchange;       // dem.check_exchange: self-check of ghosts and reverse sums
+  PetscReal  dem_skin;                 // dem.skin (m): the Verlet lists' skin; negative: the default, a_min / 10
 
   CaseMessages errors, warnings;
 } Case;

@@ -1,15 +1,6 @@
 #include <math.h>
 #include "dem.h"
 
-static inline void MinImage(const DEMDomain *dom, PetscReal d[3])
-{
-  for (int e = 0; e < 3; e++) {
-    if (!dom->periodic[e]) continue;
-    if (d[e] > 0.5 * dom->L[e]) d[e] -= dom->L[e];
-    else if (d[e] < -0.5 * dom->L[e]) d[e] += dom->L[e];
-  }
-}
-
 /* Wall spheres (DESIGN.md 4): centres on y = -a_w and y = W + a_w in a square layer whose
    spacing, close to 2 a_w, fits the periodic lengths. A rank stores those of the layers it
    borders that lie within its halo, periodic images included (they share their key). */
@@ -61,7 +52,20 @@ static PetscErrorCode DEMWallSpheres(DEM *dem)
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, DEM *dem)
+/* The skin the lists can have: ghosts come one subdomain deep (the halo plus the skin within the
+   thinnest neighbour), and a periodic length must hold a pair's reach twice, so that a pair is
+   met once (minimum image). */
+static PetscReal UsableSkin(const DEMDomain *dom, PetscReal halo, PetscReal amax, PetscReal skin)
+{
+  for (int d = 0; d < 3; d++) {
+    if (dom->P[d] > 1)
+      for (PetscInt k = 0; k < dom->P[d]; k++) skin = PetscMin(skin, (PetscReal)(dom->edge[d][k + 1] - dom->edge[d][k]) - halo);
+    if (dom->periodic[d]) skin = PetscMin(skin, 0.999 * (0.5 * dom->L[d] - 2 * amax) - 1e-5);
+  }
+  return PetscMax(skin, 0);
+}
+
+PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, PetscReal skin, DEM *dem)
 {
   PetscInt M[3];
 
@@ -69,14 +73,18 @@ PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal 
   PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL));
   PetscCall(PetscMemzero(dem, sizeof(*dem)));
   PetscCall(PetscObjectGetComm((PetscObject)da, &dem->comm));
+  PetscCallMPI(MPI_Comm_size(dem->comm, &dem->size));
   dem->walls       = walls;
   dem->wall_radius = walls == DEM_WALLS_SPHERES ? wall_radius : 0;
   dem->amax        = PetscMax(amax, dem->wall_radius);
   dem->substeps    = 1;
   dem->h           = 1.0;
-  /* The halo: contact reach (two largest radii) plus one lattice spacing (DESIGN.md 3). */
+  /* The halo: contact reach (two largest radii) plus one lattice spacing (DESIGN.md 3), plus the
+     skin, as far as particles may come between rebuilds. */
   PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + 1.0, 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
   for (int e = 0; e < 3; e++) PetscCheck(fabs(dem->dom.L[e] - L[e]) < 1e-9 * L[e], dem->comm, PETSC_ERR_PLIB, "DEM box and DMDA disagree");
+  dem->lists.skin = UsableSkin(&dem->dom, dem->dom.halo, dem->amax, skin);
+  dem->dom.halo += dem->lists.skin;
   PetscCall(ParticlesCreate(&dem->p));
   if (walls == DEM_WALLS_SPHERES) PetscCall(DEMWallSpheres(dem));
   PetscFunctionReturn(0);
@@ -87,213 +95,135 @@ PetscErrorCode DEMDestroy(DEM *dem)
   PetscFunctionBeginUser;
   PetscCall(PetscFree3(dem->wall_key, dem->wall_x, dem->wall_xb));
   PetscCall(PetscFree3(dem->start, dem->order, dem->sorted));
-  PetscCall(PetscFree(dem->cand));
+  PetscCall(DEMListsDestroy_Private(&dem->lists));
   PetscCall(ParticlesDestroy(&dem->p));
   PetscCall(DEMDomainDestroy(&dem->dom));
   PetscFunctionReturn(0);
 }
 
-static PetscErrorCode BuildCells(DEM *dem)
+/* Minimum image of a separation; half of each period, or infinity where there is none. */
+static inline void MinImageHalf(const PetscReal L[3], const PetscReal half[3], PetscReal d[3])
 {
-  const DEMDomain *dom = &dem->dom;
-  const Particles *p   = &dem->p;
-  const PetscInt   n   = p->n + dem->nwall;
-  PetscInt         ncell;
-
-  PetscFunctionBeginUser;
-  for (int e = 0; e < 3; e++) {
-    const PetscReal ext = dom->hi[e] - dom->lo[e] + 2 * dom->halo;
-    dem->nc[e]          = PetscMax(1, (PetscInt)floor(ext / (dem->amax + 1e-6))); // cells of a_max: each particle searches a_i + a_max around it
-    dem->cell_size[e]   = ext / dem->nc[e];
-    dem->cell_lo[e]     = dom->lo[e] - dom->halo;
-  }
-  ncell = dem->nc[0] * dem->nc[1] * dem->nc[2];
-  if (ncell + n + 1 > dem->ncap) {
-    PetscCall(PetscFree3(dem->start, dem->order, dem->sorted));
-    dem->ncap = 2 * (ncell + n + 1);
-    PetscCall(PetscMalloc3(dem->ncap, &dem->start, dem->ncap, &dem->order, 4 * dem->ncap, &dem->sorted));
-  }
-  /* counting sort of the particles, then the wall spheres, by cell: each cell row is contiguous */
-  for (PetscInt c = 0; c <= ncell; c++) dem->start[c] = 0;
-  for (PetscInt j = 0; j < n; j++) {
-    const PetscReal *xb = j < p->n ? &p->xb[3 * j] : &dem->wall_xb[3 * (j - p->n)];
-    PetscInt         c[3];
-    for (int e = 0; e < 3; e++) c[e] = PetscMin(PetscMax((PetscInt)floor((xb[e] - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-    dem->order[j] = (c[2] * dem->nc[1] + c[1]) * dem->nc[0] + c[0]; // the cell, for now
-    dem->start[dem->order[j] + 1]++;
-  }
-  for (PetscInt c = 0; c < ncell; c++) dem->start[c + 1] += dem->start[c];
-  {
-    PetscInt *fill, *cell; // next free slot of each cell; the cell of each item
-    PetscCall(PetscMalloc2(ncell + 1, &fill, n + 1, &cell));
-    PetscCall(PetscArraycpy(cell, dem->order, n));
-    PetscCall(PetscArraycpy(fill, dem->start, ncell));
-    for (PetscInt j = 0; j < n; j++) {
-      const PetscInt   k  = fill[cell[j]]++;
-      const PetscReal *xb = j < p->n ? &p->xb[3 * j] : &dem->wall_xb[3 * (j - p->n)];
-      dem->order[k]       = j;
-      for (int e = 0; e < 3; e++) dem->sorted[4 * k + e] = xb[e];
-      dem->sorted[4 * k + 3] = j < p->n ? p->radius[j] : dem->wall_radius;
-    }
-    PetscCall(PetscFree2(fill, cell));
-  }
-  PetscFunctionReturn(0);
+  for (int e = 0; e < 3; e++) d[e] = d[e] > half[e] ? d[e] - L[e] : (d[e] < -half[e] ? d[e] + L[e] : d[e]);
 }
 
-static void SortCandidates(DEMCandidate *c, PetscInt n)
+/* The walls' contacts of owned particle i, by key (spheres, then the upper plane, then the lower),
+   into F, T and Fw (the walls' force alone). */
+static void WallContacts(DEM *dem, PetscInt i, const PetscReal half[3], PetscReal F[3], PetscReal T[3], PetscReal Fw[3])
 {
-  for (PetscInt i = 1; i < n; i++) {
-    const DEMCandidate t = c[i];
-    PetscInt           k = i - 1;
-    while (k >= 0 && c[k].key > t.key) {
-      c[k + 1] = c[k];
-      k--;
+  Particles       *p   = &dem->p;
+  DEMLists        *l   = &dem->lists;
+  const DEMDomain *dom = &dem->dom;
+  const PetscReal  zero[3] = {0, 0, 0}, ai = p->radius[i], *xi = &p->x[3 * i];
+
+  for (PetscInt c = l->wfirst[i]; c < l->wfirst[i + 1]; c++) {
+    const PetscReal  aw = dem->wall_radius, *xw = &dem->wall_x[3 * l->wj[c]];
+    PetscReal        d[3] = {xw[0] - xi[0], xw[1] - xi[1], xw[2] - xi[2]}, r2, r, n[3], delta, Fc[3], TA[3], TB[3], energy;
+    PetscReal       *s = &l->ws[3 * c];
+    MinImageHalf(dom->L, half, d);
+    r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    if (r2 >= (ai + aw) * (ai + aw)) {
+      if (l->wtouch[c]) s[0] = s[1] = s[2] = 0, l->wtouch[c] = 0; // the contact is over: its history goes
+      continue;
     }
-    c[k + 1] = t;
+    r = sqrt(r2);
+    for (int e = 0; e < 3; e++) n[e] = d[e] / r;
+    delta = ai + aw - r;
+    ContactHertzMindlin(&dem->law, ai * aw / (ai + aw), p->mass[i], n, delta, ai, aw, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
+    for (int e = 0; e < 3; e++) {
+      F[e] -= Fc[e];
+      Fw[e] -= Fc[e];
+      T[e] += TA[e];
+    }
+    l->wtouch[c]           = 1;
+    dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, delta / PetscMin(ai, aw));
+    dem->stats.contacts++;
+    dem->stats.elastic += ExactFromDouble(energy);
   }
+  if (dem->walls == DEM_WALLS_PLANES)
+    for (int k = 0; k < 2; k++) { // upper (key -2), then lower (key -1): A is the particle, n points into the wall
+      const PetscReal gap = k == 0 ? dom->L[1] - xi[1] : xi[1], n[3] = {0, k == 0 ? 1.0 : -1.0, 0};
+      PetscReal      *s   = &l->plane_s[6 * i + 3 * k], delta, Fc[3], TA[3], TB[3], energy;
+      if (!(gap < ai)) {
+        if (l->plane_touch[2 * i + k]) s[0] = s[1] = s[2] = 0, l->plane_touch[2 * i + k] = 0;
+        continue;
+      }
+      delta = ai - gap;
+      ContactHertzMindlin(&dem->law, ai, p->mass[i], n, delta, ai, 0, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
+      for (int e = 0; e < 3; e++) {
+        F[e] -= Fc[e];
+        Fw[e] -= Fc[e];
+        T[e] += TA[e];
+      }
+      l->plane_touch[2 * i + k] = 1;
+      dem->stats.max_overlap    = PetscMax(dem->stats.max_overlap, delta / ai);
+      dem->stats.contacts++;
+      dem->stats.elastic += ExactFromDouble(energy);
+    }
 }
 
 PetscErrorCode DEMForces(DEM *dem)
 {
-  Particles      *p   = &dem->p;
+  Particles       *p   = &dem->p;
+  DEMLists        *l   = &dem->lists;
   const DEMDomain *dom = &dem->dom;
-  const PetscInt  MC      = PARTICLES_MAX_CONTACTS;
-  const PetscReal zero[3] = {0, 0, 0};
+  PetscReal       *f = p->f, *t = p->t;
+  const PetscReal *x = p->x, *radius = p->radius, *mass = p->mass;
+  const PetscInt   nlocal = p->nlocal;
+  PetscReal        half[3];
 
   PetscFunctionBeginUser;
+  PetscCheck(l->valid, PETSC_COMM_SELF, PETSC_ERR_ORDER, "DEM forces before the lists are built");
   PetscCall(PetscLogEventBegin(LOG_DEM_FORCE, 0, 0, 0, 0));
-  PetscCall(BuildCells(dem));
-  if (!dem->cand) {
-    dem->ncand_cap = 4 * MC;
-    PetscCall(PetscMalloc1(dem->ncand_cap, &dem->cand));
-  }
+  for (int e = 0; e < 3; e++) half[e] = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
   dem->stats.contacts = 0;
   dem->stats.elastic  = 0;
   for (int e = 0; e < 3; e++) dem->stats.wall_half[e] = 0;
-  for (PetscInt i = 0; i < p->nlocal; i++) {
-    const PetscReal  ai = p->radius[i], *xi = &p->x[3 * i], *xbi = &p->xb[3 * i];
-    const PetscInt64 idi = p->id[i];
-    DEMCandidate    *cand = dem->cand;
-    const PetscReal  reach = ai + dem->amax + 1e-6; // the farthest centre that can touch i
-    PetscInt         nc = 0, clo[3], chi[3], h = 0, nold = p->nhist[i];
-    PetscReal        F[3] = {0, 0, 0}, T[3] = {0, 0, 0}, Fw[3] = {0, 0, 0}; // Fw: of the walls alone
-    PetscReal        newhs[3 * PARTICLES_MAX_CONTACTS];
-    PetscInt64       newkey[PARTICLES_MAX_CONTACTS];
-
-    for (int e = 0; e < 3; e++) {
-      clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-      chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-    }
-    for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
-      for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
-        const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0];
-        for (PetscInt k = dem->start[row + clo[0]]; k < dem->start[row + chi[0] + 1]; k++) {
-          const PetscReal *q = &dem->sorted[4 * k];
-          const PetscReal  db[3] = {q[0] - xbi[0], q[1] - xbi[1], q[2] - xbi[2]}, cut = ai + q[3] + 1e-6;
-          if (db[0] * db[0] + db[1] * db[1] + db[2] * db[2] >= cut * cut) continue;
-          {
-            const PetscInt   j    = dem->order[k];
-            const PetscBool  wall = (PetscBool)(j >= p->n);
-            const PetscReal  aj   = q[3];
-            const PetscReal *xj   = wall ? &dem->wall_x[3 * (j - p->n)] : &p->x[3 * j];
-            PetscReal        d[3], r2;
-            if (j == i) continue;
-            /* canonical separation B - A, A the smaller id (a wall is always B) */
-            if (!wall && p->id[j] < idi)
-              for (int e = 0; e < 3; e++) d[e] = xi[e] - xj[e];
-            else
-              for (int e = 0; e < 3; e++) d[e] = xj[e] - xi[e];
-            MinImage(dom, d);
-            r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if (r2 >= (ai + aj) * (ai + aj)) continue;
-            PetscCheck(nc < dem->ncand_cap - 2, PETSC_COMM_SELF, PETSC_ERR_SUP, "particle %" PetscInt64_FMT " has more than %" PetscInt_FMT " contacts", idi, dem->ncand_cap);
-            cand[nc].key = wall ? dem->wall_key[j - p->n] : p->id[j];
-            cand[nc].j   = j;
-            for (int e = 0; e < 3; e++) cand[nc].d[e] = d[e];
-            nc++;
-          }
-        }
-      }
-    if (dem->walls == DEM_WALLS_PLANES) {
-      if (xi[1] < ai) {
-        cand[nc].key = KEY_PLANE_LOWER;
-        cand[nc].j   = -1;
-        cand[nc].d[0] = 0, cand[nc].d[1] = -1, cand[nc].d[2] = 0;
-        nc++;
-      }
-      if (dom->L[1] - xi[1] < ai) {
-        cand[nc].key = KEY_PLANE_UPPER;
-        cand[nc].j   = -1;
-        cand[nc].d[0] = 0, cand[nc].d[1] = 1, cand[nc].d[2] = 0;
-        nc++;
+  PetscCall(PetscArrayzero(f, 3 * (size_t)p->n));
+  PetscCall(PetscArrayzero(t, 3 * (size_t)p->n));
+  if (dem->walls != DEM_WALLS_NONE)
+    for (PetscInt i = 0; i < nlocal; i++) { // walls first: their keys are negative
+      PetscReal F[3] = {0, 0, 0}, T[3] = {0, 0, 0}, Fw[3] = {0, 0, 0};
+      WallContacts(dem, i, half, F, T, Fw);
+      for (int e = 0; e < 3; e++) {
+        f[3 * i + e] = F[e];
+        t[3 * i + e] = T[e];
+        if (Fw[e] != 0) dem->stats.wall_half[e] += ExactFromDouble(0.5 * dem->h * Fw[e]);
       }
     }
-    SortCandidates(cand, nc);
-    PetscCheck(nc <= MC, PETSC_COMM_SELF, PETSC_ERR_SUP, "particle %" PetscInt64_FMT " has %" PetscInt_FMT " contacts, more than the %" PetscInt_FMT " its history holds", idi, nc, MC);
-    for (PetscInt k = 0; k < nc; k++) {
-      const DEMCandidate *c = &cand[k];
-      PetscReal           s[3] = {0, 0, 0}, Fc[3], TA[3], TB[3], energy, n[3], delta, rel;
-      PetscCheck(!k || cand[k - 1].key != c->key, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets partner %" PetscInt64_FMT " twice: the box is too small for its halo", idi, c->key);
-      while (h < nold && p->hkey[MC * i + h] < c->key) h++; // history of a contact that goes on
-      if (h < nold && p->hkey[MC * i + h] == c->key)
-        for (int e = 0; e < 3; e++) s[e] = p->hs[3 * (MC * i + h) + e];
-      if (c->j < 0) { // plane: A is the particle, n points into the wall
-        delta = ai - (c->key == KEY_PLANE_LOWER ? xi[1] : dom->L[1] - xi[1]);
-        for (int e = 0; e < 3; e++) n[e] = c->d[e];
-        ContactHertzMindlin(&dem->law, ai, p->mass[i], n, delta, ai, 0, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
-        for (int e = 0; e < 3; e++) {
-          F[e] -= Fc[e];
-          Fw[e] -= Fc[e];
-          T[e] += TA[e];
-        }
-        rel = delta / ai;
+  /* The pairs in the order of (id A, id B): each particle gets its contacts in the order of its
+     partners' ids, as it would summing its own sorted list, with each pair computed once. */
+  for (PetscInt q = 0; q < l->npair; q++) {
+    const DEMPair *pr = &l->pair[q];
+    const PetscInt A = pr->a, B = pr->b;
+    PetscReal      d[3] = {x[3 * B] - x[3 * A], x[3 * B + 1] - x[3 * A + 1], x[3 * B + 2] - x[3 * A + 2]}, r2;
+    MinImageHalf(dom->L, half, d);
+    r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    if (r2 >= pr->cut2) {
+      if (l->touch[q]) { // the contact is over: its history goes
+        PetscReal *s = &l->s[3 * q];
+        s[0] = s[1] = s[2] = 0;
+        l->touch[q]        = 0;
+      }
+      continue;
+    }
+    {
+      const PetscReal aA = radius[A], aB = radius[B], r = sqrt(r2), mstar = mass[A] * mass[B] / (mass[A] + mass[B]);
+      const PetscReal n[3] = {d[0] / r, d[1] / r, d[2] / r}, delta = aA + aB - r;
+      PetscReal       Fc[3], TA[3], TB[3], energy;
+      ContactHertzMindlin(&dem->law, aA * aB / (aA + aB), mstar, n, delta, aA, aB, &p->v[3 * A], &p->w[3 * A], &p->v[3 * B], &p->w[3 * B], &l->s[3 * q], Fc, TA, TB, &energy);
+      for (int e = 0; e < 3; e++) {
+        f[3 * A + e] -= Fc[e];
+        f[3 * B + e] += Fc[e];
+        t[3 * A + e] += TA[e];
+        t[3 * B + e] += TB[e];
+      }
+      l->touch[q]            = 1;
+      dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, delta / PetscMin(aA, aB));
+      if (A < nlocal) { // counted by the owner of A, once over the ranks
         dem->stats.contacts++;
         dem->stats.elastic += ExactFromDouble(energy);
-      } else if (c->j >= p->n) { // wall sphere
-        const PetscReal aw = dem->wall_radius, r = sqrt(c->d[0] * c->d[0] + c->d[1] * c->d[1] + c->d[2] * c->d[2]);
-        for (int e = 0; e < 3; e++) n[e] = c->d[e] / r;
-        delta = ai + aw - r;
-        ContactHertzMindlin(&dem->law, ai * aw / (ai + aw), p->mass[i], n, delta, ai, aw, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
-        for (int e = 0; e < 3; e++) {
-          F[e] -= Fc[e];
-          Fw[e] -= Fc[e];
-          T[e] += TA[e];
-        }
-        rel = delta / PetscMin(ai, aw);
-        dem->stats.contacts++;
-        dem->stats.elastic += ExactFromDouble(energy);
-      } else { // two particles, evaluated from A, the smaller id
-        const PetscInt  j = c->j;
-        const PetscBool isA = (PetscBool)(idi < p->id[j]);
-        const PetscInt  A = isA ? i : j, B = isA ? j : i;
-        const PetscReal aA = p->radius[A], aB = p->radius[B], r = sqrt(c->d[0] * c->d[0] + c->d[1] * c->d[1] + c->d[2] * c->d[2]);
-        const PetscReal mstar = p->mass[A] * p->mass[B] / (p->mass[A] + p->mass[B]);
-        for (int e = 0; e < 3; e++) n[e] = c->d[e] / r;
-        delta = aA + aB - r;
-        ContactHertzMindlin(&dem->law, aA * aB / (aA + aB), mstar, n, delta, aA, aB, &p->v[3 * A], &p->w[3 * A], &p->v[3 * B], &p->w[3 * B], s, Fc, TA, TB, &energy);
-        for (int e = 0; e < 3; e++) {
-          F[e] += isA ? -Fc[e] : Fc[e];
-          T[e] += isA ? TA[e] : TB[e];
-        }
-        rel = delta / PetscMin(aA, aB);
-        if (isA) {
-          dem->stats.contacts++;
-          dem->stats.elastic += ExactFromDouble(energy);
-        }
       }
-      dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, rel);
-      newkey[k] = c->key;
-      for (int e = 0; e < 3; e++) newhs[3 * k + e] = s[e];
-    }
-    p->nhist[i] = nc;
-    for (PetscInt k = 0; k < nc; k++) {
-      p->hkey[MC * i + k] = newkey[k];
-      for (int e = 0; e < 3; e++) p->hs[3 * (MC * i + k) + e] = newhs[3 * k + e];
-    }
-    for (int e = 0; e < 3; e++) {
-      p->f[3 * i + e] = F[e];
-      p->t[3 * i + e] = T[e];
-      if (Fw[e] != 0) dem->stats.wall_half[e] += ExactFromDouble(0.5 * dem->h * Fw[e]);
     }
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_FORCE, 0, 0, 0, 0));
@@ -325,48 +255,112 @@ PetscErrorCode DEMCheckExchange(DEM *dem)
   PetscFunctionReturn(0);
 }
 
+/* Rebuild: the history into the records, migration, ghosts, lists (and the history back). */
+static PetscErrorCode DEMRebuild(DEM *dem)
+{
+  PetscFunctionBeginUser;
+  PetscCall(DEMStoreHistory(dem));
+  dem->lists.valid = PETSC_FALSE;
+  PetscCall(DEMMigrate(&dem->dom, &dem->p));
+  PetscCall(DEMBorders(&dem->dom, &dem->p));
+  PetscCall(DEMListsBuild_Private(dem));
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode DEMSetUp(DEM *dem)
 {
   PetscFunctionBeginUser;
-  PetscCall(DEMMigrate(&dem->dom, &dem->p));
-  PetscCall(DEMBorders(&dem->dom, &dem->p));
+  PetscCall(DEMRebuild(dem));
   PetscCall(DEMForces(dem));
   PetscFunctionReturn(0);
 }
 
 static void HalfKick(DEM *dem)
 {
-  Particles      *p  = &dem->p;
-  const PetscReal hh = 0.5 * dem->h;
+  Particles       *p  = &dem->p;
+  const PetscReal  hh = 0.5 * dem->h, *im = dem->lists.im, *iI = dem->lists.iI, *g = dem->gravity;
+  PetscReal       *v = p->v, *w = p->w;
+  const PetscReal *f = p->f, *t = p->t, *fh = p->fh, *th = p->th;
 
-  for (PetscInt i = 0; i < p->nlocal; i++) {
-    const PetscReal im = 1.0 / p->mass[i], iI = 1.0 / p->inertia[i];
-    for (int e = 0; e < 3; e++) {
-      if (dem->held_forces) { // contacts plus the force held over the step (the fluid's)
-        p->v[3 * i + e] += hh * ((p->f[3 * i + e] + p->fh[3 * i + e]) * im + dem->gravity[e]);
-        p->w[3 * i + e] += hh * (p->t[3 * i + e] + p->th[3 * i + e]) * iI;
-      } else {
-        p->v[3 * i + e] += hh * (p->f[3 * i + e] * im + dem->gravity[e]);
-        p->w[3 * i + e] += hh * p->t[3 * i + e] * iI;
+  if (dem->held_forces) // contacts plus the force held over the step (the fluid's)
+    for (PetscInt i = 0; i < p->nlocal; i++)
+      for (int e = 0; e < 3; e++) {
+        v[3 * i + e] += hh * ((f[3 * i + e] + fh[3 * i + e]) * im[i] + g[e]);
+        w[3 * i + e] += hh * (t[3 * i + e] + th[3 * i + e]) * iI[i];
       }
+  else
+    for (PetscInt i = 0; i < p->nlocal; i++)
+      for (int e = 0; e < 3; e++) {
+        v[3 * i + e] += hh * (f[3 * i + e] * im[i] + g[e]);
+        w[3 * i + e] += hh * t[3 * i + e] * iI[i];
+      }
+}
+
+/* x += h v, wrapped into the box as a migration would (the frame shift keeps xb = x + shift where
+   it was); the owned particles outside the walls; the largest squared move since the rebuild. */
+static PetscReal Drift(DEM *dem)
+{
+  Particles       *p   = &dem->p;
+  DEMDomain       *dom = &dem->dom;
+  const PetscReal *x0  = dem->lists.x0, h = dem->h;
+  PetscReal       *x = p->x, *v = p->v, *shift = p->shift, *xb = p->xb, half[3], moved = 0;
+
+  for (int e = 0; e < 3; e++) half[e] = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
+  dom->outside = 0;
+  for (PetscInt i = 0; i < p->nlocal; i++) {
+    PetscReal d[3];
+    for (int e = 0; e < 3; e++) {
+      PetscReal y = x[3 * i + e] + h * v[3 * i + e];
+      if (dom->periodic[e]) {
+        const PetscReal L = dom->L[e];
+        if (y >= L) {
+          y -= L;
+          shift[3 * i + e] += L;
+        } else if (y < 0) {
+          y += L;
+          shift[3 * i + e] -= L;
+          if (y >= L) { // -tiny + L rounds to L
+            y = 0;
+            shift[3 * i + e] += L;
+          }
+        }
+      }
+      x[3 * i + e]  = y;
+      xb[3 * i + e] = y + shift[3 * i + e];
+      d[e]          = y - x0[3 * i + e];
     }
+    if (!dom->periodic[1] && (x[3 * i + 1] < 0 || x[3 * i + 1] > dom->L[1])) dom->outside++;
+    MinImageHalf(dom->L, half, d);
+    moved = PetscMax(moved, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
   }
+  return moved;
+}
+
+/* After a drift: rebuild when some particle has moved more than half the skin since the last
+   rebuild (any move at all without a skin), else refresh the ghosts. */
+static PetscErrorCode DEMRefresh(DEM *dem, PetscReal moved)
+{
+  const PetscReal half = 0.5 * dem->lists.skin;
+
+  PetscFunctionBeginUser;
+  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &moved, 1, MPIU_REAL, MPI_MAX, dem->comm));
+  if (!dem->lists.valid || moved > half * half || (half == 0 && moved > 0)) PetscCall(DEMRebuild(dem));
+  else PetscCall(DEMForward(&dem->dom, &dem->p));
+  PetscFunctionReturn(0);
 }
 
 PetscErrorCode DEMStep(DEM *dem)
 {
-  Particles *p = &dem->p;
-
   PetscFunctionBeginUser;
   for (PetscInt sub = 0; sub < dem->substeps; sub++) {
+    PetscReal moved = 0;
+    if (!dem->lists.valid) PetscCall(DEMRebuild(dem)); // read back from a checkpoint: the records hold the history
     if (!dem->fixed) {
       HalfKick(dem);
       for (int e = 0; e < 3; e++) dem->wall_impulse[e] += dem->stats.wall_half[e];
-      for (PetscInt i = 0; i < p->nlocal; i++)
-        for (int e = 0; e < 3; e++) p->x[3 * i + e] += dem->h * p->v[3 * i + e];
+      moved = Drift(dem);
     }
-    PetscCall(DEMMigrate(&dem->dom, p));
-    PetscCall(DEMBorders(&dem->dom, p));
+    PetscCall(DEMRefresh(dem, moved));
     if (dem->check_exchange) PetscCall(DEMCheckExchange(dem));
     PetscCall(DEMForces(dem));
     if (!dem->fixed) {

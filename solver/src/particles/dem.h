@@ -7,11 +7,17 @@
 #include "../exactsum.h"
 
 /* The DEM step (DESIGN.md 3 and 4): velocity Verlet for translation and rotation (2.5), contact
-   forces from linked cells over the owned box and its halo, fixed wall spheres (rough walls) or
-   planes (smooth walls), substeps. A step, per substep of length h:
-     half kick (v += h/2 F/m, w += h/2 T/I), drift (x += h v), migrate, ghosts, forces, half kick.
-   Each owned particle sums its contacts sorted by partner key, so its force has the same bits
-   on any rank count. */
+   forces from Verlet lists with a skin, fixed wall spheres (rough walls) or planes (smooth walls),
+   substeps. A step, per substep of length h:
+     half kick (v += h/2 F/m, w += h/2 T/I), drift (x += h v, wrapped into the box), then
+     either a rebuild (migrate, ghosts, lists) when some particle has moved more than half the
+     skin since the last one (one reduction), or the ghosts refreshed along the saved lists;
+     forces; half kick.
+   The lists (neighbor.c) hold each pair this rank needs once, from the particle with the smaller
+   id (A) to the other (B), in the order of (id A, id B); the pass over them adds each pair's force
+   to both, so every particle sums its contacts in the order of its partners' ids, walls first
+   (negative keys), whatever the rank count, the skin or the steps between rebuilds: its force has
+   the same bits on any rank count. A pair across two ranks is computed on both, alike. */
 
 typedef enum {
   DEM_WALLS_NONE,
@@ -28,10 +34,28 @@ typedef struct {
 } DEMPassStats;
 
 typedef struct {
-  PetscInt64 key;
-  PetscInt   j;    // stored particle, wall sphere (>= n), or -1 for a plane
-  PetscReal  d[3]; // canonical separation (B - A), or the plane normal
-} DEMCandidate;
+  PetscInt  a, b; // stored particles (owned, or a ghost of another rank), A the one with the smaller id
+  PetscReal cut2; // (a_A + a_B)^2
+} DEMPair;
+
+/* Verlet lists of the last rebuild (neighbor.c), with the tangential history of each contact. */
+typedef struct {
+  PetscBool      valid; // built for the particles as stored
+  PetscReal      skin;  // DEM units, as used (bounded by the subdomains and the periods)
+  PetscInt       npair, cappair;
+  DEMPair       *pair;
+  PetscReal     *s;     // 3 per pair
+  unsigned char *touch; // in contact at the last force evaluation
+  /* wall spheres near each owned particle, by key: wfirst[i] .. wfirst[i + 1] */
+  PetscInt       nwc, capwc, *wfirst, *wj;
+  PetscReal     *ws;
+  unsigned char *wtouch;
+  /* per owned particle: the planes' history [upper, lower], the position at the rebuild, 1/m, 1/I */
+  PetscInt       capown;
+  PetscReal     *plane_s, *x0, *im, *iI;
+  unsigned char *plane_touch;
+  PetscInt       rebuilds; // since the start
+} DEMLists;
 
 typedef struct {
   MPI_Comm   comm;
@@ -51,24 +75,32 @@ typedef struct {
   PetscInt   nwall;            // wall spheres stored on this rank (images included)
   PetscInt64 *wall_key;
   PetscReal  *wall_x, *wall_xb; // true and local-frame centres
-  /* linked cells over the owned box and the halo */
+  /* linked cells over the owned box and the halo, for the rebuilds */
   PetscInt   nc[3];
   PetscReal  cell_lo[3], cell_size[3];
   PetscInt  *start, *order, ncap; // items of cell c: order[start[c] .. start[c + 1]), sorted by cell
   PetscReal *sorted;               // xb and radius of each item in that order (4 values)
-  DEMCandidate *cand;
-  PetscInt      ncand_cap;
-  DEMPassStats  stats;
+  DEMLists     lists;
+  PetscMPIInt  size;
+  DEMPassStats stats;
   ExactInt      wall_impulse[3]; // momentum the walls gave the particles in the kicks so far, this rank
 } DEM;
 
-PetscErrorCode DEMCreate(DM, const PetscReal L[3], DEMWalls, PetscReal wall_radius, PetscReal amax, DEM *);
+/* skin: of the Verlet lists (DEM units); less where the subdomains or the periods are too short
+   for it, 0 rebuilding every step. */
+PetscErrorCode DEMCreate(DM, const PetscReal L[3], DEMWalls, PetscReal wall_radius, PetscReal amax, PetscReal skin, DEM *);
 PetscErrorCode DEMDestroy(DEM *);
-/* After the owned particles are placed: migrate, ghosts, first forces. */
+/* After the owned particles are placed: migrate, ghosts, lists, first forces. */
 PetscErrorCode DEMSetUp(DEM *);
 PetscErrorCode DEMStep(DEM *);
-/* Forces and torques on the owned particles from the current positions. */
+/* Forces and torques on the owned particles from the current positions (the lists built). */
 PetscErrorCode DEMForces(DEM *);
+/* Store the history the lists hold on the owned particles (the record that migration and
+   checkpoints carry), as LAMMPS's fix neigh/history pre_exchange. */
+PetscErrorCode DEMStoreHistory(DEM *);
+/* neighbor.c: cells, lists and their history from the owned particles' records. */
+PetscErrorCode DEMListsBuild_Private(DEM *);
+PetscErrorCode DEMListsDestroy_Private(DEMLists *);
 /* Self-check of the exchange: a reverse sum of (1, x) from every ghost must give each owned
    particle its number of ghost copies g and g x (the copies hold the owner's coordinates), and
    the copies summed over all ranks must be the ghosts stored. */

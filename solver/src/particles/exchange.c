@@ -2,7 +2,8 @@
 #include "exchange.h"
 #include "record.h"
 
-#define BORDER_WIDTH  17 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3]
+#define BORDER_WIDTH  20 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3], shift[3]
+#define FORWARD_WIDTH 12 // x[3], shift[3], v[3], w[3]
 
 PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *dom)
 {
@@ -13,6 +14,7 @@ PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal
   PetscFunctionBeginUser;
   PetscCall(PetscMemzero(dom, sizeof(*dom)));
   PetscCall(PetscObjectGetComm((PetscObject)da, &dom->comm));
+  PetscCallMPI(MPI_Comm_rank(dom->comm, &dom->rank));
   PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], &P[0], &P[1], &P[2], NULL, NULL, NULL, NULL, NULL, NULL));
   PetscCall(DMDAGetCorners(da, &s[0], &s[1], &s[2], &l[0], &l[1], &l[2]));
   PetscCall(DMDAGetOwnershipRanges(da, &own[0], &own[1], &own[2]));
@@ -84,6 +86,12 @@ static PetscErrorCode Swap(DEMDomain *dom, PetscMPIInt dest, PetscMPIInt source,
   PetscMPIInt sn = (PetscMPIInt)n, rn = 0;
 
   PetscFunctionBeginUser;
+  if (dest == dom->rank && source == dom->rank) { // a periodic image of this rank's own: a copy
+    PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)n + 1));
+    PetscCall(PetscArraycpy(dom->recvbuf, dom->sendbuf, n));
+    *m = n;
+    PetscFunctionReturn(0);
+  }
   PetscCallMPI(MPI_Sendrecv(&sn, 1, MPI_INT, dest, tag, &rn, 1, MPI_INT, source, tag, dom->comm, MPI_STATUS_IGNORE));
   if (source == MPI_PROC_NULL) rn = 0;
   PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)rn + 1));
@@ -140,7 +148,10 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
     }
   }
   for (PetscInt i = 0; i < p->nlocal; i++)
-    for (int e = 0; e < 3; e++) p->xb[3 * i + e] = p->x[3 * i + e];
+    for (int e = 0; e < 3; e++) {
+      p->xb[3 * i + e]    = p->x[3 * i + e];
+      p->shift[3 * i + e] = 0;
+    }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -188,6 +199,7 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
           b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
           b[11 + e] = p->v[3 * i + e];
           b[14 + e] = p->w[3 * i + e];
+          b[17 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
         }
       }
       PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], ns * BORDER_WIDTH, &m, 200 + 2 * swap));
@@ -198,6 +210,10 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
       for (PetscInt k = 0; k < m; k++) {
         const PetscReal *b = dom->recvbuf + (size_t)k * BORDER_WIDTH;
         const PetscInt   i = p->n++;
+        if (dom->nb[d][side] == dom->rank) { // sent to itself: an image of an owned particle
+          const PetscInt src = dom->list[swap][k];
+          p->image_of[i]     = src < p->nlocal ? src : p->image_of[src];
+        } else p->image_of[i] = -1;
         p->id[i]           = (PetscInt64)b[0];
         p->species[i]      = (PetscInt)b[1];
         p->radius[i]       = b[2];
@@ -209,6 +225,7 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
           p->xb[3 * i + e] = b[8 + e];
           p->v[3 * i + e]  = b[11 + e];
           p->w[3 * i + e]  = b[14 + e];
+          p->shift[3 * i + e] = b[17 + e];
           p->f[3 * i + e]  = 0;
           p->t[3 * i + e]  = 0;
           p->fh[3 * i + e] = 0;
@@ -236,6 +253,63 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
     PetscCheck(m == dom->nlist[swap] * width, PETSC_COMM_SELF, PETSC_ERR_PLIB, "reverse sum: %" PetscInt_FMT " values back for %" PetscInt_FMT " sent", m, dom->nlist[swap] * width);
     for (PetscInt k = 0; k < dom->nlist[swap]; k++)
       for (PetscInt e = 0; e < width; e++) field[(size_t)dom->list[swap][k] * width + e] += dom->recvbuf[(size_t)k * width + e];
+  }
+  PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* Forward communication (LAMMPS comm->forward_comm) between rebuilds: each ghost gets its
+   owner's position x, period shift (xb = x + shift, the shift of the swaps added), velocity and
+   angular velocity along the lists of the last DEMBorders, in the same order, so ghosts of
+   ghosts get the new values too. A rank's images of its own particles are copied in place. */
+PetscErrorCode DEMForward(DEMDomain *dom, Particles *p)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  for (int swap = 0; swap < EXCHANGE_SWAPS; swap++) {
+    const int       d = swap / 2, side = swap % 2;
+    const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
+    const PetscInt  first = dom->first[swap];
+
+    if (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL) continue;
+    if (dom->nb[d][side] == dom->rank) {
+      for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+        const PetscInt i = dom->list[swap][k], g = first + k;
+        for (int e = 0; e < 3; e++) {
+          const PetscReal x = p->x[3 * i + e], s = p->shift[3 * i + e] + (e == d ? shift : 0);
+          p->x[3 * g + e]     = x;
+          p->shift[3 * g + e] = s;
+          p->xb[3 * g + e]    = x + s;
+          p->v[3 * g + e]     = p->v[3 * i + e];
+          p->w[3 * g + e]     = p->w[3 * i + e];
+        }
+      }
+      continue;
+    }
+    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)dom->nlist[swap] * FORWARD_WIDTH + 1));
+    PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)dom->nrecv[swap] * FORWARD_WIDTH + 1));
+    for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
+      const PetscInt i = dom->list[swap][k];
+      PetscReal     *b = dom->sendbuf + (size_t)k * FORWARD_WIDTH;
+      for (int e = 0; e < 3; e++) {
+        b[e]     = p->x[3 * i + e];
+        b[3 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
+        b[6 + e] = p->v[3 * i + e];
+        b[9 + e] = p->w[3 * i + e];
+      }
+    }
+    PetscCallMPI(MPI_Sendrecv(dom->sendbuf, (PetscMPIInt)(dom->nlist[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->recvbuf, (PetscMPIInt)(dom->nrecv[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, MPI_STATUS_IGNORE));
+    for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+      const PetscReal *b = dom->recvbuf + (size_t)k * FORWARD_WIDTH;
+      const PetscInt   g = first + k;
+      for (int e = 0; e < 3; e++) {
+        p->x[3 * g + e]     = b[e];
+        p->shift[3 * g + e] = b[3 + e];
+        p->xb[3 * g + e]    = b[e] + b[3 + e];
+        p->v[3 * g + e]     = b[6 + e];
+        p->w[3 * g + e]     = b[9 + e];
+      }
+    }
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);

@@ -12,8 +12,14 @@
      contact history (the record carries its own length).
    - DEMBorders: ghosts, the particles within the halo of a neighbour's subdomain, one dimension
      at a time so that edges and corners come for free. Ghosts keep their true (wrapped)
-     coordinates in x; the period shift goes only into xb, the frame used for the cells.
-   - DEMReverseSum: values accumulated on ghosts go back to their owners, swaps in reverse. */
+     coordinates in x; the period shift goes only into shift and xb = x + shift, the frame of
+     the cells and the coverage. A ghost that a rank sends itself (one rank across a periodic
+     dimension) is an image of one of its own particles: image_of says which.
+   - DEMForward: between rebuilds, the owners' x, shift, v and w go to their ghosts along the
+     lists of the last DEMBorders (LAMMPS forward_comm).
+   - DEMReverseSum: values accumulated on ghosts go back to their owners, swaps in reverse.
+   DEMMigrate and DEMBorders run on rebuild steps only (particles.c, dem.c): in between, a
+   particle may stray from its subdomain by half the neighbour skin, which the halo includes. */
 
 #define EXCHANGE_SWAPS 6
 
@@ -24,7 +30,8 @@ typedef struct {
   PetscInt    nodes[3];    // lattice nodes along each dimension
   PetscBool   periodic[3];
   PetscReal   lo[3], hi[3]; // owned box
-  PetscReal   halo;         // ghost reach, dx
+  PetscReal   halo;         // ghost reach, dx (the neighbour skin included)
+  PetscMPIInt rank;
   PetscMPIInt nb[3][2];     // [dimension][lower, upper], MPI_PROC_NULL at a wall
   PetscInt    P[3], coord[3];
   PetscInt   *edge[3]; // edge[d][k]: first node of rank k along d, k = 0..P[d]
@@ -43,6 +50,7 @@ PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);
 PetscErrorCode DEMMigrate(DEMDomain *, Particles *);
 PetscErrorCode DEMBorders(DEMDomain *, Particles *);
 PetscErrorCode DEMReverseSum(DEMDomain *, Particles *, PetscReal *field, PetscInt width);
+PetscErrorCode DEMForward(DEMDomain *, Particles *);
 PetscErrorCode DEMForwardVelocities(DEMDomain *, Particles *);
 
 #endif

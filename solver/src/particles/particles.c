@@ -1,6 +1,6 @@
 #include "particles.h"
 
-PetscLogEvent LOG_DEM_EXCHANGE, LOG_DEM_FORCE, LOG_DEM_PACKING;
+PetscLogEvent LOG_DEM_EXCHANGE, LOG_DEM_FORCE, LOG_DEM_NEIGHBOR, LOG_DEM_PACKING;
 
 PetscErrorCode ParticlesLogRegister(void)
 {
@@ -10,6 +10,7 @@ PetscErrorCode ParticlesLogRegister(void)
   PetscCall(PetscClassIdRegister("lbdem-dem", &classid));
   PetscCall(PetscLogEventRegister("DEMExchange", classid, &LOG_DEM_EXCHANGE));
   PetscCall(PetscLogEventRegister("DEMForce", classid, &LOG_DEM_FORCE));
+  PetscCall(PetscLogEventRegister("DEMNeighbor", classid, &LOG_DEM_NEIGHBOR));
   PetscCall(PetscLogEventRegister("DEMPacking", classid, &LOG_DEM_PACKING));
   PetscFunctionReturn(0);
 }
@@ -43,6 +44,8 @@ PetscErrorCode ParticlesReserve(Particles *p, PetscInt cap)
   GROW(p->inertia, PetscReal, 1);
   GROW(p->x, PetscReal, 3);
   GROW(p->xb, PetscReal, 3);
+  GROW(p->shift, PetscReal, 3);
+  GROW(p->image_of, PetscInt, 1);
   GROW(p->v, PetscReal, 3);
   GROW(p->w, PetscReal, 3);
   GROW(p->f, PetscReal, 3);
@@ -66,6 +69,8 @@ PetscErrorCode ParticlesDestroy(Particles *p)
   PetscCall(PetscFree(p->inertia));
   PetscCall(PetscFree(p->x));
   PetscCall(PetscFree(p->xb));
+  PetscCall(PetscFree(p->shift));
+  PetscCall(PetscFree(p->image_of));
   PetscCall(PetscFree(p->v));
   PetscCall(PetscFree(p->w));
   PetscCall(PetscFree(p->f));
@@ -91,10 +96,12 @@ PetscErrorCode ParticlesAddOwned(Particles *p, PetscInt64 id, PetscInt species, 
   p->radius[i]  = radius;
   p->mass[i]    = density * 4.0 / 3.0 * PETSC_PI * radius * radius * radius;
   p->inertia[i] = 0.4 * p->mass[i] * radius * radius; // solid sphere
+  p->image_of[i] = -1;
   for (int d = 0; d < 3; d++) {
     p->x[3 * i + d]  = x[d];
-    p->xb[3 * i + d] = x[d];
-    p->v[3 * i + d]  = v[d];
+    p->xb[3 * i + d]    = x[d];
+    p->shift[3 * i + d] = 0;
+    p->v[3 * i + d]     = v[d];
     p->w[3 * i + d]  = 0;
     p->f[3 * i + d]  = 0;
     p->t[3 * i + d]  = 0;
@@ -114,10 +121,12 @@ void ParticlesCopy(Particles *p, PetscInt dst, PetscInt src)
   p->species[dst] = p->species[src];
   p->radius[dst]  = p->radius[src];
   p->mass[dst]    = p->mass[src];
-  p->inertia[dst] = p->inertia[src];
+  p->inertia[dst]  = p->inertia[src];
+  p->image_of[dst] = p->image_of[src];
   for (int d = 0; d < 3; d++) {
-    p->x[3 * dst + d]  = p->x[3 * src + d];
-    p->xb[3 * dst + d] = p->xb[3 * src + d];
+    p->x[3 * dst + d]     = p->x[3 * src + d];
+    p->xb[3 * dst + d]    = p->xb[3 * src + d];
+    p->shift[3 * dst + d] = p->shift[3 * src + d];
     p->v[3 * dst + d]  = p->v[3 * src + d];
     p->w[3 * dst + d]  = p->w[3 * src + d];
     p->f[3 * dst + d]  = p->f[3 * src + d];

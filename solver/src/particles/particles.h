@@ -23,7 +23,9 @@ typedef struct {
   PetscInt   *species;
   PetscReal  *radius, *mass, *inertia;
   PetscReal  *x;  // position, periodic coordinates wrapped into [0, L)
-  PetscReal  *xb; // position in this rank's frame (ghosts shifted by a period), for cells only
+  PetscReal  *xb;    // position in this rank's frame, x + shift: the image near the subdomain (cells, coverage)
+  PetscReal  *shift; // whole periods from x to xb (exact multiples of L)
+  PetscInt   *image_of; // a ghost that is a periodic image of a particle this rank owns: that slot; else -1
   PetscReal  *v, *w, *f, *t; // velocity, angular velocity, contact force and torque
   PetscReal  *fh, *th;       // force and torque from outside the DEM (the fluid), held over a step
   /* history of owned particles */
@@ -33,7 +35,7 @@ typedef struct {
 } Particles;
 
 /* PETSc log events of the particle phases (STYLE.md rule 7), registered by ParticlesLogRegister(). */
-extern PetscLogEvent LOG_DEM_EXCHANGE, LOG_DEM_FORCE, LOG_DEM_PACKING;
+extern PetscLogEvent LOG_DEM_EXCHANGE, LOG_DEM_FORCE, LOG_DEM_NEIGHBOR, LOG_DEM_PACKING;
 PetscErrorCode       ParticlesLogRegister(void);
 
 PetscErrorCode ParticlesCreate(Particles *);

@@ -36,10 +36,12 @@ PetscErrorCode ParticleRecordUnpack(Particles *p, const PetscReal *b)
   p->species[i] = (PetscInt)b[1];
   p->radius[i]  = b[2];
   p->mass[i]    = b[3];
-  p->inertia[i] = b[4];
+  p->inertia[i]  = b[4];
+  p->image_of[i] = -1;
   for (int e = 0; e < 3; e++) {
-    p->x[3 * i + e]  = b[5 + e];
-    p->xb[3 * i + e] = b[5 + e];
+    p->x[3 * i + e]     = b[5 + e];
+    p->xb[3 * i + e]    = b[5 + e];
+    p->shift[3 * i + e] = 0;
     p->v[3 * i + e]  = b[8 + e];
     p->w[3 * i + e]  = b[11 + e];
     p->f[3 * i + e]  = b[14 + e];
