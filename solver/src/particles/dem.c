@@ -179,8 +179,8 @@ PetscErrorCode DEMForces(DEM *dem)
   dem->stats.contacts = 0;
   dem->stats.elastic  = 0;
   for (int e = 0; e < 3; e++) dem->stats.wall_half[e] = 0;
-  PetscCall(PetscArrayzero(f, 3 * (size_t)p->n));
-  PetscCall(PetscArrayzero(t, 3 * (size_t)p->n));
+  PetscCall(PetscArrayzero(f, 3 * (size_t)nlocal));
+  PetscCall(PetscArrayzero(t, 3 * (size_t)nlocal));
   if (dem->walls != DEM_WALLS_NONE)
     for (PetscInt i = 0; i < nlocal; i++) { // walls first: their keys are negative
       PetscReal F[3] = {0, 0, 0}, T[3] = {0, 0, 0}, Fw[3] = {0, 0, 0};
@@ -192,37 +192,46 @@ PetscErrorCode DEMForces(DEM *dem)
       }
     }
   /* The pairs in the order of (id A, id B): each particle gets its contacts in the order of its
-     partners' ids, as it would summing its own sorted list, with each pair computed once. */
-  for (PetscInt q = 0; q < l->npair; q++) {
-    const DEMPair *pr = &l->pair[q];
-    const PetscInt A = pr->a, B = pr->b;
-    PetscReal      d[3] = {x[3 * B] - x[3 * A], x[3 * B + 1] - x[3 * A + 1], x[3 * B + 2] - x[3 * A + 2]}, r2;
-    MinImageHalf(dom->L, half, d);
-    r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-    if (r2 >= pr->cut2) {
-      if (l->touch[q]) { // the contact is over: its history goes
-        PetscReal *s = &l->s[3 * q];
-        s[0] = s[1] = s[2] = 0;
-        l->touch[q]        = 0;
+     partners' ids, as it would summing its own sorted list, with each pair computed once. Ghosts
+     (of other ranks) take no force: their owners sum their own. */
+  {
+    const DEMPair *restrict pair  = l->pair;
+    unsigned char *restrict touch = l->touch;
+    const PetscInt          npair = l->npair;
+    const PetscReal         L[3] = {dom->L[0], dom->L[1], dom->L[2]};
+    for (PetscInt q = 0; q < npair; q++) {
+      const PetscInt A = pair[q].a, B = pair[q].b;
+      PetscReal      d[3] = {x[3 * B] - x[3 * A], x[3 * B + 1] - x[3 * A + 1], x[3 * B + 2] - x[3 * A + 2]}, r2;
+      MinImageHalf(L, half, d);
+      r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+      if (r2 >= pair[q].cut2) {
+        if (touch[q]) { // the contact is over: its history goes
+          PetscReal *s = &l->s[3 * q];
+          s[0] = s[1] = s[2] = 0;
+          touch[q]           = 0;
+        }
+        continue;
       }
-      continue;
-    }
-    {
-      const PetscReal aA = radius[A], aB = radius[B], r = sqrt(r2), mstar = mass[A] * mass[B] / (mass[A] + mass[B]);
-      const PetscReal n[3] = {d[0] / r, d[1] / r, d[2] / r}, delta = aA + aB - r;
-      PetscReal       Fc[3], TA[3], TB[3], energy;
-      ContactHertzMindlin(&dem->law, aA * aB / (aA + aB), mstar, n, delta, aA, aB, &p->v[3 * A], &p->w[3 * A], &p->v[3 * B], &p->w[3 * B], &l->s[3 * q], Fc, TA, TB, &energy);
-      for (int e = 0; e < 3; e++) {
-        f[3 * A + e] -= Fc[e];
-        f[3 * B + e] += Fc[e];
-        t[3 * A + e] += TA[e];
-        t[3 * B + e] += TB[e];
-      }
-      l->touch[q]            = 1;
-      dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, delta / PetscMin(aA, aB));
-      if (A < nlocal) { // counted by the owner of A, once over the ranks
-        dem->stats.contacts++;
-        dem->stats.elastic += ExactFromDouble(energy);
+      {
+        const PetscReal aA = radius[A], aB = radius[B], r = sqrt(r2), mstar = mass[A] * mass[B] / (mass[A] + mass[B]);
+        const PetscReal n[3] = {d[0] / r, d[1] / r, d[2] / r}, delta = aA + aB - r;
+        PetscReal       Fc[3], TA[3], TB[3], energy;
+        ContactHertzMindlin(&dem->law, aA * aB / (aA + aB), mstar, n, delta, aA, aB, &p->v[3 * A], &p->w[3 * A], &p->v[3 * B], &p->w[3 * B], &l->s[3 * q], Fc, TA, TB, &energy);
+        if (A < nlocal) {
+          for (int e = 0; e < 3; e++) {
+            f[3 * A + e] -= Fc[e];
+            t[3 * A + e] += TA[e];
+          }
+          dem->stats.contacts++; // counted by the owner of A, once over the ranks
+          dem->stats.elastic += ExactFromDouble(energy);
+        }
+        if (B < nlocal)
+          for (int e = 0; e < 3; e++) {
+            f[3 * B + e] += Fc[e];
+            t[3 * B + e] += TB[e];
+          }
+        touch[q]               = 1;
+        dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, delta / PetscMin(aA, aB));
       }
     }
   }
@@ -275,53 +284,70 @@ PetscErrorCode DEMSetUp(DEM *dem)
   PetscFunctionReturn(0);
 }
 
+/* v += h/2 (F/m + g), w += h/2 T/I (with the force held over the step, the fluid's, when asked). */
+static inline void Kick(PetscReal hh, const PetscReal g[3], PetscReal im, PetscReal iI, const PetscReal *restrict f, const PetscReal *restrict t, const PetscReal *restrict fh, const PetscReal *restrict th, PetscReal *restrict v, PetscReal *restrict w)
+{
+  if (fh)
+    for (int e = 0; e < 3; e++) {
+      v[e] += hh * ((f[e] + fh[e]) * im + g[e]);
+      w[e] += hh * (t[e] + th[e]) * iI;
+    }
+  else
+    for (int e = 0; e < 3; e++) {
+      v[e] += hh * (f[e] * im + g[e]);
+      w[e] += hh * t[e] * iI;
+    }
+}
+
 static void HalfKick(DEM *dem)
 {
   Particles       *p  = &dem->p;
-  const PetscReal  hh = 0.5 * dem->h, *im = dem->lists.im, *iI = dem->lists.iI, *g = dem->gravity;
-  PetscReal       *v = p->v, *w = p->w;
-  const PetscReal *f = p->f, *t = p->t, *fh = p->fh, *th = p->th;
+  const PetscReal  hh = 0.5 * dem->h, *restrict im = dem->lists.im, *restrict iI = dem->lists.iI, g[3] = {dem->gravity[0], dem->gravity[1], dem->gravity[2]};
+  const PetscReal *restrict f = p->f, *restrict t = p->t, *restrict fh = p->fh, *restrict th = p->th;
+  PetscReal *restrict v = p->v, *restrict w = p->w;
+  const PetscInt nlocal = p->nlocal;
 
-  if (dem->held_forces) // contacts plus the force held over the step (the fluid's)
-    for (PetscInt i = 0; i < p->nlocal; i++)
-      for (int e = 0; e < 3; e++) {
-        v[3 * i + e] += hh * ((f[3 * i + e] + fh[3 * i + e]) * im[i] + g[e]);
-        w[3 * i + e] += hh * (t[3 * i + e] + th[3 * i + e]) * iI[i];
-      }
+  if (dem->held_forces)
+    for (PetscInt i = 0; i < nlocal; i++) Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], &fh[3 * i], &th[3 * i], &v[3 * i], &w[3 * i]);
   else
-    for (PetscInt i = 0; i < p->nlocal; i++)
-      for (int e = 0; e < 3; e++) {
-        v[3 * i + e] += hh * (f[3 * i + e] * im[i] + g[e]);
-        w[3 * i + e] += hh * t[3 * i + e] * iI[i];
-      }
+    for (PetscInt i = 0; i < nlocal; i++) Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], NULL, NULL, &v[3 * i], &w[3 * i]);
 }
 
-/* x += h v, wrapped into the box as a migration would (the frame shift keeps xb = x + shift where
-   it was); the owned particles outside the walls; the largest squared move since the rebuild. */
-static PetscReal Drift(DEM *dem)
+/* The first half kick, then x += h v, wrapped into the box as a migration would (the frame shift
+   keeps xb = x + shift where it was); the owned particles outside the walls; the largest squared
+   move since the rebuild. */
+static PetscReal KickDrift(DEM *dem)
 {
   Particles       *p   = &dem->p;
   DEMDomain       *dom = &dem->dom;
-  const PetscReal *x0  = dem->lists.x0, h = dem->h;
-  PetscReal       *x = p->x, *v = p->v, *shift = p->shift, *xb = p->xb, half[3], moved = 0;
+  const PetscReal  h = dem->h, hh = 0.5 * dem->h, g[3] = {dem->gravity[0], dem->gravity[1], dem->gravity[2]};
+  const PetscReal *restrict x0 = dem->lists.x0, *restrict im = dem->lists.im, *restrict iI = dem->lists.iI;
+  const PetscReal *restrict f = p->f, *restrict t = p->t, *restrict fh = dem->held_forces ? p->fh : NULL, *restrict th = dem->held_forces ? p->th : NULL;
+  PetscReal *restrict x = p->x, *restrict v = p->v, *restrict w = p->w, *restrict shift = p->shift, *restrict xb = p->xb;
+  const PetscInt  nlocal = p->nlocal;
+  const PetscBool periodic[3] = {dom->periodic[0], dom->periodic[1], dom->periodic[2]};
+  PetscReal       L[3], half[3], moved = 0;
+  PetscInt        outside = 0;
 
-  for (int e = 0; e < 3; e++) half[e] = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
-  dom->outside = 0;
-  for (PetscInt i = 0; i < p->nlocal; i++) {
+  for (int e = 0; e < 3; e++) {
+    L[e]    = dom->L[e];
+    half[e] = periodic[e] ? 0.5 * L[e] : PETSC_INFINITY;
+  }
+  for (PetscInt i = 0; i < nlocal; i++) {
     PetscReal d[3];
+    Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], fh ? &fh[3 * i] : NULL, th ? &th[3 * i] : NULL, &v[3 * i], &w[3 * i]);
     for (int e = 0; e < 3; e++) {
       PetscReal y = x[3 * i + e] + h * v[3 * i + e];
-      if (dom->periodic[e]) {
-        const PetscReal L = dom->L[e];
-        if (y >= L) {
-          y -= L;
-          shift[3 * i + e] += L;
+      if (periodic[e]) {
+        if (y >= L[e]) {
+          y -= L[e];
+          shift[3 * i + e] += L[e];
         } else if (y < 0) {
-          y += L;
-          shift[3 * i + e] -= L;
-          if (y >= L) { // -tiny + L rounds to L
+          y += L[e];
+          shift[3 * i + e] -= L[e];
+          if (y >= L[e]) { // -tiny + L rounds to L
             y = 0;
-            shift[3 * i + e] += L;
+            shift[3 * i + e] += L[e];
           }
         }
       }
@@ -329,10 +355,11 @@ static PetscReal Drift(DEM *dem)
       xb[3 * i + e] = y + shift[3 * i + e];
       d[e]          = y - x0[3 * i + e];
     }
-    if (!dom->periodic[1] && (x[3 * i + 1] < 0 || x[3 * i + 1] > dom->L[1])) dom->outside++;
-    MinImageHalf(dom->L, half, d);
+    if (!periodic[1] && (x[3 * i + 1] < 0 || x[3 * i + 1] > L[1])) outside++;
+    MinImageHalf(L, half, d);
     moved = PetscMax(moved, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
   }
+  dom->outside = outside;
   return moved;
 }
 
@@ -345,7 +372,7 @@ static PetscErrorCode DEMRefresh(DEM *dem, PetscReal moved)
   PetscFunctionBeginUser;
   if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &moved, 1, MPIU_REAL, MPI_MAX, dem->comm));
   if (!dem->lists.valid || moved > half * half || (half == 0 && moved > 0)) PetscCall(DEMRebuild(dem));
-  else PetscCall(DEMForward(&dem->dom, &dem->p));
+  else PetscCall(DEMForward(&dem->dom, &dem->p, (PetscBool)(dem->refresh_images || dem->check_exchange)));
   PetscFunctionReturn(0);
 }
 
@@ -356,9 +383,8 @@ PetscErrorCode DEMStep(DEM *dem)
     PetscReal moved = 0;
     if (!dem->lists.valid) PetscCall(DEMRebuild(dem)); // read back from a checkpoint: the records hold the history
     if (!dem->fixed) {
-      HalfKick(dem);
       for (int e = 0; e < 3; e++) dem->wall_impulse[e] += dem->stats.wall_half[e];
-      moved = Drift(dem);
+      moved = KickDrift(dem);
     }
     PetscCall(DEMRefresh(dem, moved));
     if (dem->check_exchange) PetscCall(DEMCheckExchange(dem));

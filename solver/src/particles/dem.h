@@ -68,6 +68,7 @@ typedef struct {
   PetscBool  fixed;
   PetscBool  held_forces;    // the kicks add fh and th, forces from outside held over the step
   PetscBool  check_exchange; // dem.check_exchange: verify ghosts and the reverse sum every step
+  PetscBool  refresh_images; // between rebuilds, refresh the ghosts that image this rank's own particles too (the coupling's coverage reads every ghost; the contacts never do)
   PetscReal  amax; // largest radius of any sphere, walls included
   /* walls across y */
   DEMWalls   walls;

@@ -53,6 +53,7 @@ PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
   for (int k = 0; k < EXCHANGE_SWAPS; k++) PetscCall(PetscFree(dom->list[k]));
   PetscCall(PetscFree(dom->sendbuf));
   PetscCall(PetscFree(dom->recvbuf));
+  PetscCall(PetscFree(dom->onward));
   PetscFunctionReturn(0);
 }
 
@@ -234,6 +235,15 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
       }
     }
   }
+  /* the ghosts that go on to another swap: refreshed even where images are not asked for */
+  if (p->n > dom->caponward) {
+    dom->caponward = PetscMax(p->n, 2 * dom->caponward);
+    PetscCall(PetscFree(dom->onward));
+    PetscCall(PetscMalloc1(dom->caponward, &dom->onward));
+  }
+  PetscCall(PetscArrayzero(dom->onward, p->n));
+  for (int swap = 0; swap < EXCHANGE_SWAPS; swap++)
+    for (PetscInt k = 0; k < dom->nlist[swap]; k++) dom->onward[dom->list[swap][k]] = 1;
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -261,8 +271,9 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
 /* Forward communication (LAMMPS comm->forward_comm) between rebuilds: each ghost gets its
    owner's position x, period shift (xb = x + shift, the shift of the swaps added), velocity and
    angular velocity along the lists of the last DEMBorders, in the same order, so ghosts of
-   ghosts get the new values too. A rank's images of its own particles are copied in place. */
-PetscErrorCode DEMForward(DEMDomain *dom, Particles *p)
+   ghosts get the new values too. A rank's images of its own particles are copied in place, or
+   left as they are when the caller reads only the particles themselves. */
+PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool images)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
@@ -275,6 +286,7 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p)
     if (dom->nb[d][side] == dom->rank) {
       for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
         const PetscInt i = dom->list[swap][k], g = first + k;
+        if (!images && p->image_of[g] >= 0 && !dom->onward[g]) continue; // the contacts read the particle itself
         for (int e = 0; e < 3; e++) {
           const PetscReal x = p->x[3 * i + e], s = p->shift[3 * i + e] + (e == d ? shift : 0);
           p->x[3 * g + e]     = x;

@@ -38,6 +38,8 @@ typedef struct {
   /* send lists of the last DEMBorders, for DEMReverseSum */
   PetscInt   *list[EXCHANGE_SWAPS], nlist[EXCHANGE_SWAPS], caplist[EXCHANGE_SWAPS];
   PetscInt    first[EXCHANGE_SWAPS], nrecv[EXCHANGE_SWAPS];
+  unsigned char *onward; // per stored particle: sent on in some swap
+  PetscInt       caponward;
   PetscReal  *sendbuf, *recvbuf;
   size_t      sendcap, recvcap;
   PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
@@ -50,7 +52,8 @@ PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);
 PetscErrorCode DEMMigrate(DEMDomain *, Particles *);
 PetscErrorCode DEMBorders(DEMDomain *, Particles *);
 PetscErrorCode DEMReverseSum(DEMDomain *, Particles *, PetscReal *field, PetscInt width);
-PetscErrorCode DEMForward(DEMDomain *, Particles *);
+/* images: refresh the ghosts that image this rank's own particles too. */
+PetscErrorCode DEMForward(DEMDomain *, Particles *, PetscBool images);
 PetscErrorCode DEMForwardVelocities(DEMDomain *, Particles *);
 
 #endif
