@@ -193,23 +193,38 @@ PetscErrorCode DEMForces(DEM *dem)
     }
   /* The pairs in the order of (id A, id B): each particle gets its contacts in the order of its
      partners' ids, as it would summing its own sorted list, with each pair computed once. Ghosts
-     (of other ranks) take no force: their owners sum their own. */
+     (of other ranks) take no force: their owners sum their own. First, without a branch, the
+     pairs in contact or just out of it, with their separations; then their forces. */
   {
     const DEMPair *restrict pair  = l->pair;
     unsigned char *restrict touch = l->touch;
+    PetscInt *restrict      hit   = l->hit;
+    PetscReal *restrict     sep   = l->sep;
     const PetscInt          npair = l->npair;
-    const PetscReal         L[3] = {dom->L[0], dom->L[1], dom->L[2]};
+    const PetscReal         L[3] = {dom->L[0], dom->L[1], dom->L[2]}, mL[3] = {-L[0], -L[1], -L[2]};
+    PetscInt                nhit = 0;
+
     for (PetscInt q = 0; q < npair; q++) {
       const PetscInt A = pair[q].a, B = pair[q].b;
-      PetscReal      d[3] = {x[3 * B] - x[3 * A], x[3 * B + 1] - x[3 * A + 1], x[3 * B + 2] - x[3 * A + 2]}, r2;
-      MinImageHalf(L, half, d);
+      PetscReal      d[3], r2;
+      for (int e = 0; e < 3; e++) {
+        d[e] = x[3 * B + e] - x[3 * A + e];
+        d[e] = d[e] - (d[e] > half[e] ? L[e] : 0.0); // minimum image: subtracting +0 keeps every d
+        d[e] = d[e] - (d[e] < -half[e] ? mL[e] : 0.0);
+      }
       r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-      if (r2 >= pair[q].cut2) {
-        if (touch[q]) { // the contact is over: its history goes
-          PetscReal *s = &l->s[3 * q];
-          s[0] = s[1] = s[2] = 0;
-          touch[q]           = 0;
-        }
+      hit[nhit] = q;
+      for (int e = 0; e < 3; e++) sep[4 * nhit + e] = d[e];
+      sep[4 * nhit + 3] = r2;
+      nhit += (PetscInt)((r2 < pair[q].cut2) | touch[q]);
+    }
+    for (PetscInt k = 0; k < nhit; k++) {
+      const PetscInt   q = hit[k], A = pair[q].a, B = pair[q].b;
+      const PetscReal *d = &sep[4 * k], r2 = d[3];
+      if (r2 >= pair[q].cut2) { // the contact is over: its history goes
+        PetscReal *s = &l->s[3 * q];
+        s[0] = s[1] = s[2] = 0;
+        touch[q]           = 0;
         continue;
       }
       {
@@ -314,64 +329,61 @@ static void HalfKick(DEM *dem)
 }
 
 /* The first half kick, then x += h v, wrapped into the box as a migration would (the frame shift
-   keeps xb = x + shift where it was); the owned particles outside the walls; the largest squared
-   move since the rebuild. */
-static PetscReal KickDrift(DEM *dem)
+   keeps xb = x + shift where it was); the owned particles outside the walls; whether some
+   particle has moved more than half the skin since the rebuild (any move at all without one).
+   Branch-free, so that it vectorizes: the selects give the bits of the branches. */
+static PetscBool KickDrift(DEM *dem)
 {
   Particles       *p   = &dem->p;
   DEMDomain       *dom = &dem->dom;
-  const PetscReal  h = dem->h, hh = 0.5 * dem->h, g[3] = {dem->gravity[0], dem->gravity[1], dem->gravity[2]};
-  const PetscReal *restrict x0 = dem->lists.x0, *restrict im = dem->lists.im, *restrict iI = dem->lists.iI;
-  const PetscReal *restrict f = p->f, *restrict t = p->t, *restrict fh = dem->held_forces ? p->fh : NULL, *restrict th = dem->held_forces ? p->th : NULL;
-  PetscReal *restrict x = p->x, *restrict v = p->v, *restrict w = p->w, *restrict shift = p->shift, *restrict xb = p->xb;
+  const PetscReal  h = dem->h, half_skin = 0.5 * dem->lists.skin, limit = half_skin * half_skin;
+  const PetscReal *restrict x0 = dem->lists.x0;
+  PetscReal *restrict x = p->x, *restrict v = p->v, *restrict shift = p->shift, *restrict xb = p->xb;
   const PetscInt  nlocal = p->nlocal;
-  const PetscBool periodic[3] = {dom->periodic[0], dom->periodic[1], dom->periodic[2]};
-  PetscReal       L[3], half[3], moved = 0;
-  PetscInt        outside = 0;
+  PetscReal       L[3], top[3], bottom[3], half[3], mL[3];
+  PetscInt        outside = 0, moved = 0;
 
+  HalfKick(dem);
   for (int e = 0; e < 3; e++) {
-    L[e]    = dom->L[e];
-    half[e] = periodic[e] ? 0.5 * L[e] : PETSC_INFINITY;
+    L[e]      = dom->L[e];
+    mL[e]     = -L[e];
+    top[e]    = dom->periodic[e] ? L[e] : PETSC_INFINITY; // wrap at or above top, below bottom
+    bottom[e] = dom->periodic[e] ? 0 : -PETSC_INFINITY;
+    half[e]   = dom->periodic[e] ? 0.5 * L[e] : PETSC_INFINITY;
   }
   for (PetscInt i = 0; i < nlocal; i++) {
-    PetscReal d[3];
-    Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], fh ? &fh[3 * i] : NULL, th ? &th[3 * i] : NULL, &v[3 * i], &w[3 * i]);
+    PetscReal d2 = 0;
     for (int e = 0; e < 3; e++) {
-      PetscReal y = x[3 * i + e] + h * v[3 * i + e];
-      if (periodic[e]) {
-        if (y >= L[e]) {
-          y -= L[e];
-          shift[3 * i + e] += L[e];
-        } else if (y < 0) {
-          y += L[e];
-          shift[3 * i + e] -= L[e];
-          if (y >= L[e]) { // -tiny + L rounds to L
-            y = 0;
-            shift[3 * i + e] += L[e];
-          }
-        }
-      }
-      x[3 * i + e]  = y;
-      xb[3 * i + e] = y + shift[3 * i + e];
-      d[e]          = y - x0[3 * i + e];
+      const PetscReal y = x[3 * i + e] + h * v[3 * i + e], s = shift[3 * i + e];
+      const PetscReal yu = y - L[e], yd = y + L[e];
+      const int       up = y >= top[e], down = y < bottom[e], round = down && yd >= L[e]; // -tiny + L rounds to L
+      const PetscReal yw = up ? yu : (round ? 0.0 : (down ? yd : y));
+      PetscReal       d;
+      shift[3 * i + e] = up ? s + L[e] : (down && !round ? s - L[e] : s);
+      x[3 * i + e]     = yw;
+      xb[3 * i + e]    = yw + shift[3 * i + e];
+      d                = yw - x0[3 * i + e];
+      d                = d - (d > half[e] ? L[e] : 0.0);
+      d                = d - (d < -half[e] ? mL[e] : 0.0);
+      d2 += d * d;
     }
-    if (!periodic[1] && (x[3 * i + 1] < 0 || x[3 * i + 1] > L[1])) outside++;
-    MinImageHalf(L, half, d);
-    moved = PetscMax(moved, d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    moved |= d2 > limit;
+  }
+  if (!dom->periodic[1]) { // across the walls: the particles outside [0, W]
+    outside = 0;
+    for (PetscInt i = 0; i < nlocal; i++) outside += (x[3 * i + 1] < 0) | (x[3 * i + 1] > L[1]);
   }
   dom->outside = outside;
-  return moved;
+  return (PetscBool)(moved || (half_skin == 0 && nlocal > 0));
 }
 
-/* After a drift: rebuild when some particle has moved more than half the skin since the last
-   rebuild (any move at all without a skin), else refresh the ghosts. */
-static PetscErrorCode DEMRefresh(DEM *dem, PetscReal moved)
+/* After a drift: rebuild when some particle on some rank has moved more than half the skin since
+   the last rebuild, else refresh the ghosts. */
+static PetscErrorCode DEMRefresh(DEM *dem, PetscBool moved)
 {
-  const PetscReal half = 0.5 * dem->lists.skin;
-
   PetscFunctionBeginUser;
-  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &moved, 1, MPIU_REAL, MPI_MAX, dem->comm));
-  if (!dem->lists.valid || moved > half * half || (half == 0 && moved > 0)) PetscCall(DEMRebuild(dem));
+  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &moved, 1, MPIU_BOOL, MPI_LOR, dem->comm));
+  if (!dem->lists.valid || moved) PetscCall(DEMRebuild(dem));
   else PetscCall(DEMForward(&dem->dom, &dem->p, (PetscBool)(dem->refresh_images || dem->check_exchange)));
   PetscFunctionReturn(0);
 }
@@ -380,7 +392,7 @@ PetscErrorCode DEMStep(DEM *dem)
 {
   PetscFunctionBeginUser;
   for (PetscInt sub = 0; sub < dem->substeps; sub++) {
-    PetscReal moved = 0;
+    PetscBool moved = PETSC_FALSE;
     if (!dem->lists.valid) PetscCall(DEMRebuild(dem)); // read back from a checkpoint: the records hold the history
     if (!dem->fixed) {
       for (int e = 0; e < 3; e++) dem->wall_impulse[e] += dem->stats.wall_half[e];

@@ -46,6 +46,8 @@ typedef struct {
   DEMPair       *pair;
   PetscReal     *s;     // 3 per pair
   unsigned char *touch; // in contact at the last force evaluation
+  PetscInt      *hit;   // scratch of the force pass: pairs in contact or just out of it
+  PetscReal     *sep;   // and their separations B - A and squared distances (4 each)
   /* wall spheres near each owned particle, by key: wfirst[i] .. wfirst[i + 1] */
   PetscInt       nwc, capwc, *wfirst, *wj;
   PetscReal     *ws;
