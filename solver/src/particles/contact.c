@@ -47,7 +47,7 @@ void ContactHertzMindlin(const ContactLaw *law, PetscReal Rstar, PetscReal mstar
 
   if (law->mu > 0) {
     const PetscReal kt = St, gt = -2.0 * SQRT_FIVE_SIXTHS * law->beta * sqrt(St * mstar);
-    PetscReal       old = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]), sn, now, shear, limit;
+    PetscReal       old, sn, now, shear, limit;
 
     /* Accumulate, then rotate the displacement into the current contact plane, keeping its length. */
     for (int e = 0; e < 3; e++) s[e] += vt[e] * law->h;
