@@ -72,7 +72,7 @@ static PetscErrorCode CreateParticles(Scene *s, DM da, char *refusal, size_t len
   dem->fixed          = c->fixed;
   dem->check_exchange = c->dem_check_exchange;
   dem->held_forces    = s->coupled;
-  dem->refresh_images = s->coupled;
+  dem->full_refresh   = s->coupled;
   for (int e = 0; e < 3; e++) dem->gravity[e] = c->gravity[e] * s->u.T * s->u.T / s->u.L;
   s->N = c->npositions ? c->npositions : c->psd.N;
   if (s->restarted) { // the particles of the checkpoint, checked against the case, instead of a packing

@@ -329,16 +329,16 @@ static void HalfKick(DEM *dem)
 }
 
 /* The first half kick, then x += h v, wrapped into the box as a migration would (the frame shift
-   keeps xb = x + shift where it was); the owned particles outside the walls; whether some
-   particle has moved more than half the skin since the rebuild (any move at all without one).
-   Branch-free, so that it vectorizes: the selects give the bits of the branches. */
+   keeps xb = x + shift where it was; xb itself only where the coupling reads it); the owned
+   particles outside the walls; whether some particle has moved more than half the skin since the
+   rebuild (any move at all without one). */
 static PetscBool KickDrift(DEM *dem)
 {
   Particles       *p   = &dem->p;
   DEMDomain       *dom = &dem->dom;
   const PetscReal  h = dem->h, half_skin = 0.5 * dem->lists.skin, limit = half_skin * half_skin;
-  const PetscReal *restrict x0 = dem->lists.x0;
-  PetscReal *restrict x = p->x, *restrict v = p->v, *restrict shift = p->shift, *restrict xb = p->xb;
+  const PetscReal *restrict x0 = dem->lists.x0, *restrict v = p->v;
+  PetscReal *restrict x = p->x, *restrict shift = p->shift, *restrict xb = p->xb;
   const PetscInt  nlocal = p->nlocal;
   PetscReal       L[3], top[3], bottom[3], half[3], mL[3];
   PetscInt        outside = 0, moved = 0;
@@ -354,25 +354,29 @@ static PetscBool KickDrift(DEM *dem)
   for (PetscInt i = 0; i < nlocal; i++) {
     PetscReal d2 = 0;
     for (int e = 0; e < 3; e++) {
-      const PetscReal y = x[3 * i + e] + h * v[3 * i + e], s = shift[3 * i + e];
-      const PetscReal yu = y - L[e], yd = y + L[e];
-      const int       up = y >= top[e], down = y < bottom[e], round = down && yd >= L[e]; // -tiny + L rounds to L
-      const PetscReal yw = up ? yu : (round ? 0.0 : (down ? yd : y));
-      PetscReal       d;
-      shift[3 * i + e] = up ? s + L[e] : (down && !round ? s - L[e] : s);
-      x[3 * i + e]     = yw;
-      xb[3 * i + e]    = yw + shift[3 * i + e];
-      d                = yw - x0[3 * i + e];
-      d                = d - (d > half[e] ? L[e] : 0.0);
-      d                = d - (d < -half[e] ? mL[e] : 0.0);
+      PetscReal y = x[3 * i + e] + h * v[3 * i + e], d;
+      if (PetscUnlikely(y >= top[e] || y < bottom[e])) {
+        if (y >= top[e]) {
+          y -= L[e];
+          shift[3 * i + e] += L[e];
+        } else {
+          y += L[e];
+          if (y >= L[e]) y = 0; // -tiny + L rounds to L
+          else shift[3 * i + e] -= L[e];
+        }
+      }
+      x[3 * i + e] = y;
+      d            = y - x0[3 * i + e];
+      d            = d - (d > half[e] ? L[e] : 0.0); // minimum image: subtracting +0 keeps every d
+      d            = d - (d < -half[e] ? mL[e] : 0.0);
       d2 += d * d;
     }
     moved |= d2 > limit;
   }
-  if (!dom->periodic[1]) { // across the walls: the particles outside [0, W]
-    outside = 0;
+  if (dem->full_refresh)
+    for (PetscInt k = 0; k < 3 * nlocal; k++) xb[k] = x[k] + shift[k];
+  if (!dom->periodic[1]) // across the walls: the particles outside [0, W]
     for (PetscInt i = 0; i < nlocal; i++) outside += (x[3 * i + 1] < 0) | (x[3 * i + 1] > L[1]);
-  }
   dom->outside = outside;
   return (PetscBool)(moved || (half_skin == 0 && nlocal > 0));
 }
@@ -384,7 +388,7 @@ static PetscErrorCode DEMRefresh(DEM *dem, PetscBool moved)
   PetscFunctionBeginUser;
   if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &moved, 1, MPIU_BOOL, MPI_LOR, dem->comm));
   if (!dem->lists.valid || moved) PetscCall(DEMRebuild(dem));
-  else PetscCall(DEMForward(&dem->dom, &dem->p, (PetscBool)(dem->refresh_images || dem->check_exchange)));
+  else PetscCall(DEMForward(&dem->dom, &dem->p, (PetscBool)(dem->full_refresh || dem->check_exchange)));
   PetscFunctionReturn(0);
 }
 

@@ -70,7 +70,7 @@ typedef struct {
   PetscBool  fixed;
   PetscBool  held_forces;    // the kicks add fh and th, forces from outside held over the step
   PetscBool  check_exchange; // dem.check_exchange: verify ghosts and the reverse sum every step
-  PetscBool  refresh_images; // between rebuilds, refresh the ghosts that image this rank's own particles too (the coupling's coverage reads every ghost; the contacts never do)
+  PetscBool  full_refresh;   // between rebuilds, keep every frame position xb and every ghost current (the coupling's coverage reads them all; the contacts read only x, of owned particles and other ranks' ghosts)
   PetscReal  amax; // largest radius of any sphere, walls included
   /* walls across y */
   DEMWalls   walls;
