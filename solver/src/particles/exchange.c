@@ -53,7 +53,7 @@ PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
   for (int k = 0; k < EXCHANGE_SWAPS; k++) PetscCall(PetscFree(dom->list[k]));
   PetscCall(PetscFree(dom->sendbuf));
   PetscCall(PetscFree(dom->recvbuf));
-  PetscCall(PetscFree(dom->onward));
+  PetscCall(PetscFree(dom->need));
   PetscFunctionReturn(0);
 }
 
@@ -235,15 +235,20 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
       }
     }
   }
-  /* the ghosts that go on to another swap: refreshed even where images are not asked for */
-  if (p->n > dom->caponward) {
-    dom->caponward = PetscMax(p->n, 2 * dom->caponward);
-    PetscCall(PetscFree(dom->onward));
-    PetscCall(PetscMalloc1(dom->caponward, &dom->onward));
+  /* Which ghosts the contacts need refreshed between rebuilds: those of other ranks, and the
+     images of this rank's own particles that another rank, or a needed image, is made from
+     (swaps in reverse: an image comes after what it copies). */
+  if (p->n > dom->capneed) {
+    dom->capneed = PetscMax(p->n, 2 * dom->capneed);
+    PetscCall(PetscFree(dom->need));
+    PetscCall(PetscMalloc1(dom->capneed, &dom->need));
   }
-  PetscCall(PetscArrayzero(dom->onward, p->n));
-  for (int swap = 0; swap < EXCHANGE_SWAPS; swap++)
-    for (PetscInt k = 0; k < dom->nlist[swap]; k++) dom->onward[dom->list[swap][k]] = 1;
+  for (PetscInt i = 0; i < p->n; i++) dom->need[i] = (unsigned char)(i >= p->nlocal && p->image_of[i] < 0);
+  for (int swap = EXCHANGE_SWAPS - 1; swap >= 0; swap--) {
+    const PetscBool self = (PetscBool)(dom->nb[swap / 2][swap % 2] == dom->rank);
+    for (PetscInt k = 0; k < dom->nlist[swap]; k++)
+      if (!self || dom->need[dom->first[swap] + k]) dom->need[dom->list[swap][k]] = 1;
+  }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -286,7 +291,7 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool images)
     if (dom->nb[d][side] == dom->rank) {
       for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
         const PetscInt i = dom->list[swap][k], g = first + k;
-        if (!images && p->image_of[g] >= 0 && !dom->onward[g]) continue; // the contacts read the particle itself
+        if (!images && !dom->need[g]) continue; // an image the contacts never read: they read the particle itself
         for (int e = 0; e < 3; e++) {
           const PetscReal x = p->x[3 * i + e], s = p->shift[3 * i + e] + (e == d ? shift : 0);
           p->x[3 * g + e]     = x;

@@ -38,8 +38,8 @@ typedef struct {
   /* send lists of the last DEMBorders, for DEMReverseSum */
   PetscInt   *list[EXCHANGE_SWAPS], nlist[EXCHANGE_SWAPS], caplist[EXCHANGE_SWAPS];
   PetscInt    first[EXCHANGE_SWAPS], nrecv[EXCHANGE_SWAPS];
-  unsigned char *onward; // per stored particle: sent on in some swap
-  PetscInt       caponward;
+  unsigned char *need; // per stored particle: refreshed between rebuilds even where images are not asked for
+  PetscInt       capneed;
   PetscReal  *sendbuf, *recvbuf;
   size_t      sendcap, recvcap;
   PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
