@@ -65,7 +65,7 @@ static PetscErrorCode CreateParticles(Scene *s, DM da, char *refusal, size_t len
   PetscFunctionBeginUser;
   s->u = (SceneUnits){c->dx, c->dem_dt, c->particle_density * c->dx * c->dx * c->dx};
   PetscCall(ParticlesLogRegister());
-  PetscCall(DEMCreate(da, L, walls, c->wall_radius / s->u.L, c->max_radius / s->u.L, c->dem_skin / s->u.L, dem));
+  PetscCall(DEMCreate(da, L, walls, c->wall_radius / s->u.L, c->max_radius / s->u.L, c->dem_skin / s->u.L, s->coupled, dem));
   ContactLawSet(&dem->law, c->young_modulus * s->u.T * s->u.T / (c->particle_density * s->u.L * s->u.L), c->poisson_ratio, c->restitution, c->friction, 1.0 / c->dem_substeps);
   dem->substeps       = c->dem_substeps;
   dem->h              = 1.0 / c->dem_substeps;

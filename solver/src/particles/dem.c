@@ -65,7 +65,7 @@ static PetscReal UsableSkin(const DEMDomain *dom, PetscReal halo, PetscReal amax
   return PetscMax(skin, 0);
 }
 
-PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, PetscReal skin, DEM *dem)
+PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, PetscReal skin, PetscBool coverage, DEM *dem)
 {
   PetscInt M[3];
 
@@ -79,9 +79,9 @@ PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal 
   dem->amax        = PetscMax(amax, dem->wall_radius);
   dem->substeps    = 1;
   dem->h           = 1.0;
-  /* The halo: contact reach (two largest radii) plus one lattice spacing (DESIGN.md 3), plus the
-     skin, as far as particles may come between rebuilds. */
-  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + 1.0, 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
+  /* The halo: contact reach (two largest radii), plus one lattice spacing for the coverage of a
+     suspension (DESIGN.md 3), plus the skin, as far as particles may come between rebuilds. */
+  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + (coverage ? 1.0 : 0.0), 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
   for (int e = 0; e < 3; e++) PetscCheck(fabs(dem->dom.L[e] - L[e]) < 1e-9 * L[e], dem->comm, PETSC_ERR_PLIB, "DEM box and DMDA disagree");
   dem->lists.skin = UsableSkin(&dem->dom, dem->dom.halo, dem->amax, skin);
   dem->dom.halo += dem->lists.skin;

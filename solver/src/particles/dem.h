@@ -90,8 +90,9 @@ typedef struct {
 } DEM;
 
 /* skin: of the Verlet lists (DEM units); less where the subdomains or the periods are too short
-   for it, 0 rebuilding every step. */
-PetscErrorCode DEMCreate(DM, const PetscReal L[3], DEMWalls, PetscReal wall_radius, PetscReal amax, PetscReal skin, DEM *);
+   for it, 0 rebuilding every step. coverage: the ghosts reach one lattice spacing further, for
+   the coupling's coverage. */
+PetscErrorCode DEMCreate(DM, const PetscReal L[3], DEMWalls, PetscReal wall_radius, PetscReal amax, PetscReal skin, PetscBool coverage, DEM *);
 PetscErrorCode DEMDestroy(DEM *);
 /* After the owned particles are placed: migrate, ghosts, lists, first forces. */
 PetscErrorCode DEMSetUp(DEM *);
