@@ -368,6 +368,7 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
     PetscInt  stop = *stop_signal ? 1 : (c->run_max_wall_time > 0 && MPI_Wtime() - run_start > c->run_max_wall_time ? 2 : 0); // run.max_wall_time is per run
     PetscReal overlap = 0;
 
+    if (s.has_particles) s.dem.flag = stop; // a dry scene's stop request goes with the DEM's reduction
     PetscCall(SceneStep(&s));
     step++;
     if (s.has_fluid) { // the fluid's guards every step, and the stop request of any rank
@@ -380,7 +381,7 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
         PetscCall(PetscSNPrintf(message, sizeof(message), "%s at step %" PetscInt_FMT " (t = %g s), node (%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT ")", s.d.nonfinite ? "NaN or Inf in the fluid" : "Mach number above 1", step, step * (double)c->dt, node[0], node[1], node[2]));
         break;
       }
-    } else PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &stop, 1, MPIU_INT, MPI_MAX, comm));
+    } else if (s.dem.size > 1) stop = s.dem.flag; // reduced in the step
     if (s.has_particles) overlap = s.dem.stats.max_overlap; // before a stop row off the interval resets it
     if (step % c->series_interval == 0 || stop) {
       PetscCall(WriteSeriesRow(&s, &result, step, MPI_Wtime() - start, &t));

@@ -382,12 +382,15 @@ static PetscBool KickDrift(DEM *dem)
 }
 
 /* After a drift: rebuild when some particle on some rank has moved more than half the skin since
-   the last rebuild, else refresh the ghosts. */
+   the last rebuild, else refresh the ghosts. The one reduction carries the caller's flag too. */
 static PetscErrorCode DEMRefresh(DEM *dem, PetscBool moved)
 {
+  PetscInt v[2] = {moved, dem->flag};
+
   PetscFunctionBeginUser;
-  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &moved, 1, MPIU_BOOL, MPI_LOR, dem->comm));
-  if (!dem->lists.valid || moved) PetscCall(DEMRebuild(dem));
+  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, v, 2, MPIU_INT, MPI_MAX, dem->comm));
+  dem->flag = v[1];
+  if (!dem->lists.valid || v[0]) PetscCall(DEMRebuild(dem));
   else PetscCall(DEMForward(&dem->dom, &dem->p, (PetscBool)(dem->full_refresh || dem->check_exchange)));
   PetscFunctionReturn(0);
 }

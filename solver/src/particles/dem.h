@@ -70,6 +70,7 @@ typedef struct {
   PetscBool  fixed;
   PetscBool  held_forces;    // the kicks add fh and th, forces from outside held over the step
   PetscBool  check_exchange; // dem.check_exchange: verify ghosts and the reverse sum every step
+  PetscInt   flag;           // the caller's (a stop request): DEMStep leaves the largest over the ranks here
   PetscBool  full_refresh;   // between rebuilds, keep every frame position xb and every ghost current (the coupling's coverage reads them all; the contacts read only x, of owned particles and other ranks' ghosts)
   PetscReal  amax; // largest radius of any sphere, walls included
   /* walls across y */
@@ -96,6 +97,8 @@ PetscErrorCode DEMCreate(DM, const PetscReal L[3], DEMWalls, PetscReal wall_radi
 PetscErrorCode DEMDestroy(DEM *);
 /* After the owned particles are placed: migrate, ghosts, lists, first forces. */
 PetscErrorCode DEMSetUp(DEM *);
+/* One step; dem->flag goes in as this rank's and comes out as the largest over the ranks (with the
+   step's reduction, so a dry scene's loop needs no other). */
 PetscErrorCode DEMStep(DEM *);
 /* Forces and torques on the owned particles from the current positions (the lists built). */
 PetscErrorCode DEMForces(DEM *);

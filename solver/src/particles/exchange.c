@@ -54,6 +54,10 @@ PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
   PetscCall(PetscFree(dom->sendbuf));
   PetscCall(PetscFree(dom->recvbuf));
   PetscCall(PetscFree(dom->need));
+  for (int side = 0; side < 2; side++) {
+    PetscCall(PetscFree(dom->fsend[side]));
+    PetscCall(PetscFree(dom->frecv[side]));
+  }
   PetscFunctionReturn(0);
 }
 
@@ -282,49 +286,63 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool images)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
-  for (int swap = 0; swap < EXCHANGE_SWAPS; swap++) {
-    const int       d = swap / 2, side = swap % 2;
-    const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
-    const PetscInt  first = dom->first[swap];
+  for (int d = 0; d < 3; d++) { // the two sides of a dimension at once: neither sends what the other brings
+    MPI_Request req[4];
+    PetscMPIInt nreq = 0;
+    for (int side = 0; side < 2; side++) {
+      const int       swap  = 2 * d + side;
+      const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
+      const PetscInt  first = dom->first[swap];
+      PetscReal      *sb, *rb;
 
-    if (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL) continue;
-    if (dom->nb[d][side] == dom->rank) {
-      for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
-        const PetscInt i = dom->list[swap][k], g = first + k;
-        if (!images && !dom->need[g]) continue; // an image the contacts never read: they read the particle itself
+      if (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL) continue;
+      if (dom->nb[d][side] == dom->rank) {
+        for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+          const PetscInt i = dom->list[swap][k], g = first + k;
+          if (!images && !dom->need[g]) continue; // an image the contacts never read: they read the particle itself
+          for (int e = 0; e < 3; e++) {
+            const PetscReal x = p->x[3 * i + e], s = p->shift[3 * i + e] + (e == d ? shift : 0);
+            p->x[3 * g + e]     = x;
+            p->shift[3 * g + e] = s;
+            p->xb[3 * g + e]    = x + s;
+            p->v[3 * g + e]     = p->v[3 * i + e];
+            p->w[3 * g + e]     = p->w[3 * i + e];
+          }
+        }
+        continue;
+      }
+      PetscCall(Reserve(&dom->fsend[side], &dom->fsendcap[side], (size_t)dom->nlist[swap] * FORWARD_WIDTH + 1));
+      PetscCall(Reserve(&dom->frecv[side], &dom->frecvcap[side], (size_t)dom->nrecv[swap] * FORWARD_WIDTH + 1));
+      sb = dom->fsend[side];
+      rb = dom->frecv[side];
+      PetscCallMPI(MPI_Irecv(rb, (PetscMPIInt)(dom->nrecv[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, &req[nreq++]));
+      for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
+        const PetscInt i = dom->list[swap][k];
+        PetscReal     *b = sb + (size_t)k * FORWARD_WIDTH;
         for (int e = 0; e < 3; e++) {
-          const PetscReal x = p->x[3 * i + e], s = p->shift[3 * i + e] + (e == d ? shift : 0);
-          p->x[3 * g + e]     = x;
-          p->shift[3 * g + e] = s;
-          p->xb[3 * g + e]    = x + s;
-          p->v[3 * g + e]     = p->v[3 * i + e];
-          p->w[3 * g + e]     = p->w[3 * i + e];
+          b[e]     = p->x[3 * i + e];
+          b[3 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
+          b[6 + e] = p->v[3 * i + e];
+          b[9 + e] = p->w[3 * i + e];
         }
       }
-      continue;
+      PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(dom->nlist[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->comm, &req[nreq++]));
     }
-    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)dom->nlist[swap] * FORWARD_WIDTH + 1));
-    PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)dom->nrecv[swap] * FORWARD_WIDTH + 1));
-    for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
-      const PetscInt i = dom->list[swap][k];
-      PetscReal     *b = dom->sendbuf + (size_t)k * FORWARD_WIDTH;
-      for (int e = 0; e < 3; e++) {
-        b[e]     = p->x[3 * i + e];
-        b[3 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
-        b[6 + e] = p->v[3 * i + e];
-        b[9 + e] = p->w[3 * i + e];
-      }
-    }
-    PetscCallMPI(MPI_Sendrecv(dom->sendbuf, (PetscMPIInt)(dom->nlist[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->recvbuf, (PetscMPIInt)(dom->nrecv[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, MPI_STATUS_IGNORE));
-    for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
-      const PetscReal *b = dom->recvbuf + (size_t)k * FORWARD_WIDTH;
-      const PetscInt   g = first + k;
-      for (int e = 0; e < 3; e++) {
-        p->x[3 * g + e]     = b[e];
-        p->shift[3 * g + e] = b[3 + e];
-        p->xb[3 * g + e]    = b[e] + b[3 + e];
-        p->v[3 * g + e]     = b[6 + e];
-        p->w[3 * g + e]     = b[9 + e];
+    if (!nreq) continue;
+    PetscCallMPI(MPI_Waitall(nreq, req, MPI_STATUSES_IGNORE));
+    for (int side = 0; side < 2; side++) {
+      const int swap = 2 * d + side;
+      if (dom->nb[d][side] == dom->rank || (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL)) continue;
+      for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+        const PetscReal *b = dom->frecv[side] + (size_t)k * FORWARD_WIDTH;
+        const PetscInt   g = dom->first[swap] + k;
+        for (int e = 0; e < 3; e++) {
+          p->x[3 * g + e]     = b[e];
+          p->shift[3 * g + e] = b[3 + e];
+          p->xb[3 * g + e]    = b[e] + b[3 + e];
+          p->v[3 * g + e]     = b[6 + e];
+          p->w[3 * g + e]     = b[9 + e];
+        }
       }
     }
   }

@@ -42,6 +42,8 @@ typedef struct {
   PetscInt       capneed;
   PetscReal  *sendbuf, *recvbuf;
   size_t      sendcap, recvcap;
+  PetscReal  *fsend[2], *frecv[2]; // DEMForward's, one pair per side
+  size_t      fsendcap[2], frecvcap[2];
   PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
 } DEMDomain;
 
