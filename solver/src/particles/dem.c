@@ -162,6 +162,27 @@ static void WallContacts(DEM *dem, PetscInt i, const PetscReal half[3], PetscRea
     }
 }
 
+/* flag[q]: pair q is in contact, or was at the last evaluation. Scalar arguments and no branch, so
+   that it vectorizes (gathers of x); the minimum image subtracts +0 or the period, which leaves
+   every separation's bits as branches would. */
+static void Sweep(PetscInt n, const DEMPair *restrict pair, const PetscReal *restrict x, const unsigned char *restrict touch, unsigned char *restrict flag, const PetscReal half[3], const PetscReal L[3])
+{
+  const PetscReal h0 = half[0], h1 = half[1], h2 = half[2], L0 = L[0], L1 = L[1], L2 = L[2];
+
+  for (PetscInt q = 0; q < n; q++) {
+    const PetscInt A = pair[q].a, B = pair[q].b;
+    PetscReal      d0 = x[3 * B] - x[3 * A], d1 = x[3 * B + 1] - x[3 * A + 1], d2 = x[3 * B + 2] - x[3 * A + 2], r2;
+    d0      = d0 - (d0 > h0 ? L0 : 0.0);
+    d0      = d0 - (d0 < -h0 ? -L0 : 0.0);
+    d1      = d1 - (d1 > h1 ? L1 : 0.0);
+    d1      = d1 - (d1 < -h1 ? -L1 : 0.0);
+    d2      = d2 - (d2 > h2 ? L2 : 0.0);
+    d2      = d2 - (d2 < -h2 ? -L2 : 0.0);
+    r2      = d0 * d0 + d1 * d1 + d2 * d2;
+    flag[q] = (unsigned char)((r2 < pair[q].cut2) | touch[q]);
+  }
+}
+
 PetscErrorCode DEMForces(DEM *dem)
 {
   Particles       *p   = &dem->p;
@@ -200,23 +221,25 @@ PetscErrorCode DEMForces(DEM *dem)
     unsigned char *restrict touch = l->touch;
     PetscInt *restrict      hit   = l->hit;
     PetscReal *restrict     sep   = l->sep;
+    unsigned char *restrict flag  = l->flag;
     const PetscInt          npair = l->npair;
     const PetscReal         L[3] = {dom->L[0], dom->L[1], dom->L[2]}, mL[3] = {-L[0], -L[1], -L[2]};
     PetscInt                nhit = 0;
 
+    Sweep(npair, pair, x, touch, flag, half, L);
     for (PetscInt q = 0; q < npair; q++) {
-      const PetscInt A = pair[q].a, B = pair[q].b;
-      PetscReal      d[3], r2;
+      hit[nhit] = q;
+      nhit += flag[q];
+    }
+    for (PetscInt k = 0; k < nhit; k++) { // their separations, as above
+      const PetscInt q = hit[k], A = pair[q].a, B = pair[q].b;
+      PetscReal     *d = &sep[4 * k];
       for (int e = 0; e < 3; e++) {
         d[e] = x[3 * B + e] - x[3 * A + e];
-        d[e] = d[e] - (d[e] > half[e] ? L[e] : 0.0); // minimum image: subtracting +0 keeps every d
+        d[e] = d[e] - (d[e] > half[e] ? L[e] : 0.0);
         d[e] = d[e] - (d[e] < -half[e] ? mL[e] : 0.0);
       }
-      r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-      hit[nhit] = q;
-      for (int e = 0; e < 3; e++) sep[4 * nhit + e] = d[e];
-      sep[4 * nhit + 3] = r2;
-      nhit += (PetscInt)((r2 < pair[q].cut2) | touch[q]);
+      d[3] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     }
     for (PetscInt k = 0; k < nhit; k++) {
       const PetscInt   q = hit[k], A = pair[q].a, B = pair[q].b;

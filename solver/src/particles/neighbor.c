@@ -109,9 +109,9 @@ static PetscErrorCode ReservePairs(DEMLists *l, PetscInt n)
   if (n + 1 <= l->cappair) PetscFunctionReturn(0);
   l->cappair = PetscMax(n + 1, 2 * l->cappair);
   PetscCall(PetscFree3(l->pair, l->s, l->touch));
-  PetscCall(PetscFree2(l->hit, l->sep));
+  PetscCall(PetscFree3(l->hit, l->sep, l->flag));
   PetscCall(PetscMalloc3(l->cappair, &l->pair, 3 * l->cappair, &l->s, l->cappair, &l->touch));
-  PetscCall(PetscMalloc2(l->cappair + 1, &l->hit, 4 * (l->cappair + 1), &l->sep));
+  PetscCall(PetscMalloc3(l->cappair + 1, &l->hit, 4 * (l->cappair + 1), &l->sep, l->cappair + 1, &l->flag));
   PetscFunctionReturn(0);
 }
 
@@ -287,7 +287,7 @@ PetscErrorCode DEMListsDestroy_Private(DEMLists *l)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscFree3(l->pair, l->s, l->touch));
-  PetscCall(PetscFree2(l->hit, l->sep));
+  PetscCall(PetscFree3(l->hit, l->sep, l->flag));
   PetscCall(PetscFree3(l->wj, l->ws, l->wtouch));
   PetscCall(PetscFree(l->wfirst));
   PetscCall(PetscFree5(l->plane_s, l->x0, l->im, l->iI, l->plane_touch));
