@@ -1,14 +1,15 @@
 # Builds build/lbdem with PETSc's own compiler and flags (pkg-config PETSc).
 # -ffp-contract=off and no -ffast-math: vector and remainder loops round alike, so results do
-# not depend on the rank count (DESIGN.md principle 3). -fno-math-errno changes no value: sqrt is
-# one instruction instead of a test and a library call for errno, which nothing reads.
+# not depend on the rank count (DESIGN.md principle 3). -fno-math-errno and -fno-trapping-math
+# change no value: sqrt is one instruction instead of a test and a library call for errno, which
+# nothing reads, and selects between computed values vectorize (no exception is ever unmasked).
 
 PETSC_PC  ?= PETSc
 CC        := mpicc
 CPPFLAGS  += $(shell pkg-config --cflags $(PETSC_PC)) -I/usr/include/hdf5/openmpi
 CFLAGS    ?= -O3 -march=native
 # Always, after whatever CFLAGS the user gives (make CFLAGS=... replaces the line above only).
-LBDEM_CFLAGS := -std=gnu11 -Wall -Wextra -Wno-unused-parameter -ffp-contract=off -fno-fast-math -fno-math-errno -MMD -MP
+LBDEM_CFLAGS := -std=gnu11 -Wall -Wextra -Wno-unused-parameter -ffp-contract=off -fno-fast-math -fno-math-errno -fno-trapping-math -MMD -MP
 LDLIBS    += $(shell pkg-config --libs $(PETSC_PC)) -L/usr/lib/x86_64-linux-gnu/hdf5/openmpi -lhdf5 -lm
 
 SRC   := $(wildcard src/*.c src/*/*.c)

@@ -351,55 +351,75 @@ static void HalfKick(DEM *dem)
     for (PetscInt i = 0; i < nlocal; i++) Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], NULL, NULL, &v[3 * i], &w[3 * i]);
 }
 
-/* The first half kick, then x += h v, wrapped into the box as a migration would (the frame shift
-   keeps xb = x + shift where it was; xb itself only where the coupling reads it); the owned
-   particles outside the walls; whether some particle has moved more than half the skin since the
-   rebuild (any move at all without one). */
+/* y wrapped into [bottom, top) as a migration would (top, bottom infinite where there is no
+   period), the frame shift s following it; selects, no branch, so that the drift vectorizes. */
+static inline PetscReal Wrap(PetscReal y, PetscReal s, PetscReal top, PetscReal bottom, PetscReal L, PetscReal *snew)
+{
+  const PetscReal yd = y + L, ym = y - L, sp = s + L, sm = s - L;
+  const int       up = y >= top, down = y < bottom, round = down & (yd >= L); // -tiny + L rounds to L: 0
+  PetscReal       yw = down ? yd : y, sw = (down & !round) ? sm : s;
+
+  yw    = round ? 0.0 : yw;
+  yw    = up ? ym : yw;
+  *snew = up ? sp : sw;
+  return yw;
+}
+
+static inline PetscReal MinImage1(PetscReal d, PetscReal half, PetscReal L)
+{
+  d = d - (d > half ? L : 0.0); // subtracting +0 keeps every d
+  return d - (d < -half ? -L : 0.0);
+}
+
+/* x += h v, wrapped; whether some particle has moved more than sqrt(limit) since x0. */
+static PetscInt Drift(PetscInt n, PetscReal h, PetscReal *restrict x, const PetscReal *restrict v, PetscReal *restrict shift, const PetscReal *restrict x0, const PetscReal top[3], const PetscReal bottom[3], const PetscReal L[3], const PetscReal half[3], PetscReal limit)
+{
+  const PetscReal t0 = top[0], t1 = top[1], t2 = top[2], b0 = bottom[0], b1 = bottom[1], b2 = bottom[2];
+  const PetscReal L0 = L[0], L1 = L[1], L2 = L[2], h0 = half[0], h1 = half[1], h2 = half[2];
+  PetscInt        moved = 0;
+
+  for (PetscInt i = 0; i < n; i++) {
+    PetscReal s0, s1, s2, y0, y1, y2, d0, d1, d2;
+    y0               = Wrap(x[3 * i] + h * v[3 * i], shift[3 * i], t0, b0, L0, &s0);
+    y1               = Wrap(x[3 * i + 1] + h * v[3 * i + 1], shift[3 * i + 1], t1, b1, L1, &s1);
+    y2               = Wrap(x[3 * i + 2] + h * v[3 * i + 2], shift[3 * i + 2], t2, b2, L2, &s2);
+    x[3 * i]         = y0;
+    x[3 * i + 1]     = y1;
+    x[3 * i + 2]     = y2;
+    shift[3 * i]     = s0;
+    shift[3 * i + 1] = s1;
+    shift[3 * i + 2] = s2;
+    d0               = MinImage1(y0 - x0[3 * i], h0, L0);
+    d1               = MinImage1(y1 - x0[3 * i + 1], h1, L1);
+    d2               = MinImage1(y2 - x0[3 * i + 2], h2, L2);
+    moved |= d0 * d0 + d1 * d1 + d2 * d2 > limit;
+  }
+  return moved;
+}
+
+/* The first half kick, then the drift (the frame shift keeps xb = x + shift where it was; xb
+   itself only where the coupling reads it); the owned particles outside the walls; whether some
+   particle has moved more than half the skin since the rebuild (any move at all without one). */
 static PetscBool KickDrift(DEM *dem)
 {
-  Particles       *p   = &dem->p;
-  DEMDomain       *dom = &dem->dom;
-  const PetscReal  h = dem->h, half_skin = 0.5 * dem->lists.skin, limit = half_skin * half_skin;
-  const PetscReal *restrict x0 = dem->lists.x0, *restrict v = p->v;
-  PetscReal *restrict x = p->x, *restrict shift = p->shift, *restrict xb = p->xb;
+  Particles      *p   = &dem->p;
+  DEMDomain      *dom = &dem->dom;
+  const PetscReal half_skin = 0.5 * dem->lists.skin;
   const PetscInt  nlocal = p->nlocal;
-  PetscReal       L[3], top[3], bottom[3], half[3], mL[3];
-  PetscInt        outside = 0, moved = 0;
+  PetscReal       top[3], bottom[3], half[3];
+  PetscInt        outside = 0, moved;
 
   HalfKick(dem);
   for (int e = 0; e < 3; e++) {
-    L[e]      = dom->L[e];
-    mL[e]     = -L[e];
-    top[e]    = dom->periodic[e] ? L[e] : PETSC_INFINITY; // wrap at or above top, below bottom
+    top[e]    = dom->periodic[e] ? dom->L[e] : PETSC_INFINITY; // wrap at or above top, below bottom
     bottom[e] = dom->periodic[e] ? 0 : -PETSC_INFINITY;
-    half[e]   = dom->periodic[e] ? 0.5 * L[e] : PETSC_INFINITY;
+    half[e]   = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
   }
-  for (PetscInt i = 0; i < nlocal; i++) {
-    PetscReal d2 = 0;
-    for (int e = 0; e < 3; e++) {
-      PetscReal y = x[3 * i + e] + h * v[3 * i + e], d;
-      if (PetscUnlikely(y >= top[e] || y < bottom[e])) {
-        if (y >= top[e]) {
-          y -= L[e];
-          shift[3 * i + e] += L[e];
-        } else {
-          y += L[e];
-          if (y >= L[e]) y = 0; // -tiny + L rounds to L
-          else shift[3 * i + e] -= L[e];
-        }
-      }
-      x[3 * i + e] = y;
-      d            = y - x0[3 * i + e];
-      d            = d - (d > half[e] ? L[e] : 0.0); // minimum image: subtracting +0 keeps every d
-      d            = d - (d < -half[e] ? mL[e] : 0.0);
-      d2 += d * d;
-    }
-    moved |= d2 > limit;
-  }
+  moved = Drift(nlocal, dem->h, p->x, p->v, p->shift, dem->lists.x0, top, bottom, dom->L, half, half_skin * half_skin);
   if (dem->full_refresh)
-    for (PetscInt k = 0; k < 3 * nlocal; k++) xb[k] = x[k] + shift[k];
+    for (PetscInt k = 0; k < 3 * nlocal; k++) p->xb[k] = p->x[k] + p->shift[k];
   if (!dom->periodic[1]) // across the walls: the particles outside [0, W]
-    for (PetscInt i = 0; i < nlocal; i++) outside += (x[3 * i + 1] < 0) | (x[3 * i + 1] > L[1]);
+    for (PetscInt i = 0; i < nlocal; i++) outside += (p->x[3 * i + 1] < 0) | (p->x[3 * i + 1] > dom->L[1]);
   dom->outside = outside;
   return (PetscBool)(moved || (half_skin == 0 && nlocal > 0));
 }
