@@ -241,35 +241,52 @@ PetscErrorCode DEMForces(DEM *dem)
       }
       d[3] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     }
-    for (PetscInt k = 0; k < nhit; k++) {
-      const PetscInt   q = hit[k], A = pair[q].a, B = pair[q].b;
-      const PetscReal *d = &sep[4 * k], r2 = d[3];
-      if (r2 >= pair[q].cut2) { // the contact is over: its history goes
-        PetscReal *s = &l->s[3 * q];
-        s[0] = s[1] = s[2] = 0;
-        touch[q]           = 0;
-        continue;
+    for (PetscInt k = 0; k < nhit;) { // in batches for the contact law, then added in order
+      ContactBatch  *b = &l->batch;
+      PetscInt       m = 0, lane[CONTACT_BATCH];
+      for (; k < nhit && m < CONTACT_BATCH; k++) {
+        const PetscInt   q = hit[k], A = pair[q].a, B = pair[q].b;
+        const PetscReal *d = &sep[4 * k];
+        if (d[3] >= pair[q].cut2) { // the contact is over: its history goes
+          PetscReal *s = &l->s[3 * q];
+          s[0] = s[1] = s[2] = 0;
+          touch[q]           = 0;
+          continue;
+        }
+        b->r2[m] = d[3];
+        b->aA[m] = radius[A];
+        b->aB[m] = radius[B];
+        b->mA[m] = mass[A];
+        b->mB[m] = mass[B];
+        for (int e = 0; e < 3; e++) {
+          b->sep[e][m] = d[e];
+          b->vA[e][m]  = p->v[3 * A + e];
+          b->wA[e][m]  = p->w[3 * A + e];
+          b->vB[e][m]  = p->v[3 * B + e];
+          b->wB[e][m]  = p->w[3 * B + e];
+          b->s[e][m]   = l->s[3 * q + e];
+        }
+        lane[m++] = q;
       }
-      {
-        const PetscReal aA = radius[A], aB = radius[B], r = sqrt(r2), mstar = mass[A] * mass[B] / (mass[A] + mass[B]);
-        const PetscReal n[3] = {d[0] / r, d[1] / r, d[2] / r}, delta = aA + aB - r;
-        PetscReal       Fc[3], TA[3], TB[3], energy;
-        ContactHertzMindlin(&dem->law, aA * aB / (aA + aB), mstar, n, delta, aA, aB, &p->v[3 * A], &p->w[3 * A], &p->v[3 * B], &p->w[3 * B], &l->s[3 * q], Fc, TA, TB, &energy);
+      ContactHertzMindlinBatch(&dem->law, m, b);
+      for (PetscInt j = 0; j < m; j++) {
+        const PetscInt q = lane[j], A = pair[q].a, B = pair[q].b;
         if (A < nlocal) {
           for (int e = 0; e < 3; e++) {
-            f[3 * A + e] -= Fc[e];
-            t[3 * A + e] += TA[e];
+            f[3 * A + e] -= b->F[e][j];
+            t[3 * A + e] += b->TA[e][j];
           }
           dem->stats.contacts++; // counted by the owner of A, once over the ranks
-          dem->stats.elastic += ExactFromDouble(energy);
+          dem->stats.elastic += ExactFromDouble(b->energy[j]);
         }
         if (B < nlocal)
           for (int e = 0; e < 3; e++) {
-            f[3 * B + e] += Fc[e];
-            t[3 * B + e] += TB[e];
+            f[3 * B + e] += b->F[e][j];
+            t[3 * B + e] += b->TB[e][j];
           }
+        for (int e = 0; e < 3; e++) l->s[3 * q + e] = b->s[e][j];
         touch[q]               = 1;
-        dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, delta / PetscMin(aA, aB));
+        dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, b->overlap[j]);
       }
     }
   }

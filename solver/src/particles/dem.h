@@ -49,6 +49,7 @@ typedef struct {
   PetscInt      *hit;   // scratch of the force pass: pairs in contact or just out of it
   PetscReal     *sep;   // and their separations B - A and squared distances (4 each)
   unsigned char *flag;  // per pair, of the sweep
+  ContactBatch   batch; // the contact law's lanes
   /* wall spheres near each owned particle, by key: wfirst[i] .. wfirst[i + 1] */
   PetscInt       nwc, capwc, *wfirst, *wj;
   PetscReal     *ws;
