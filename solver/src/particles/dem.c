@@ -388,18 +388,38 @@ static inline PetscReal MinImage1(PetscReal d, PetscReal half, PetscReal L)
   return d - (d < -half ? -L : 0.0);
 }
 
-/* x += h v, wrapped; whether some particle has moved more than sqrt(limit) since x0. */
-static PetscInt Drift(PetscInt n, PetscReal h, PetscReal *restrict x, const PetscReal *restrict v, PetscReal *restrict shift, const PetscReal *restrict x0, const PetscReal top[3], const PetscReal bottom[3], const PetscReal L[3], const PetscReal half[3], PetscReal limit)
+typedef struct {
+  PetscReal        h, hh, g[3], top[3], bottom[3], L[3], half[3], limit;
+  const PetscReal *f, *t, *im, *iI, *x0;
+} DriftArgs;
+
+/* With kick (a constant at each call, so that each loop is one straight line and vectorizes):
+   v += h/2 (F/m + g), w += h/2 T/I, as HalfKick. Then x += h v, wrapped; whether some particle has
+   moved more than sqrt(limit) since x0. */
+static inline PetscInt DriftLoop(const DriftArgs *a, PetscInt n, PetscReal *restrict x, PetscReal *restrict v, PetscReal *restrict w, PetscReal *restrict shift, const int kick)
 {
-  const PetscReal t0 = top[0], t1 = top[1], t2 = top[2], b0 = bottom[0], b1 = bottom[1], b2 = bottom[2];
-  const PetscReal L0 = L[0], L1 = L[1], L2 = L[2], h0 = half[0], h1 = half[1], h2 = half[2];
+  const PetscReal *restrict f = a->f, *restrict t = a->t, *restrict im = a->im, *restrict iI = a->iI, *restrict x0 = a->x0;
+  const PetscReal h = a->h, hh = a->hh, g0 = a->g[0], g1 = a->g[1], g2 = a->g[2], limit = a->limit;
+  const PetscReal t0 = a->top[0], t1 = a->top[1], t2 = a->top[2], b0 = a->bottom[0], b1 = a->bottom[1], b2 = a->bottom[2];
+  const PetscReal L0 = a->L[0], L1 = a->L[1], L2 = a->L[2], h0 = a->half[0], h1 = a->half[1], h2 = a->half[2];
   PetscInt        moved = 0;
 
   for (PetscInt i = 0; i < n; i++) {
-    PetscReal s0, s1, s2, y0, y1, y2, d0, d1, d2;
-    y0               = Wrap(x[3 * i] + h * v[3 * i], shift[3 * i], t0, b0, L0, &s0);
-    y1               = Wrap(x[3 * i + 1] + h * v[3 * i + 1], shift[3 * i + 1], t1, b1, L1, &s1);
-    y2               = Wrap(x[3 * i + 2] + h * v[3 * i + 2], shift[3 * i + 2], t2, b2, L2, &s2);
+    PetscReal s0, s1, s2, y0, y1, y2, d0, d1, d2, v0 = v[3 * i], v1 = v[3 * i + 1], v2 = v[3 * i + 2];
+    if (kick) {
+      v0           = v0 + hh * (f[3 * i] * im[i] + g0);
+      v1           = v1 + hh * (f[3 * i + 1] * im[i] + g1);
+      v2           = v2 + hh * (f[3 * i + 2] * im[i] + g2);
+      v[3 * i]     = v0;
+      v[3 * i + 1] = v1;
+      v[3 * i + 2] = v2;
+      w[3 * i]     = w[3 * i] + hh * t[3 * i] * iI[i];
+      w[3 * i + 1] = w[3 * i + 1] + hh * t[3 * i + 1] * iI[i];
+      w[3 * i + 2] = w[3 * i + 2] + hh * t[3 * i + 2] * iI[i];
+    }
+    y0               = Wrap(x[3 * i] + h * v0, shift[3 * i], t0, b0, L0, &s0);
+    y1               = Wrap(x[3 * i + 1] + h * v1, shift[3 * i + 1], t1, b1, L1, &s1);
+    y2               = Wrap(x[3 * i + 2] + h * v2, shift[3 * i + 2], t2, b2, L2, &s2);
     x[3 * i]         = y0;
     x[3 * i + 1]     = y1;
     x[3 * i + 2]     = y2;
@@ -414,25 +434,40 @@ static PetscInt Drift(PetscInt n, PetscReal h, PetscReal *restrict x, const Pets
   return moved;
 }
 
-/* The first half kick, then the drift (the frame shift keeps xb = x + shift where it was; xb
-   itself only where the coupling reads it); the owned particles outside the walls; whether some
-   particle has moved more than half the skin since the rebuild (any move at all without one). */
+static PetscInt KickDriftLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 1); }
+static PetscInt DriftOnlyLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 0); }
+
+/* The first half kick and the drift (the frame shift keeps xb = x + shift where it was; xb itself
+   only where the coupling reads it); the owned particles outside the walls; whether some particle
+   has moved more than half the skin since the rebuild (any move at all without one). */
 static PetscBool KickDrift(DEM *dem)
 {
   Particles      *p   = &dem->p;
   DEMDomain      *dom = &dem->dom;
   const PetscReal half_skin = 0.5 * dem->lists.skin;
   const PetscInt  nlocal = p->nlocal;
-  PetscReal       top[3], bottom[3], half[3];
+  DriftArgs       a;
   PetscInt        outside = 0, moved;
 
-  HalfKick(dem);
+  a.h     = dem->h;
+  a.hh    = 0.5 * dem->h;
+  a.limit = half_skin * half_skin;
+  a.f     = p->f;
+  a.t     = p->t;
+  a.im    = dem->lists.im;
+  a.iI    = dem->lists.iI;
+  a.x0    = dem->lists.x0;
   for (int e = 0; e < 3; e++) {
-    top[e]    = dom->periodic[e] ? dom->L[e] : PETSC_INFINITY; // wrap at or above top, below bottom
-    bottom[e] = dom->periodic[e] ? 0 : -PETSC_INFINITY;
-    half[e]   = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
+    a.g[e]      = dem->gravity[e];
+    a.L[e]      = dom->L[e];
+    a.top[e]    = dom->periodic[e] ? dom->L[e] : PETSC_INFINITY; // wrap at or above top, below bottom
+    a.bottom[e] = dom->periodic[e] ? 0 : -PETSC_INFINITY;
+    a.half[e]   = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
   }
-  moved = Drift(nlocal, dem->h, p->x, p->v, p->shift, dem->lists.x0, top, bottom, dom->L, half, half_skin * half_skin);
+  if (dem->held_forces) { // the kick adds the force held over the step
+    HalfKick(dem);
+    moved = DriftOnlyLoop(&a, nlocal, p->x, p->v, p->w, p->shift);
+  } else moved = KickDriftLoop(&a, nlocal, p->x, p->v, p->w, p->shift);
   if (dem->full_refresh)
     for (PetscInt k = 0; k < 3 * nlocal; k++) p->xb[k] = p->x[k] + p->shift[k];
   if (!dom->periodic[1]) // across the walls: the particles outside [0, W]
