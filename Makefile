@@ -16,11 +16,13 @@ APT_PACKAGES := build-essential pkg-config petsc-dev libopenmpi-dev openmpi-bin 
 # The web page's browser tests (tests/service/test_web_ui.py) drive Debian's Chromium; the
 # Docker image builds with APT_TEST_PACKAGES= so the service's image carries no browser.
 APT_TEST_PACKAGES ?= chromium chromium-driver
+# make bench compares the DEM with LIGGGHTS (bench/dem.py), Debian's package.
+BENCH_PACKAGES := liggghts
 # Only the tests of the slurm launcher need these (a one-host Slurm: make slurm-up).
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps build test demo bench serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build test demo bench serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -48,7 +50,11 @@ demo: build
 	$(PYTHON) -m lbdem.cli plot out/demo/demo.h5 --out out/demo
 	@echo "demo: result in out/demo/demo.h5, plots in out/demo/"
 
-bench: build solver/build/stream
+bench-deps:
+	@if ! dpkg -s $(BENCH_PACKAGES) >/dev/null 2>&1; then \
+	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(BENCH_PACKAGES); fi
+
+bench: build solver/build/stream bench-deps
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py

@@ -443,7 +443,9 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
   }
   PetscCall(ResultFinish(&result, STATUS_NAME[status], message, &timing));
   Progress(&s, step, timing.total, timing.total, step - step0);
-  LogPrintEvent(s.rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", STATUS_NAME[status], step, message);
+  if (s.has_particles) // the rebuilds of the DEM's lists, the same on every rank
+    LogPrintEvent(s.rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"dem_rebuilds\": %" PetscInt_FMT ", \"message\": \"%s\"}", STATUS_NAME[status], step, s.dem.lists.rebuilds, message);
+  else LogPrintEvent(s.rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", STATUS_NAME[status], step, message);
   *code = status == STATUS_COMPLETED ? EXIT_DONE : status == STATUS_UNSTABLE ? EXIT_UNSTABLE : EXIT_STOPPED;
   PetscCall(SceneDestroy(&s));
   PetscFunctionReturn(0);
