@@ -38,6 +38,16 @@ typedef struct {
   PetscReal cut2; // (a_A + a_B)^2
 } DEMPair;
 
+typedef struct {
+  PetscInt64 ida, idb;
+  DEMPair    pair;
+} DEMPairEntry; // a pair found at a rebuild, with its sort key
+
+typedef struct {
+  unsigned long long key;
+  PetscInt           at;
+} DEMSortKey;
+
 /* Verlet lists of the last rebuild (neighbor.c), with the tangential history of each contact. */
 typedef struct {
   PetscBool      valid; // built for the particles as stored
@@ -59,6 +69,11 @@ typedef struct {
   PetscReal     *plane_s, *x0, *im, *iI;
   unsigned char *plane_touch;
   PetscInt       rebuilds; // since the start
+  /* scratch of the rebuilds */
+  DEMPairEntry  *ent, *ent2;
+  DEMSortKey    *key;
+  PetscInt      *wh; // wall spheres met: (particle, wall sphere)
+  PetscInt       capent, capent2, capkey, capwh;
 } DEMLists;
 
 typedef struct {

@@ -1,5 +1,6 @@
 #include <math.h>
 #include <stdlib.h>
+#include <stdint.h>
 #include "dem.h"
 
 /* Verlet lists with a skin (LAMMPS neighbor, fix neigh/history): at a rebuild, linked cells over
@@ -21,7 +22,7 @@ static PetscErrorCode BuildCells(DEM *dem)
   PetscFunctionBeginUser;
   for (int e = 0; e < 3; e++) {
     const PetscReal ext = dom->hi[e] - dom->lo[e] + 2 * dom->halo;
-    dem->nc[e]          = PetscMax(1, (PetscInt)floor(ext / (dem->amax + 0.5 * dem->lists.skin + CONTACT_MARGIN))); // cells of a_max: each particle searches a_i + a_max + skin around it
+    dem->nc[e]          = PetscMax(1, (PetscInt)floor(ext / (2 * dem->amax + dem->lists.skin + CONTACT_MARGIN))); // cells of the largest reach: each particle searches a_i + a_max + skin around it, 3 x 3 rows at most
     dem->cell_size[e]   = ext / dem->nc[e];
     dem->cell_lo[e]     = dom->lo[e] - dom->halo;
   }
@@ -58,10 +59,8 @@ static PetscErrorCode BuildCells(DEM *dem)
   PetscFunctionReturn(0);
 }
 
-typedef struct {
-  PetscInt64 ida, idb;
-  DEMPair    pair;
-} PairEntry;
+typedef DEMPairEntry PairEntry;
+typedef DEMSortKey   SortKey;
 
 static int PairEntryCompare(const void *x, const void *y)
 {
@@ -137,87 +136,160 @@ static PetscErrorCode ReserveWalls(DEMLists *l, PetscInt n)
   PetscFunctionReturn(0);
 }
 
+/* Grow a buffer of n items of size bytes, keeping the first keep of them. */
+static PetscErrorCode Grow(void **buf, PetscInt *cap, PetscInt need, size_t size, PetscInt keep)
+{
+  void *q;
+
+  PetscFunctionBeginUser;
+  if (need <= *cap) PetscFunctionReturn(0);
+  *cap = PetscMax(need, 2 * *cap);
+  PetscCall(PetscMalloc((size_t)*cap * size, &q));
+  if (keep) PetscCall(PetscMemcpy(q, *buf, (size_t)keep * size));
+  PetscCall(PetscFree(*buf));
+  *buf = q;
+  PetscFunctionReturn(0);
+}
+
+/* The pair entries in the order of (id A, id B): a radix sort of 64-bit keys (ids below 2^32),
+   bytes that no key varies in skipped; qsort otherwise. */
+static PetscErrorCode SortEntries(DEMLists *l, PetscInt n)
+{
+  PairEntry *e = l->ent;
+  uint64_t   all_or = 0, all_and = ~(uint64_t)0;
+  PetscBool  small = PETSC_TRUE;
+
+  PetscFunctionBeginUser;
+  for (PetscInt q = 0; q < n && small; q++)
+    if (e[q].ida < 0 || e[q].idb < 0 || e[q].ida >= ((PetscInt64)1 << 32) || e[q].idb >= ((PetscInt64)1 << 32)) small = PETSC_FALSE;
+  if (!small) {
+    if (n > 1) qsort(e, (size_t)n, sizeof(*e), PairEntryCompare);
+    PetscFunctionReturn(0);
+  }
+  PetscCall(Grow((void **)&l->key, &l->capkey, 2 * n + 2, sizeof(*l->key), 0));
+  {
+    SortKey *a = l->key, *b = l->key + n + 1;
+    PetscCall(Grow((void **)&l->ent2, &l->capent2, n + 1, sizeof(*l->ent2), 0));
+    for (PetscInt q = 0; q < n; q++) {
+      a[q].key = (uint64_t)e[q].ida << 32 | (uint64_t)e[q].idb;
+      a[q].at  = q;
+      all_or |= a[q].key;
+      all_and &= a[q].key;
+    }
+    for (int byte = 0; byte < 8; byte++) {
+      const int shift = 8 * byte;
+      PetscInt  count[257];
+      SortKey  *t;
+      if (!(((all_or ^ all_and) >> shift) & 0xff)) continue; // every key has this byte alike
+      PetscCall(PetscArrayzero(count, 257));
+      for (PetscInt q = 0; q < n; q++) count[((a[q].key >> shift) & 0xff) + 1]++;
+      for (int d = 0; d < 256; d++) count[d + 1] += count[d];
+      for (PetscInt q = 0; q < n; q++) b[count[(a[q].key >> shift) & 0xff]++] = a[q];
+      t = a;
+      a = b;
+      b = t;
+    }
+    for (PetscInt q = 0; q < n; q++) l->ent2[q] = e[a[q].at];
+    PetscCall(PetscArraycpy(e, l->ent2, n));
+  }
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode DEMListsBuild_Private(DEM *dem)
 {
-  Particles      *p   = &dem->p;
-  DEMLists       *l   = &dem->lists;
-  const PetscReal skin = l->skin;
-  PairEntry      *ent = NULL;
-  PetscInt        nent = 0, capent = 0;
+  Particles       *p   = &dem->p;
+  DEMLists        *l   = &dem->lists;
+  const PetscReal  skin = l->skin;
+  const PetscInt   nlocal = p->nlocal, nstored = p->n, nitems = p->n + dem->nwall;
+  const PetscReal *restrict sorted = NULL, *restrict xb = p->xb, *restrict radius = p->radius;
+  const PetscInt64 *restrict id = p->id;
+  const PetscInt *restrict   image_of = p->image_of;
+  PetscInt                   nent = 0, nwh = 0;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_NEIGHBOR, 0, 0, 0, 0));
   PetscCall(BuildCells(dem));
-  PetscCall(ReserveOwned(l, p->nlocal));
-  l->nwc = 0;
-  for (PetscInt i = 0; i < p->nlocal; i++) {
-    const PetscReal  ai = p->radius[i], *xbi = &p->xb[3 * i];
-    const PetscInt64 idi = p->id[i];
-    const PetscReal  reach = ai + dem->amax + skin + CONTACT_MARGIN; // the farthest centre that can come to touch i
-    PetscInt         clo[3], chi[3];
-
-    l->wfirst[i] = l->nwc;
-    for (int e = 0; e < 3; e++) {
-      clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-      chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-    }
-    for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
-      for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
-        const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0];
-        for (PetscInt k = dem->start[row + clo[0]]; k < dem->start[row + chi[0] + 1]; k++) {
-          const PetscReal *q = &dem->sorted[4 * k];
-          const PetscReal  db[3] = {q[0] - xbi[0], q[1] - xbi[1], q[2] - xbi[2]}, cut = ai + q[3] + skin + CONTACT_MARGIN;
-          const PetscInt   j     = dem->order[k];
-          if (db[0] * db[0] + db[1] * db[1] + db[2] * db[2] >= cut * cut) continue;
-          if (j >= p->n) { // a wall sphere
-            PetscCall(ReserveWalls(l, l->nwc + 1));
-            l->wj[l->nwc++] = j - p->n;
-            continue;
-          }
-          {
-            const PetscInt t = j < p->nlocal ? j : p->image_of[j] >= 0 ? p->image_of[j] : j; // an image of an owned particle is that particle
-            PairEntry     *e;
-            if (t == i) continue;                          // itself, or its own image
-            if (t < p->nlocal && p->id[t] < idi) continue; // two owned particles: met from the one with the smaller id
-            if (nent == capent) {
-              PairEntry *q2;
-              capent = PetscMax(1024, 2 * capent);
-              PetscCall(PetscMalloc1(capent, &q2));
-              if (nent) PetscCall(PetscArraycpy(q2, ent, nent));
-              PetscCall(PetscFree(ent));
-              ent = q2;
+  PetscCall(ReserveOwned(l, nlocal));
+  sorted = dem->sorted;
+  /* the owned particles in the order of the cells, so that the rows they search are near in memory */
+  for (PetscInt item = 0; item < nitems; item++) {
+    const PetscInt i = dem->order[item];
+    if (i >= nlocal) continue;
+    {
+      const PetscReal  ai = radius[i], *xbi = &xb[3 * i];
+      const PetscInt64 idi = id[i];
+      const PetscReal  reach = ai + dem->amax + skin + CONTACT_MARGIN; // the farthest centre that can come to touch i
+      PetscInt         clo[3], chi[3];
+      for (int e = 0; e < 3; e++) {
+        clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
+        chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
+      }
+      for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
+        for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
+          const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0], end = dem->start[row + chi[0] + 1];
+          for (PetscInt k = dem->start[row + clo[0]]; k < end; k++) {
+            const PetscReal *q = &sorted[4 * k];
+            const PetscReal  db0 = q[0] - xbi[0], db1 = q[1] - xbi[1], db2 = q[2] - xbi[2], cut = ai + q[3] + skin + CONTACT_MARGIN;
+            const PetscInt   j   = dem->order[k];
+            PetscInt         t;
+            PairEntry       *e;
+            if (db0 * db0 + db1 * db1 + db2 * db2 >= cut * cut) continue;
+            if (j >= nstored) { // a wall sphere
+              PetscCall(Grow((void **)&l->wh, &l->capwh, 2 * (nwh + 1), sizeof(*l->wh), 2 * nwh));
+              l->wh[2 * nwh]     = i;
+              l->wh[2 * nwh + 1] = j - nstored;
+              nwh++;
+              continue;
             }
-            e = &ent[nent++];
-            if (idi < p->id[t]) {
+            t = j < nlocal ? j : image_of[j] >= 0 ? image_of[j] : j; // an image of an owned particle is that particle
+            if (t == i) continue;                                      // itself, or its own image
+            if (t < nlocal && id[t] < idi) continue;                   // two owned particles: met from the one with the smaller id
+            PetscCall(Grow((void **)&l->ent, &l->capent, nent + 1, sizeof(*l->ent), nent));
+            e = &l->ent[nent++];
+            if (idi < id[t]) {
               e->ida    = idi;
-              e->idb    = p->id[t];
+              e->idb    = id[t];
               e->pair.a = i;
               e->pair.b = t;
             } else {
-              e->ida    = p->id[t];
+              e->ida    = id[t];
               e->idb    = idi;
               e->pair.a = t;
               e->pair.b = i;
             }
-            e->pair.cut2 = (p->radius[e->pair.a] + p->radius[e->pair.b]) * (p->radius[e->pair.a] + p->radius[e->pair.b]);
+            e->pair.cut2 = (radius[e->pair.a] + radius[e->pair.b]) * (radius[e->pair.a] + radius[e->pair.b]);
           }
         }
+    }
+  }
+  /* each owned particle's wall spheres by key, each once, with their history; its planes' */
+  l->nwc = 0;
+  PetscCall(ReserveWalls(l, nwh));
+  for (PetscInt i = 0; i <= nlocal; i++) l->wfirst[i] = 0;
+  for (PetscInt h = 0; h < nwh; h++) l->wfirst[l->wh[2 * h] + 1]++;
+  for (PetscInt i = 0; i < nlocal; i++) l->wfirst[i + 1] += l->wfirst[i];
+  l->nwc = nwh;
+  {
+    PetscInt *fill;
+    PetscCall(PetscMalloc1(nlocal + 1, &fill));
+    PetscCall(PetscArraycpy(fill, l->wfirst, nlocal + 1));
+    for (PetscInt h = 0; h < nwh; h++) l->wj[fill[l->wh[2 * h]]++] = l->wh[2 * h + 1];
+    PetscCall(PetscFree(fill));
+  }
+  for (PetscInt i = 0; i < nlocal; i++) {
+    PetscInt *w = &l->wj[l->wfirst[i]], nw = l->wfirst[i + 1] - l->wfirst[i];
+    for (PetscInt a = 1; a < nw; a++) {
+      const PetscInt t = w[a];
+      PetscInt       b = a - 1;
+      while (b >= 0 && dem->wall_key[w[b]] > dem->wall_key[t]) {
+        w[b + 1] = w[b];
+        b--;
       }
-    { // this particle's wall spheres by key, each once
-      PetscInt *w = &l->wj[l->wfirst[i]], nw = l->nwc - l->wfirst[i];
-      for (PetscInt a = 1; a < nw; a++) {
-        const PetscInt t = w[a];
-        PetscInt       b = a - 1;
-        while (b >= 0 && dem->wall_key[w[b]] > dem->wall_key[t]) {
-          w[b + 1] = w[b];
-          b--;
-        }
-        w[b + 1] = t;
-      }
-      for (PetscInt a = 0; a < nw; a++) {
-        PetscCheck(!a || dem->wall_key[w[a - 1]] != dem->wall_key[w[a]], PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets wall sphere %" PetscInt64_FMT " twice: the box is too small for its halo", idi, -3 - dem->wall_key[w[a]]);
-        l->wtouch[l->wfirst[i] + a] = (unsigned char)FindHistory(p, i, dem->wall_key[w[a]], &l->ws[3 * (l->wfirst[i] + a)]);
-      }
+      w[b + 1] = t;
+    }
+    for (PetscInt a = 0; a < nw; a++) {
+      PetscCheck(!a || dem->wall_key[w[a - 1]] != dem->wall_key[w[a]], PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets wall sphere %" PetscInt64_FMT " twice: the box is too small for its halo", id[i], -3 - dem->wall_key[w[a]]);
+      l->wtouch[l->wfirst[i] + a] = (unsigned char)FindHistory(p, i, dem->wall_key[w[a]], &l->ws[3 * (l->wfirst[i] + a)]);
     }
     l->plane_touch[2 * i]     = (unsigned char)FindHistory(p, i, KEY_PLANE_UPPER, &l->plane_s[6 * i]);
     l->plane_touch[2 * i + 1] = (unsigned char)FindHistory(p, i, KEY_PLANE_LOWER, &l->plane_s[6 * i + 3]);
@@ -225,20 +297,18 @@ PetscErrorCode DEMListsBuild_Private(DEM *dem)
     l->im[i] = 1.0 / p->mass[i];
     l->iI[i] = 1.0 / p->inertia[i];
   }
-  l->wfirst[p->nlocal] = l->nwc;
 
   /* the pairs in the order of (id A, id B), each once; their history from the owned one's record */
-  if (nent > 1) qsort(ent, (size_t)nent, sizeof(*ent), PairEntryCompare);
+  PetscCall(SortEntries(l, nent));
   PetscCall(ReservePairs(l, nent));
   for (PetscInt q = 0; q < nent; q++) {
-    const DEMPair *e = &ent[q].pair;
-    const PetscInt own = e->a < p->nlocal ? e->a : e->b, other = own == e->a ? e->b : e->a;
-    PetscCheck(!q || PairEntryCompare(&ent[q - 1], &ent[q]), PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets partner %" PetscInt64_FMT " twice: the box is too small for its halo", ent[q].ida, ent[q].idb);
+    const DEMPair *e = &l->ent[q].pair;
+    const PetscInt own = e->a < nlocal ? e->a : e->b, other = own == e->a ? e->b : e->a;
+    PetscCheck(!q || PairEntryCompare(&l->ent[q - 1], &l->ent[q]), PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets partner %" PetscInt64_FMT " twice: the box is too small for its halo", l->ent[q].ida, l->ent[q].idb);
     l->pair[q]  = *e;
-    l->touch[q] = (unsigned char)FindHistory(p, own, p->id[other], &l->s[3 * q]);
+    l->touch[q] = (unsigned char)FindHistory(p, own, id[other], &l->s[3 * q]);
   }
   l->npair = nent;
-  PetscCall(PetscFree(ent));
   l->valid = PETSC_TRUE;
   l->rebuilds++;
   PetscCall(PetscLogEventEnd(LOG_DEM_NEIGHBOR, 0, 0, 0, 0));
@@ -286,6 +356,10 @@ PetscErrorCode DEMStoreHistory(DEM *dem)
 PetscErrorCode DEMListsDestroy_Private(DEMLists *l)
 {
   PetscFunctionBeginUser;
+  PetscCall(PetscFree(l->ent));
+  PetscCall(PetscFree(l->ent2));
+  PetscCall(PetscFree(l->key));
+  PetscCall(PetscFree(l->wh));
   PetscCall(PetscFree3(l->pair, l->s, l->touch));
   PetscCall(PetscFree3(l->hit, l->sep, l->flag));
   PetscCall(PetscFree3(l->wj, l->ws, l->wtouch));
