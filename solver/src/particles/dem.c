@@ -396,7 +396,7 @@ typedef struct {
 /* With kick (a constant at each call, so that each loop is one straight line and vectorizes):
    v += h/2 (F/m + g), w += h/2 T/I, as HalfKick. Then x += h v, wrapped; whether some particle has
    moved more than sqrt(limit) since x0. */
-static inline PetscInt DriftLoop(const DriftArgs *a, PetscInt n, PetscReal *restrict x, PetscReal *restrict v, PetscReal *restrict w, PetscReal *restrict shift, const int kick)
+static inline PetscInt DriftLoop(const DriftArgs *a, PetscInt n, PetscReal *restrict x, PetscReal *restrict v, PetscReal *restrict w, PetscReal *restrict shift, const int kick, const int frame)
 {
   const PetscReal *restrict f = a->f, *restrict t = a->t, *restrict im = a->im, *restrict iI = a->iI, *restrict x0 = a->x0;
   const PetscReal h = a->h, hh = a->hh, g0 = a->g[0], g1 = a->g[1], g2 = a->g[2], limit = a->limit;
@@ -417,15 +417,17 @@ static inline PetscInt DriftLoop(const DriftArgs *a, PetscInt n, PetscReal *rest
       w[3 * i + 1] = w[3 * i + 1] + hh * t[3 * i + 1] * iI[i];
       w[3 * i + 2] = w[3 * i + 2] + hh * t[3 * i + 2] * iI[i];
     }
-    y0               = Wrap(x[3 * i] + h * v0, shift[3 * i], t0, b0, L0, &s0);
-    y1               = Wrap(x[3 * i + 1] + h * v1, shift[3 * i + 1], t1, b1, L1, &s1);
-    y2               = Wrap(x[3 * i + 2] + h * v2, shift[3 * i + 2], t2, b2, L2, &s2);
-    x[3 * i]         = y0;
-    x[3 * i + 1]     = y1;
-    x[3 * i + 2]     = y2;
-    shift[3 * i]     = s0;
-    shift[3 * i + 1] = s1;
-    shift[3 * i + 2] = s2;
+    y0           = Wrap(x[3 * i] + h * v0, frame ? shift[3 * i] : 0, t0, b0, L0, &s0);
+    y1           = Wrap(x[3 * i + 1] + h * v1, frame ? shift[3 * i + 1] : 0, t1, b1, L1, &s1);
+    y2           = Wrap(x[3 * i + 2] + h * v2, frame ? shift[3 * i + 2] : 0, t2, b2, L2, &s2);
+    x[3 * i]     = y0;
+    x[3 * i + 1] = y1;
+    x[3 * i + 2] = y2;
+    if (frame) {
+      shift[3 * i]     = s0;
+      shift[3 * i + 1] = s1;
+      shift[3 * i + 2] = s2;
+    }
     d0               = MinImage1(y0 - x0[3 * i], h0, L0);
     d1               = MinImage1(y1 - x0[3 * i + 1], h1, L1);
     d2               = MinImage1(y2 - x0[3 * i + 2], h2, L2);
@@ -434,11 +436,11 @@ static inline PetscInt DriftLoop(const DriftArgs *a, PetscInt n, PetscReal *rest
   return moved;
 }
 
-static PetscInt KickDriftLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 1); }
-static PetscInt DriftOnlyLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 0); }
+static PetscInt KickDriftLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 1, 0); }
+static PetscInt DriftFrameLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 0, 1); }
 
-/* The first half kick and the drift (the frame shift keeps xb = x + shift where it was; xb itself
-   only where the coupling reads it); the owned particles outside the walls; whether some particle
+/* The first half kick and the drift (where the coupling reads the frames, the shift keeps
+   xb = x + shift where it was; a dry scene leaves them as the rebuild made them); the owned particles outside the walls; whether some particle
    has moved more than half the skin since the rebuild (any move at all without one). */
 static PetscBool KickDrift(DEM *dem)
 {
@@ -464,10 +466,10 @@ static PetscBool KickDrift(DEM *dem)
     a.bottom[e] = dom->periodic[e] ? 0 : -PETSC_INFINITY;
     a.half[e]   = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
   }
-  if (dem->held_forces) { // the kick adds the force held over the step
+  if (dem->held_forces || dem->full_refresh) { // the kick adds the force held over the step; the frames follow
     HalfKick(dem);
-    moved = DriftOnlyLoop(&a, nlocal, p->x, p->v, p->w, p->shift);
-  } else moved = KickDriftLoop(&a, nlocal, p->x, p->v, p->w, p->shift);
+    moved = DriftFrameLoop(&a, nlocal, p->x, p->v, p->w, p->shift);
+  } else moved = KickDriftLoop(&a, nlocal, p->x, p->v, p->w, p->shift); // frames as the rebuild left them: the contacts read x
   if (dem->full_refresh)
     for (PetscInt k = 0; k < 3 * nlocal; k++) p->xb[k] = p->x[k] + p->shift[k];
   if (!dom->periodic[1]) // across the walls: the particles outside [0, W]
@@ -486,7 +488,7 @@ static PetscErrorCode DEMRefresh(DEM *dem, PetscBool moved)
   if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, v, 2, MPIU_INT, MPI_MAX, dem->comm));
   dem->flag = v[1];
   if (!dem->lists.valid || v[0]) PetscCall(DEMRebuild(dem));
-  else PetscCall(DEMForward(&dem->dom, &dem->p, (PetscBool)(dem->full_refresh || dem->check_exchange)));
+  else PetscCall(DEMForward(&dem->dom, &dem->p, dem->full_refresh, (PetscBool)(dem->full_refresh || dem->check_exchange)));
   PetscFunctionReturn(0);
 }
 

@@ -3,7 +3,7 @@
 #include "record.h"
 
 #define BORDER_WIDTH  20 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3], shift[3]
-#define FORWARD_WIDTH 12 // x[3], shift[3], v[3], w[3]
+#define FORWARD_WIDTH 12 // x[3], v[3], w[3], and with the frames shift[3]
 
 PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *dom)
 {
@@ -278,12 +278,14 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
 }
 
 /* Forward communication (LAMMPS comm->forward_comm) between rebuilds: each ghost gets its
-   owner's position x, period shift (xb = x + shift, the shift of the swaps added), velocity and
-   angular velocity along the lists of the last DEMBorders, in the same order, so ghosts of
-   ghosts get the new values too. A rank's images of its own particles are copied in place, or
+   owner's position x, velocity and angular velocity, and with frames its period shift (xb = x +
+   shift, the shift of the swaps added), along the lists of the last DEMBorders, in the same order,
+   so ghosts of ghosts get the new values too. A rank's images of its own particles are copied in place, or
    left as they are when the caller reads only the particles themselves. */
-PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool images)
+PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool frames, PetscBool images)
 {
+  const PetscInt width = frames ? FORWARD_WIDTH : FORWARD_WIDTH - 3;
+
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   for (int d = 0; d < 3; d++) { // the two sides of a dimension at once: neither sends what the other brings
@@ -301,32 +303,35 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool images)
           const PetscInt i = dom->list[swap][k], g = first + k;
           if (!images && !dom->need[g]) continue; // an image the contacts never read: they read the particle itself
           for (int e = 0; e < 3; e++) {
-            const PetscReal x = p->x[3 * i + e], s = p->shift[3 * i + e] + (e == d ? shift : 0);
-            p->x[3 * g + e]     = x;
-            p->shift[3 * g + e] = s;
-            p->xb[3 * g + e]    = x + s;
-            p->v[3 * g + e]     = p->v[3 * i + e];
-            p->w[3 * g + e]     = p->w[3 * i + e];
+            p->x[3 * g + e] = p->x[3 * i + e];
+            p->v[3 * g + e] = p->v[3 * i + e];
+            p->w[3 * g + e] = p->w[3 * i + e];
           }
+          if (frames)
+            for (int e = 0; e < 3; e++) {
+              const PetscReal s = p->shift[3 * i + e] + (e == d ? shift : 0);
+              p->shift[3 * g + e] = s;
+              p->xb[3 * g + e]    = p->x[3 * g + e] + s;
+            }
         }
         continue;
       }
-      PetscCall(Reserve(&dom->fsend[side], &dom->fsendcap[side], (size_t)dom->nlist[swap] * FORWARD_WIDTH + 1));
-      PetscCall(Reserve(&dom->frecv[side], &dom->frecvcap[side], (size_t)dom->nrecv[swap] * FORWARD_WIDTH + 1));
+      PetscCall(Reserve(&dom->fsend[side], &dom->fsendcap[side], (size_t)dom->nlist[swap] * width + 1));
+      PetscCall(Reserve(&dom->frecv[side], &dom->frecvcap[side], (size_t)dom->nrecv[swap] * width + 1));
       sb = dom->fsend[side];
       rb = dom->frecv[side];
-      PetscCallMPI(MPI_Irecv(rb, (PetscMPIInt)(dom->nrecv[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, &req[nreq++]));
+      PetscCallMPI(MPI_Irecv(rb, (PetscMPIInt)(dom->nrecv[swap] * width), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, &req[nreq++]));
       for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
         const PetscInt i = dom->list[swap][k];
-        PetscReal     *b = sb + (size_t)k * FORWARD_WIDTH;
+        PetscReal     *b = sb + (size_t)k * width;
         for (int e = 0; e < 3; e++) {
           b[e]     = p->x[3 * i + e];
-          b[3 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
-          b[6 + e] = p->v[3 * i + e];
-          b[9 + e] = p->w[3 * i + e];
+          b[3 + e] = p->v[3 * i + e];
+          b[6 + e] = p->w[3 * i + e];
+          if (frames) b[9 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
         }
       }
-      PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(dom->nlist[swap] * FORWARD_WIDTH), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->comm, &req[nreq++]));
+      PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(dom->nlist[swap] * width), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->comm, &req[nreq++]));
     }
     if (!nreq) continue;
     PetscCallMPI(MPI_Waitall(nreq, req, MPI_STATUSES_IGNORE));
@@ -334,14 +339,16 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool images)
       const int swap = 2 * d + side;
       if (dom->nb[d][side] == dom->rank || (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL)) continue;
       for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
-        const PetscReal *b = dom->frecv[side] + (size_t)k * FORWARD_WIDTH;
+        const PetscReal *b = dom->frecv[side] + (size_t)k * width;
         const PetscInt   g = dom->first[swap] + k;
         for (int e = 0; e < 3; e++) {
-          p->x[3 * g + e]     = b[e];
-          p->shift[3 * g + e] = b[3 + e];
-          p->xb[3 * g + e]    = b[e] + b[3 + e];
-          p->v[3 * g + e]     = b[6 + e];
-          p->w[3 * g + e]     = b[9 + e];
+          p->x[3 * g + e] = b[e];
+          p->v[3 * g + e] = b[3 + e];
+          p->w[3 * g + e] = b[6 + e];
+          if (frames) {
+            p->shift[3 * g + e] = b[9 + e];
+            p->xb[3 * g + e]    = b[e] + b[9 + e];
+          }
         }
       }
     }

@@ -15,8 +15,8 @@
      coordinates in x; the period shift goes only into shift and xb = x + shift, the frame of
      the cells and the coverage. A ghost that a rank sends itself (one rank across a periodic
      dimension) is an image of one of its own particles: image_of says which.
-   - DEMForward: between rebuilds, the owners' x, shift, v and w go to their ghosts along the
-     lists of the last DEMBorders (LAMMPS forward_comm).
+   - DEMForward: between rebuilds, the owners' x, v and w (and where asked the frame shift) go
+     to their ghosts along the lists of the last DEMBorders (LAMMPS forward_comm).
    - DEMReverseSum: values accumulated on ghosts go back to their owners, swaps in reverse.
    DEMMigrate and DEMBorders run on rebuild steps only (particles.c, dem.c): in between, a
    particle may stray from its subdomain by half the neighbour skin, which the halo includes. */
@@ -54,8 +54,8 @@ PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);
 PetscErrorCode DEMMigrate(DEMDomain *, Particles *);
 PetscErrorCode DEMBorders(DEMDomain *, Particles *);
 PetscErrorCode DEMReverseSum(DEMDomain *, Particles *, PetscReal *field, PetscInt width);
-/* images: refresh the ghosts that image this rank's own particles too. */
-PetscErrorCode DEMForward(DEMDomain *, Particles *, PetscBool images);
+/* frames: the shifts and xb too; images: the ghosts that image this rank's own particles too. */
+PetscErrorCode DEMForward(DEMDomain *, Particles *, PetscBool frames, PetscBool images);
 PetscErrorCode DEMForwardVelocities(DEMDomain *, Particles *);
 
 #endif
