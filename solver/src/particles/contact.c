@@ -85,7 +85,7 @@ static inline void Batch(const ContactLaw *law, PetscInt m, ContactBatch *restri
   const PetscReal Estar = law->Estar, Gstar = law->Gstar, beta = law->beta, mu = law->mu, h = law->h;
 
   for (PetscInt j = 0; j < m; j++) {
-    const PetscReal aA = b->aA[j], aB = b->aB[j], r = sqrt(b->r2[j]), mstar = b->mA[j] * b->mB[j] / (b->mA[j] + b->mB[j]);
+    const PetscReal aA = b->aA[j], aB = b->aB[j], r = sqrt(b->r2[j]), mstar = b->mstar[j];
     const PetscReal n0 = b->sep[0][j] / r, n1 = b->sep[1][j] / r, n2 = b->sep[2][j] / r, d = aA + aB - r, Rstar = aA * aB / (aA + aB);
     const PetscReal sq = sqrt(Rstar * d);
     const PetscReal kn = 4.0 / 3.0 * Estar * sq, Sn = 2.0 * Estar * sq, St = 8.0 * Gstar * sq;

@@ -32,13 +32,13 @@ void ContactHertzMindlin(const ContactLaw *, PetscReal Rstar, PetscReal mstar, c
 /* Pair contacts in batches of up to CONTACT_BATCH, structure of arrays: the same operations in the
    same order as ContactHertzMindlin (and as its caller forms R*, m*, n and d), with its branches
    as selects, so that the loop over a batch vectorizes and every lane has the bits the scalar
-   function gives. In: sep (B - A), r2, radii, masses, velocities, history s. Out: F (on B), the
+   function gives. In: sep (B - A), r2, radii, m*, velocities, history s. Out: F (on B), the
    torques, the normal elastic energy, the overlap d / min(aA, aB), s updated. */
 #define CONTACT_BATCH 16
 
 typedef struct {
   PetscReal sep[3][CONTACT_BATCH], r2[CONTACT_BATCH];
-  PetscReal aA[CONTACT_BATCH], aB[CONTACT_BATCH], mA[CONTACT_BATCH], mB[CONTACT_BATCH];
+  PetscReal aA[CONTACT_BATCH], aB[CONTACT_BATCH], mstar[CONTACT_BATCH]; // m* = mA mB / (mA + mB)
   PetscReal vA[3][CONTACT_BATCH], wA[3][CONTACT_BATCH], vB[3][CONTACT_BATCH], wB[3][CONTACT_BATCH];
   PetscReal s[3][CONTACT_BATCH];
   PetscReal F[3][CONTACT_BATCH], TA[3][CONTACT_BATCH], TB[3][CONTACT_BATCH], energy[CONTACT_BATCH], overlap[CONTACT_BATCH];

@@ -189,7 +189,7 @@ PetscErrorCode DEMForces(DEM *dem)
   DEMLists        *l   = &dem->lists;
   const DEMDomain *dom = &dem->dom;
   PetscReal       *f = p->f, *t = p->t;
-  const PetscReal *x = p->x, *radius = p->radius, *mass = p->mass;
+  const PetscReal *x = p->x;
   const PetscInt   nlocal = p->nlocal;
   PetscReal        half[3];
 
@@ -253,11 +253,10 @@ PetscErrorCode DEMForces(DEM *dem)
           touch[q]           = 0;
           continue;
         }
-        b->r2[m] = d[3];
-        b->aA[m] = radius[A];
-        b->aB[m] = radius[B];
-        b->mA[m] = mass[A];
-        b->mB[m] = mass[B];
+        b->r2[m]    = d[3];
+        b->aA[m]    = l->pc[3 * q];
+        b->aB[m]    = l->pc[3 * q + 1];
+        b->mstar[m] = l->pc[3 * q + 2];
         for (int e = 0; e < 3; e++) {
           b->sep[e][m] = d[e];
           b->vA[e][m]  = p->v[3 * A + e];

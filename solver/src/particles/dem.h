@@ -55,6 +55,7 @@ typedef struct {
   PetscInt       npair, cappair;
   DEMPair       *pair;
   PetscReal     *s;     // 3 per pair
+  PetscReal     *pc;    // per pair: a_A, a_B, m* = m_A m_B / (m_A + m_B)
   unsigned char *touch; // in contact at the last force evaluation
   PetscInt      *hit;   // scratch of the force pass: pairs in contact or just out of it
   PetscReal     *sep;   // and their separations B - A and squared distances (4 each)

@@ -107,9 +107,9 @@ static PetscErrorCode ReservePairs(DEMLists *l, PetscInt n)
   PetscFunctionBeginUser;
   if (n + 1 <= l->cappair) PetscFunctionReturn(0);
   l->cappair = PetscMax(n + 1, 2 * l->cappair);
-  PetscCall(PetscFree3(l->pair, l->s, l->touch));
+  PetscCall(PetscFree4(l->pair, l->s, l->touch, l->pc));
   PetscCall(PetscFree3(l->hit, l->sep, l->flag));
-  PetscCall(PetscMalloc3(l->cappair, &l->pair, 3 * l->cappair, &l->s, l->cappair, &l->touch));
+  PetscCall(PetscMalloc4(l->cappair, &l->pair, 3 * l->cappair, &l->s, l->cappair, &l->touch, 3 * l->cappair, &l->pc));
   PetscCall(PetscMalloc3(l->cappair + 1, &l->hit, 4 * (l->cappair + 1), &l->sep, l->cappair + 1, &l->flag));
   PetscFunctionReturn(0);
 }
@@ -305,8 +305,11 @@ PetscErrorCode DEMListsBuild_Private(DEM *dem)
     const DEMPair *e = &l->ent[q].pair;
     const PetscInt own = e->a < nlocal ? e->a : e->b, other = own == e->a ? e->b : e->a;
     PetscCheck(!q || PairEntryCompare(&l->ent[q - 1], &l->ent[q]), PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets partner %" PetscInt64_FMT " twice: the box is too small for its halo", l->ent[q].ida, l->ent[q].idb);
-    l->pair[q]  = *e;
-    l->touch[q] = (unsigned char)FindHistory(p, own, id[other], &l->s[3 * q]);
+    l->pair[q]       = *e;
+    l->touch[q]      = (unsigned char)FindHistory(p, own, id[other], &l->s[3 * q]);
+    l->pc[3 * q]     = radius[e->a];
+    l->pc[3 * q + 1] = radius[e->b];
+    l->pc[3 * q + 2] = p->mass[e->a] * p->mass[e->b] / (p->mass[e->a] + p->mass[e->b]);
   }
   l->npair = nent;
   l->valid = PETSC_TRUE;
@@ -360,7 +363,7 @@ PetscErrorCode DEMListsDestroy_Private(DEMLists *l)
   PetscCall(PetscFree(l->ent2));
   PetscCall(PetscFree(l->key));
   PetscCall(PetscFree(l->wh));
-  PetscCall(PetscFree3(l->pair, l->s, l->touch));
+  PetscCall(PetscFree4(l->pair, l->s, l->touch, l->pc));
   PetscCall(PetscFree3(l->hit, l->sep, l->flag));
   PetscCall(PetscFree3(l->wj, l->ws, l->wtouch));
   PetscCall(PetscFree(l->wfirst));
