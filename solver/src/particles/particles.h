@@ -10,7 +10,9 @@
    Contact history lives on each owned particle: a list of partners sorted by key (the partner's
    id, or a negative key for a wall) with the tangential displacement s_t (DESIGN.md 4). The pair
    is always evaluated in one canonical frame, from the particle with the smaller id, so both
-   owners of a pair hold the same bits and the list travels with its particle on migration. */
+   owners of a pair hold the same bits and the list travels with its particle on migration.
+   Between rebuilds the Verlet lists hold the history (dem.h); DEMStoreHistory puts it back here
+   before a migration or a checkpoint. */
 
 #define PARTICLES_MAX_CONTACTS 96 // a 3.9 um sphere among 1 um ones may touch some 60
 #define KEY_PLANE_LOWER        (-1)
