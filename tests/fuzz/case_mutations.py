@@ -143,6 +143,7 @@ EXTRA_KEYS: list[tuple[str, ...]] = [
     ("particles", "hydrodynamic_radius"),
     ("particles", "psd", "moments"),
     ("dem", "check_exchange"),
+    ("dem", "skin"),
     ("output", "checkpoint_file"),
     ("output", "file"),
     ("stability", "max_overlap"),

@@ -1,15 +1,6 @@
 #include <math.h>
 #include "dem.h"
 
-static inline void MinImage(const DEMDomain *dom, PetscReal d[3])
-{
-  for (int e = 0; e < 3; e++) {
-    if (!dom->periodic[e]) continue;
-    if (d[e] > 0.5 * dom->L[e]) d[e] -= dom->L[e];
-    else if (d[e] < -0.5 * dom->L[e]) d[e] += dom->L[e];
-  }
-}
-
 /* Wall spheres (DESIGN.md 4): centres on y = -a_w and y = W + a_w in a square layer whose
    spacing, close to 2 a_w, fits the periodic lengths. A rank stores those of the layers it
    borders that lie within its halo, periodic images included (they share their key). */
@@ -61,7 +52,20 @@ static PetscErrorCode DEMWallSpheres(DEM *dem)
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, DEM *dem)
+/* The skin the lists can have: ghosts come one subdomain deep (the halo plus the skin within the
+   thinnest neighbour), and a periodic length must hold a pair's reach twice, so that a pair is
+   met once (minimum image). */
+static PetscReal UsableSkin(const DEMDomain *dom, PetscReal halo, PetscReal amax, PetscReal skin)
+{
+  for (int d = 0; d < 3; d++) {
+    if (dom->P[d] > 1)
+      for (PetscInt k = 0; k < dom->P[d]; k++) skin = PetscMin(skin, (PetscReal)(dom->edge[d][k + 1] - dom->edge[d][k]) - halo);
+    if (dom->periodic[d]) skin = PetscMin(skin, 0.999 * (0.5 * dom->L[d] - 2 * amax) - 1e-5);
+  }
+  return PetscMax(skin, 0);
+}
+
+PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, PetscReal skin, PetscBool coverage, DEM *dem)
 {
   PetscInt M[3];
 
@@ -69,14 +73,18 @@ PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal 
   PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL));
   PetscCall(PetscMemzero(dem, sizeof(*dem)));
   PetscCall(PetscObjectGetComm((PetscObject)da, &dem->comm));
+  PetscCallMPI(MPI_Comm_size(dem->comm, &dem->size));
   dem->walls       = walls;
   dem->wall_radius = walls == DEM_WALLS_SPHERES ? wall_radius : 0;
   dem->amax        = PetscMax(amax, dem->wall_radius);
   dem->substeps    = 1;
   dem->h           = 1.0;
-  /* The halo: contact reach (two largest radii) plus one lattice spacing (DESIGN.md 3). */
-  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + 1.0, 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
+  /* The halo: contact reach (two largest radii), plus one lattice spacing for the coverage of a
+     suspension (DESIGN.md 3), plus the skin, as far as particles may come between rebuilds. */
+  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + (coverage ? 1.0 : 0.0), 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
   for (int e = 0; e < 3; e++) PetscCheck(fabs(dem->dom.L[e] - L[e]) < 1e-9 * L[e], dem->comm, PETSC_ERR_PLIB, "DEM box and DMDA disagree");
+  dem->lists.skin = UsableSkin(&dem->dom, dem->dom.halo, dem->amax, skin);
+  dem->dom.halo += dem->lists.skin;
   PetscCall(ParticlesCreate(&dem->p));
   if (walls == DEM_WALLS_SPHERES) PetscCall(DEMWallSpheres(dem));
   PetscFunctionReturn(0);
@@ -87,213 +95,198 @@ PetscErrorCode DEMDestroy(DEM *dem)
   PetscFunctionBeginUser;
   PetscCall(PetscFree3(dem->wall_key, dem->wall_x, dem->wall_xb));
   PetscCall(PetscFree3(dem->start, dem->order, dem->sorted));
-  PetscCall(PetscFree(dem->cand));
+  PetscCall(DEMListsDestroy_Private(&dem->lists));
   PetscCall(ParticlesDestroy(&dem->p));
   PetscCall(DEMDomainDestroy(&dem->dom));
   PetscFunctionReturn(0);
 }
 
-static PetscErrorCode BuildCells(DEM *dem)
+/* Minimum image of a separation; half of each period, or infinity where there is none. */
+static inline void MinImageHalf(const PetscReal L[3], const PetscReal half[3], PetscReal d[3])
 {
-  const DEMDomain *dom = &dem->dom;
-  const Particles *p   = &dem->p;
-  const PetscInt   n   = p->n + dem->nwall;
-  PetscInt         ncell;
-
-  PetscFunctionBeginUser;
-  for (int e = 0; e < 3; e++) {
-    const PetscReal ext = dom->hi[e] - dom->lo[e] + 2 * dom->halo;
-    dem->nc[e]          = PetscMax(1, (PetscInt)floor(ext / (dem->amax + 1e-6))); // cells of a_max: each particle searches a_i + a_max around it
-    dem->cell_size[e]   = ext / dem->nc[e];
-    dem->cell_lo[e]     = dom->lo[e] - dom->halo;
-  }
-  ncell = dem->nc[0] * dem->nc[1] * dem->nc[2];
-  if (ncell + n + 1 > dem->ncap) {
-    PetscCall(PetscFree3(dem->start, dem->order, dem->sorted));
-    dem->ncap = 2 * (ncell + n + 1);
-    PetscCall(PetscMalloc3(dem->ncap, &dem->start, dem->ncap, &dem->order, 4 * dem->ncap, &dem->sorted));
-  }
-  /* counting sort of the particles, then the wall spheres, by cell: each cell row is contiguous */
-  for (PetscInt c = 0; c <= ncell; c++) dem->start[c] = 0;
-  for (PetscInt j = 0; j < n; j++) {
-    const PetscReal *xb = j < p->n ? &p->xb[3 * j] : &dem->wall_xb[3 * (j - p->n)];
-    PetscInt         c[3];
-    for (int e = 0; e < 3; e++) c[e] = PetscMin(PetscMax((PetscInt)floor((xb[e] - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-    dem->order[j] = (c[2] * dem->nc[1] + c[1]) * dem->nc[0] + c[0]; // the cell, for now
-    dem->start[dem->order[j] + 1]++;
-  }
-  for (PetscInt c = 0; c < ncell; c++) dem->start[c + 1] += dem->start[c];
-  {
-    PetscInt *fill, *cell; // next free slot of each cell; the cell of each item
-    PetscCall(PetscMalloc2(ncell + 1, &fill, n + 1, &cell));
-    PetscCall(PetscArraycpy(cell, dem->order, n));
-    PetscCall(PetscArraycpy(fill, dem->start, ncell));
-    for (PetscInt j = 0; j < n; j++) {
-      const PetscInt   k  = fill[cell[j]]++;
-      const PetscReal *xb = j < p->n ? &p->xb[3 * j] : &dem->wall_xb[3 * (j - p->n)];
-      dem->order[k]       = j;
-      for (int e = 0; e < 3; e++) dem->sorted[4 * k + e] = xb[e];
-      dem->sorted[4 * k + 3] = j < p->n ? p->radius[j] : dem->wall_radius;
-    }
-    PetscCall(PetscFree2(fill, cell));
-  }
-  PetscFunctionReturn(0);
+  for (int e = 0; e < 3; e++) d[e] = d[e] > half[e] ? d[e] - L[e] : (d[e] < -half[e] ? d[e] + L[e] : d[e]);
 }
 
-static void SortCandidates(DEMCandidate *c, PetscInt n)
+/* The walls' contacts of owned particle i, by key (spheres, then the upper plane, then the lower),
+   into F, T and Fw (the walls' force alone). */
+static void WallContacts(DEM *dem, PetscInt i, const PetscReal half[3], PetscReal F[3], PetscReal T[3], PetscReal Fw[3])
 {
-  for (PetscInt i = 1; i < n; i++) {
-    const DEMCandidate t = c[i];
-    PetscInt           k = i - 1;
-    while (k >= 0 && c[k].key > t.key) {
-      c[k + 1] = c[k];
-      k--;
+  Particles       *p   = &dem->p;
+  DEMLists        *l   = &dem->lists;
+  const DEMDomain *dom = &dem->dom;
+  const PetscReal  zero[3] = {0, 0, 0}, ai = p->radius[i], *xi = &p->x[3 * i];
+
+  for (PetscInt c = l->wfirst[i]; c < l->wfirst[i + 1]; c++) {
+    const PetscReal  aw = dem->wall_radius, *xw = &dem->wall_x[3 * l->wj[c]];
+    PetscReal        d[3] = {xw[0] - xi[0], xw[1] - xi[1], xw[2] - xi[2]}, r2, r, n[3], delta, Fc[3], TA[3], TB[3], energy;
+    PetscReal       *s = &l->ws[3 * c];
+    MinImageHalf(dom->L, half, d);
+    r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    if (r2 >= (ai + aw) * (ai + aw)) {
+      if (l->wtouch[c]) s[0] = s[1] = s[2] = 0, l->wtouch[c] = 0; // the contact is over: its history goes
+      continue;
     }
-    c[k + 1] = t;
+    r = sqrt(r2);
+    for (int e = 0; e < 3; e++) n[e] = d[e] / r;
+    delta = ai + aw - r;
+    ContactHertzMindlin(&dem->law, ai * aw / (ai + aw), p->mass[i], n, delta, ai, aw, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
+    for (int e = 0; e < 3; e++) {
+      F[e] -= Fc[e];
+      Fw[e] -= Fc[e];
+      T[e] += TA[e];
+    }
+    l->wtouch[c]           = 1;
+    dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, delta / PetscMin(ai, aw));
+    dem->stats.contacts++;
+    dem->stats.elastic += ExactFromDouble(energy);
+  }
+  if (dem->walls == DEM_WALLS_PLANES)
+    for (int k = 0; k < 2; k++) { // upper (key -2), then lower (key -1): A is the particle, n points into the wall
+      const PetscReal gap = k == 0 ? dom->L[1] - xi[1] : xi[1], n[3] = {0, k == 0 ? 1.0 : -1.0, 0};
+      PetscReal      *s   = &l->plane_s[6 * i + 3 * k], delta, Fc[3], TA[3], TB[3], energy;
+      if (!(gap < ai)) {
+        if (l->plane_touch[2 * i + k]) s[0] = s[1] = s[2] = 0, l->plane_touch[2 * i + k] = 0;
+        continue;
+      }
+      delta = ai - gap;
+      ContactHertzMindlin(&dem->law, ai, p->mass[i], n, delta, ai, 0, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
+      for (int e = 0; e < 3; e++) {
+        F[e] -= Fc[e];
+        Fw[e] -= Fc[e];
+        T[e] += TA[e];
+      }
+      l->plane_touch[2 * i + k] = 1;
+      dem->stats.max_overlap    = PetscMax(dem->stats.max_overlap, delta / ai);
+      dem->stats.contacts++;
+      dem->stats.elastic += ExactFromDouble(energy);
+    }
+}
+
+/* flag[q]: pair q is in contact, or was at the last evaluation. Scalar arguments and no branch, so
+   that it vectorizes (gathers of x); the minimum image subtracts +0 or the period, which leaves
+   every separation's bits as branches would. */
+static void Sweep(PetscInt n, const DEMPair *restrict pair, const PetscReal *restrict x, const unsigned char *restrict touch, unsigned char *restrict flag, const PetscReal half[3], const PetscReal L[3])
+{
+  const PetscReal h0 = half[0], h1 = half[1], h2 = half[2], L0 = L[0], L1 = L[1], L2 = L[2];
+
+  for (PetscInt q = 0; q < n; q++) {
+    const PetscInt A = pair[q].a, B = pair[q].b;
+    PetscReal      d0 = x[3 * B] - x[3 * A], d1 = x[3 * B + 1] - x[3 * A + 1], d2 = x[3 * B + 2] - x[3 * A + 2], r2;
+    d0      = d0 - (d0 > h0 ? L0 : 0.0);
+    d0      = d0 - (d0 < -h0 ? -L0 : 0.0);
+    d1      = d1 - (d1 > h1 ? L1 : 0.0);
+    d1      = d1 - (d1 < -h1 ? -L1 : 0.0);
+    d2      = d2 - (d2 > h2 ? L2 : 0.0);
+    d2      = d2 - (d2 < -h2 ? -L2 : 0.0);
+    r2      = d0 * d0 + d1 * d1 + d2 * d2;
+    flag[q] = (unsigned char)((r2 < pair[q].cut2) | touch[q]);
   }
 }
 
 PetscErrorCode DEMForces(DEM *dem)
 {
-  Particles      *p   = &dem->p;
+  Particles       *p   = &dem->p;
+  DEMLists        *l   = &dem->lists;
   const DEMDomain *dom = &dem->dom;
-  const PetscInt  MC      = PARTICLES_MAX_CONTACTS;
-  const PetscReal zero[3] = {0, 0, 0};
+  PetscReal       *f = p->f, *t = p->t;
+  const PetscReal *x = p->x;
+  const PetscInt   nlocal = p->nlocal;
+  PetscReal        half[3];
 
   PetscFunctionBeginUser;
+  PetscCheck(l->valid, PETSC_COMM_SELF, PETSC_ERR_ORDER, "DEM forces before the lists are built");
   PetscCall(PetscLogEventBegin(LOG_DEM_FORCE, 0, 0, 0, 0));
-  PetscCall(BuildCells(dem));
-  if (!dem->cand) {
-    dem->ncand_cap = 4 * MC;
-    PetscCall(PetscMalloc1(dem->ncand_cap, &dem->cand));
-  }
+  for (int e = 0; e < 3; e++) half[e] = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
   dem->stats.contacts = 0;
   dem->stats.elastic  = 0;
   for (int e = 0; e < 3; e++) dem->stats.wall_half[e] = 0;
-  for (PetscInt i = 0; i < p->nlocal; i++) {
-    const PetscReal  ai = p->radius[i], *xi = &p->x[3 * i], *xbi = &p->xb[3 * i];
-    const PetscInt64 idi = p->id[i];
-    DEMCandidate    *cand = dem->cand;
-    const PetscReal  reach = ai + dem->amax + 1e-6; // the farthest centre that can touch i
-    PetscInt         nc = 0, clo[3], chi[3], h = 0, nold = p->nhist[i];
-    PetscReal        F[3] = {0, 0, 0}, T[3] = {0, 0, 0}, Fw[3] = {0, 0, 0}; // Fw: of the walls alone
-    PetscReal        newhs[3 * PARTICLES_MAX_CONTACTS];
-    PetscInt64       newkey[PARTICLES_MAX_CONTACTS];
+  PetscCall(PetscArrayzero(f, 3 * (size_t)nlocal));
+  PetscCall(PetscArrayzero(t, 3 * (size_t)nlocal));
+  if (dem->walls != DEM_WALLS_NONE)
+    for (PetscInt i = 0; i < nlocal; i++) { // walls first: their keys are negative
+      PetscReal F[3] = {0, 0, 0}, T[3] = {0, 0, 0}, Fw[3] = {0, 0, 0};
+      WallContacts(dem, i, half, F, T, Fw);
+      for (int e = 0; e < 3; e++) {
+        f[3 * i + e] = F[e];
+        t[3 * i + e] = T[e];
+        if (Fw[e] != 0) dem->stats.wall_half[e] += ExactFromDouble(0.5 * dem->h * Fw[e]);
+      }
+    }
+  /* The pairs in the order of (id A, id B): each particle gets its contacts in the order of its
+     partners' ids, as it would summing its own sorted list, with each pair computed once. Ghosts
+     (of other ranks) take no force: their owners sum their own. First, without a branch, the
+     pairs in contact or just out of it, with their separations; then their forces. */
+  {
+    const DEMPair *restrict pair  = l->pair;
+    unsigned char *restrict touch = l->touch;
+    PetscInt *restrict      hit   = l->hit;
+    PetscReal *restrict     sep   = l->sep;
+    unsigned char *restrict flag  = l->flag;
+    const PetscInt          npair = l->npair;
+    const PetscReal         L[3] = {dom->L[0], dom->L[1], dom->L[2]}, mL[3] = {-L[0], -L[1], -L[2]};
+    PetscInt                nhit = 0;
 
-    for (int e = 0; e < 3; e++) {
-      clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-      chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
+    Sweep(npair, pair, x, touch, flag, half, L);
+    for (PetscInt q = 0; q < npair; q++) {
+      hit[nhit] = q;
+      nhit += flag[q];
     }
-    for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
-      for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
-        const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0];
-        for (PetscInt k = dem->start[row + clo[0]]; k < dem->start[row + chi[0] + 1]; k++) {
-          const PetscReal *q = &dem->sorted[4 * k];
-          const PetscReal  db[3] = {q[0] - xbi[0], q[1] - xbi[1], q[2] - xbi[2]}, cut = ai + q[3] + 1e-6;
-          if (db[0] * db[0] + db[1] * db[1] + db[2] * db[2] >= cut * cut) continue;
-          {
-            const PetscInt   j    = dem->order[k];
-            const PetscBool  wall = (PetscBool)(j >= p->n);
-            const PetscReal  aj   = q[3];
-            const PetscReal *xj   = wall ? &dem->wall_x[3 * (j - p->n)] : &p->x[3 * j];
-            PetscReal        d[3], r2;
-            if (j == i) continue;
-            /* canonical separation B - A, A the smaller id (a wall is always B) */
-            if (!wall && p->id[j] < idi)
-              for (int e = 0; e < 3; e++) d[e] = xi[e] - xj[e];
-            else
-              for (int e = 0; e < 3; e++) d[e] = xj[e] - xi[e];
-            MinImage(dom, d);
-            r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if (r2 >= (ai + aj) * (ai + aj)) continue;
-            PetscCheck(nc < dem->ncand_cap - 2, PETSC_COMM_SELF, PETSC_ERR_SUP, "particle %" PetscInt64_FMT " has more than %" PetscInt_FMT " contacts", idi, dem->ncand_cap);
-            cand[nc].key = wall ? dem->wall_key[j - p->n] : p->id[j];
-            cand[nc].j   = j;
-            for (int e = 0; e < 3; e++) cand[nc].d[e] = d[e];
-            nc++;
+    for (PetscInt k = 0; k < nhit; k++) { // their separations, as above
+      const PetscInt q = hit[k], A = pair[q].a, B = pair[q].b;
+      PetscReal     *d = &sep[4 * k];
+      for (int e = 0; e < 3; e++) {
+        d[e] = x[3 * B + e] - x[3 * A + e];
+        d[e] = d[e] - (d[e] > half[e] ? L[e] : 0.0);
+        d[e] = d[e] - (d[e] < -half[e] ? mL[e] : 0.0);
+      }
+      d[3] = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    }
+    for (PetscInt k = 0; k < nhit;) { // in batches for the contact law, then added in order
+      ContactBatch  *b = &l->batch;
+      PetscInt       m = 0, lane[CONTACT_BATCH];
+      for (; k < nhit && m < CONTACT_BATCH; k++) {
+        const PetscInt   q = hit[k], A = pair[q].a, B = pair[q].b;
+        const PetscReal *d = &sep[4 * k];
+        if (d[3] >= pair[q].cut2) { // the contact is over: its history goes
+          PetscReal *s = &l->s[3 * q];
+          s[0] = s[1] = s[2] = 0;
+          touch[q]           = 0;
+          continue;
+        }
+        b->r2[m]    = d[3];
+        b->aA[m]    = l->pc[3 * q];
+        b->aB[m]    = l->pc[3 * q + 1];
+        b->mstar[m] = l->pc[3 * q + 2];
+        for (int e = 0; e < 3; e++) {
+          b->sep[e][m] = d[e];
+          b->vA[e][m]  = p->v[3 * A + e];
+          b->wA[e][m]  = p->w[3 * A + e];
+          b->vB[e][m]  = p->v[3 * B + e];
+          b->wB[e][m]  = p->w[3 * B + e];
+          b->s[e][m]   = l->s[3 * q + e];
+        }
+        lane[m++] = q;
+      }
+      ContactHertzMindlinBatch(&dem->law, m, b);
+      for (PetscInt j = 0; j < m; j++) {
+        const PetscInt q = lane[j], A = pair[q].a, B = pair[q].b;
+        if (A < nlocal) {
+          for (int e = 0; e < 3; e++) {
+            f[3 * A + e] -= b->F[e][j];
+            t[3 * A + e] += b->TA[e][j];
           }
+          dem->stats.contacts++; // counted by the owner of A, once over the ranks
+          dem->stats.elastic += ExactFromDouble(b->energy[j]);
         }
+        if (B < nlocal)
+          for (int e = 0; e < 3; e++) {
+            f[3 * B + e] += b->F[e][j];
+            t[3 * B + e] += b->TB[e][j];
+          }
+        for (int e = 0; e < 3; e++) l->s[3 * q + e] = b->s[e][j];
+        touch[q]               = 1;
+        dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, b->overlap[j]);
       }
-    if (dem->walls == DEM_WALLS_PLANES) {
-      if (xi[1] < ai) {
-        cand[nc].key = KEY_PLANE_LOWER;
-        cand[nc].j   = -1;
-        cand[nc].d[0] = 0, cand[nc].d[1] = -1, cand[nc].d[2] = 0;
-        nc++;
-      }
-      if (dom->L[1] - xi[1] < ai) {
-        cand[nc].key = KEY_PLANE_UPPER;
-        cand[nc].j   = -1;
-        cand[nc].d[0] = 0, cand[nc].d[1] = 1, cand[nc].d[2] = 0;
-        nc++;
-      }
-    }
-    SortCandidates(cand, nc);
-    PetscCheck(nc <= MC, PETSC_COMM_SELF, PETSC_ERR_SUP, "particle %" PetscInt64_FMT " has %" PetscInt_FMT " contacts, more than the %" PetscInt_FMT " its history holds", idi, nc, MC);
-    for (PetscInt k = 0; k < nc; k++) {
-      const DEMCandidate *c = &cand[k];
-      PetscReal           s[3] = {0, 0, 0}, Fc[3], TA[3], TB[3], energy, n[3], delta, rel;
-      PetscCheck(!k || cand[k - 1].key != c->key, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets partner %" PetscInt64_FMT " twice: the box is too small for its halo", idi, c->key);
-      while (h < nold && p->hkey[MC * i + h] < c->key) h++; // history of a contact that goes on
-      if (h < nold && p->hkey[MC * i + h] == c->key)
-        for (int e = 0; e < 3; e++) s[e] = p->hs[3 * (MC * i + h) + e];
-      if (c->j < 0) { // plane: A is the particle, n points into the wall
-        delta = ai - (c->key == KEY_PLANE_LOWER ? xi[1] : dom->L[1] - xi[1]);
-        for (int e = 0; e < 3; e++) n[e] = c->d[e];
-        ContactHertzMindlin(&dem->law, ai, p->mass[i], n, delta, ai, 0, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
-        for (int e = 0; e < 3; e++) {
-          F[e] -= Fc[e];
-          Fw[e] -= Fc[e];
-          T[e] += TA[e];
-        }
-        rel = delta / ai;
-        dem->stats.contacts++;
-        dem->stats.elastic += ExactFromDouble(energy);
-      } else if (c->j >= p->n) { // wall sphere
-        const PetscReal aw = dem->wall_radius, r = sqrt(c->d[0] * c->d[0] + c->d[1] * c->d[1] + c->d[2] * c->d[2]);
-        for (int e = 0; e < 3; e++) n[e] = c->d[e] / r;
-        delta = ai + aw - r;
-        ContactHertzMindlin(&dem->law, ai * aw / (ai + aw), p->mass[i], n, delta, ai, aw, &p->v[3 * i], &p->w[3 * i], zero, zero, s, Fc, TA, TB, &energy);
-        for (int e = 0; e < 3; e++) {
-          F[e] -= Fc[e];
-          Fw[e] -= Fc[e];
-          T[e] += TA[e];
-        }
-        rel = delta / PetscMin(ai, aw);
-        dem->stats.contacts++;
-        dem->stats.elastic += ExactFromDouble(energy);
-      } else { // two particles, evaluated from A, the smaller id
-        const PetscInt  j = c->j;
-        const PetscBool isA = (PetscBool)(idi < p->id[j]);
-        const PetscInt  A = isA ? i : j, B = isA ? j : i;
-        const PetscReal aA = p->radius[A], aB = p->radius[B], r = sqrt(c->d[0] * c->d[0] + c->d[1] * c->d[1] + c->d[2] * c->d[2]);
-        const PetscReal mstar = p->mass[A] * p->mass[B] / (p->mass[A] + p->mass[B]);
-        for (int e = 0; e < 3; e++) n[e] = c->d[e] / r;
-        delta = aA + aB - r;
-        ContactHertzMindlin(&dem->law, aA * aB / (aA + aB), mstar, n, delta, aA, aB, &p->v[3 * A], &p->w[3 * A], &p->v[3 * B], &p->w[3 * B], s, Fc, TA, TB, &energy);
-        for (int e = 0; e < 3; e++) {
-          F[e] += isA ? -Fc[e] : Fc[e];
-          T[e] += isA ? TA[e] : TB[e];
-        }
-        rel = delta / PetscMin(aA, aB);
-        if (isA) {
-          dem->stats.contacts++;
-          dem->stats.elastic += ExactFromDouble(energy);
-        }
-      }
-      dem->stats.max_overlap = PetscMax(dem->stats.max_overlap, rel);
-      newkey[k] = c->key;
-      for (int e = 0; e < 3; e++) newhs[3 * k + e] = s[e];
-    }
-    p->nhist[i] = nc;
-    for (PetscInt k = 0; k < nc; k++) {
-      p->hkey[MC * i + k] = newkey[k];
-      for (int e = 0; e < 3; e++) p->hs[3 * (MC * i + k) + e] = newhs[3 * k + e];
-    }
-    for (int e = 0; e < 3; e++) {
-      p->f[3 * i + e] = F[e];
-      p->t[3 * i + e] = T[e];
-      if (Fw[e] != 0) dem->stats.wall_half[e] += ExactFromDouble(0.5 * dem->h * Fw[e]);
     }
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_FORCE, 0, 0, 0, 0));
@@ -325,48 +318,190 @@ PetscErrorCode DEMCheckExchange(DEM *dem)
   PetscFunctionReturn(0);
 }
 
+/* Rebuild: the history into the records, migration, ghosts, lists (and the history back). */
+static PetscErrorCode DEMRebuild(DEM *dem)
+{
+  PetscFunctionBeginUser;
+  PetscCall(DEMStoreHistory(dem));
+  dem->lists.valid = PETSC_FALSE;
+  PetscCall(DEMMigrate(&dem->dom, &dem->p));
+  PetscCall(DEMBorders(&dem->dom, &dem->p));
+  PetscCall(DEMListsBuild_Private(dem));
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode DEMSetUp(DEM *dem)
 {
   PetscFunctionBeginUser;
-  PetscCall(DEMMigrate(&dem->dom, &dem->p));
-  PetscCall(DEMBorders(&dem->dom, &dem->p));
+  PetscCall(DEMRebuild(dem));
   PetscCall(DEMForces(dem));
   PetscFunctionReturn(0);
 }
 
+/* v += h/2 (F/m + g), w += h/2 T/I (with the force held over the step, the fluid's, when asked). */
+static inline void Kick(PetscReal hh, const PetscReal g[3], PetscReal im, PetscReal iI, const PetscReal *restrict f, const PetscReal *restrict t, const PetscReal *restrict fh, const PetscReal *restrict th, PetscReal *restrict v, PetscReal *restrict w)
+{
+  if (fh)
+    for (int e = 0; e < 3; e++) {
+      v[e] += hh * ((f[e] + fh[e]) * im + g[e]);
+      w[e] += hh * (t[e] + th[e]) * iI;
+    }
+  else
+    for (int e = 0; e < 3; e++) {
+      v[e] += hh * (f[e] * im + g[e]);
+      w[e] += hh * t[e] * iI;
+    }
+}
+
 static void HalfKick(DEM *dem)
 {
-  Particles      *p  = &dem->p;
-  const PetscReal hh = 0.5 * dem->h;
+  Particles       *p  = &dem->p;
+  const PetscReal  hh = 0.5 * dem->h, *restrict im = dem->lists.im, *restrict iI = dem->lists.iI, g[3] = {dem->gravity[0], dem->gravity[1], dem->gravity[2]};
+  const PetscReal *restrict f = p->f, *restrict t = p->t, *restrict fh = p->fh, *restrict th = p->th;
+  PetscReal *restrict v = p->v, *restrict w = p->w;
+  const PetscInt nlocal = p->nlocal;
 
-  for (PetscInt i = 0; i < p->nlocal; i++) {
-    const PetscReal im = 1.0 / p->mass[i], iI = 1.0 / p->inertia[i];
-    for (int e = 0; e < 3; e++) {
-      if (dem->held_forces) { // contacts plus the force held over the step (the fluid's)
-        p->v[3 * i + e] += hh * ((p->f[3 * i + e] + p->fh[3 * i + e]) * im + dem->gravity[e]);
-        p->w[3 * i + e] += hh * (p->t[3 * i + e] + p->th[3 * i + e]) * iI;
-      } else {
-        p->v[3 * i + e] += hh * (p->f[3 * i + e] * im + dem->gravity[e]);
-        p->w[3 * i + e] += hh * p->t[3 * i + e] * iI;
-      }
+  if (dem->held_forces)
+    for (PetscInt i = 0; i < nlocal; i++) Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], &fh[3 * i], &th[3 * i], &v[3 * i], &w[3 * i]);
+  else
+    for (PetscInt i = 0; i < nlocal; i++) Kick(hh, g, im[i], iI[i], &f[3 * i], &t[3 * i], NULL, NULL, &v[3 * i], &w[3 * i]);
+}
+
+/* y wrapped into [bottom, top) as a migration would (top, bottom infinite where there is no
+   period), the frame shift s following it; selects, no branch, so that the drift vectorizes. */
+static inline PetscReal Wrap(PetscReal y, PetscReal s, PetscReal top, PetscReal bottom, PetscReal L, PetscReal *snew)
+{
+  const PetscReal yd = y + L, ym = y - L, sp = s + L, sm = s - L;
+  const int       up = y >= top, down = y < bottom, round = down & (yd >= L); // -tiny + L rounds to L: 0
+  PetscReal       yw = down ? yd : y, sw = (down & !round) ? sm : s;
+
+  yw    = round ? 0.0 : yw;
+  yw    = up ? ym : yw;
+  *snew = up ? sp : sw;
+  return yw;
+}
+
+static inline PetscReal MinImage1(PetscReal d, PetscReal half, PetscReal L)
+{
+  d = d - (d > half ? L : 0.0); // subtracting +0 keeps every d
+  return d - (d < -half ? -L : 0.0);
+}
+
+typedef struct {
+  PetscReal        h, hh, g[3], top[3], bottom[3], L[3], half[3], limit;
+  const PetscReal *f, *t, *im, *iI, *x0;
+} DriftArgs;
+
+/* With kick (a constant at each call, so that each loop is one straight line and vectorizes):
+   v += h/2 (F/m + g), w += h/2 T/I, as HalfKick. Then x += h v, wrapped; whether some particle has
+   moved more than sqrt(limit) since x0. */
+static inline PetscInt DriftLoop(const DriftArgs *a, PetscInt n, PetscReal *restrict x, PetscReal *restrict v, PetscReal *restrict w, PetscReal *restrict shift, const int kick, const int frame)
+{
+  const PetscReal *restrict f = a->f, *restrict t = a->t, *restrict im = a->im, *restrict iI = a->iI, *restrict x0 = a->x0;
+  const PetscReal h = a->h, hh = a->hh, g0 = a->g[0], g1 = a->g[1], g2 = a->g[2], limit = a->limit;
+  const PetscReal t0 = a->top[0], t1 = a->top[1], t2 = a->top[2], b0 = a->bottom[0], b1 = a->bottom[1], b2 = a->bottom[2];
+  const PetscReal L0 = a->L[0], L1 = a->L[1], L2 = a->L[2], h0 = a->half[0], h1 = a->half[1], h2 = a->half[2];
+  PetscInt        moved = 0;
+
+  for (PetscInt i = 0; i < n; i++) {
+    PetscReal s0, s1, s2, y0, y1, y2, d0, d1, d2, v0 = v[3 * i], v1 = v[3 * i + 1], v2 = v[3 * i + 2];
+    if (kick) {
+      v0           = v0 + hh * (f[3 * i] * im[i] + g0);
+      v1           = v1 + hh * (f[3 * i + 1] * im[i] + g1);
+      v2           = v2 + hh * (f[3 * i + 2] * im[i] + g2);
+      v[3 * i]     = v0;
+      v[3 * i + 1] = v1;
+      v[3 * i + 2] = v2;
+      w[3 * i]     = w[3 * i] + hh * t[3 * i] * iI[i];
+      w[3 * i + 1] = w[3 * i + 1] + hh * t[3 * i + 1] * iI[i];
+      w[3 * i + 2] = w[3 * i + 2] + hh * t[3 * i + 2] * iI[i];
     }
+    y0           = Wrap(x[3 * i] + h * v0, frame ? shift[3 * i] : 0, t0, b0, L0, &s0);
+    y1           = Wrap(x[3 * i + 1] + h * v1, frame ? shift[3 * i + 1] : 0, t1, b1, L1, &s1);
+    y2           = Wrap(x[3 * i + 2] + h * v2, frame ? shift[3 * i + 2] : 0, t2, b2, L2, &s2);
+    x[3 * i]     = y0;
+    x[3 * i + 1] = y1;
+    x[3 * i + 2] = y2;
+    if (frame) {
+      shift[3 * i]     = s0;
+      shift[3 * i + 1] = s1;
+      shift[3 * i + 2] = s2;
+    }
+    d0               = MinImage1(y0 - x0[3 * i], h0, L0);
+    d1               = MinImage1(y1 - x0[3 * i + 1], h1, L1);
+    d2               = MinImage1(y2 - x0[3 * i + 2], h2, L2);
+    moved |= d0 * d0 + d1 * d1 + d2 * d2 > limit;
   }
+  return moved;
+}
+
+static PetscInt KickDriftLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 1, 0); }
+static PetscInt DriftFrameLoop(const DriftArgs *a, PetscInt n, PetscReal *x, PetscReal *v, PetscReal *w, PetscReal *shift) { return DriftLoop(a, n, x, v, w, shift, 0, 1); }
+
+/* The first half kick and the drift (where the coupling reads the frames, the shift keeps
+   xb = x + shift where it was; a dry scene leaves them as the rebuild made them); the owned particles outside the walls; whether some particle
+   has moved more than half the skin since the rebuild (any move at all without one). */
+static PetscBool KickDrift(DEM *dem)
+{
+  Particles      *p   = &dem->p;
+  DEMDomain      *dom = &dem->dom;
+  const PetscReal half_skin = 0.5 * dem->lists.skin;
+  const PetscInt  nlocal = p->nlocal;
+  DriftArgs       a;
+  PetscInt        outside = 0, moved;
+
+  a.h     = dem->h;
+  a.hh    = 0.5 * dem->h;
+  a.limit = half_skin * half_skin;
+  a.f     = p->f;
+  a.t     = p->t;
+  a.im    = dem->lists.im;
+  a.iI    = dem->lists.iI;
+  a.x0    = dem->lists.x0;
+  for (int e = 0; e < 3; e++) {
+    a.g[e]      = dem->gravity[e];
+    a.L[e]      = dom->L[e];
+    a.top[e]    = dom->periodic[e] ? dom->L[e] : PETSC_INFINITY; // wrap at or above top, below bottom
+    a.bottom[e] = dom->periodic[e] ? 0 : -PETSC_INFINITY;
+    a.half[e]   = dom->periodic[e] ? 0.5 * dom->L[e] : PETSC_INFINITY;
+  }
+  if (dem->held_forces || dem->full_refresh) { // the kick adds the force held over the step; the frames follow
+    HalfKick(dem);
+    moved = DriftFrameLoop(&a, nlocal, p->x, p->v, p->w, p->shift);
+  } else moved = KickDriftLoop(&a, nlocal, p->x, p->v, p->w, p->shift); // frames as the rebuild left them: the contacts read x
+  if (dem->full_refresh)
+    for (PetscInt k = 0; k < 3 * nlocal; k++) p->xb[k] = p->x[k] + p->shift[k];
+  if (!dom->periodic[1]) // across the walls: the particles outside [0, W]
+    for (PetscInt i = 0; i < nlocal; i++) outside += (p->x[3 * i + 1] < 0) | (p->x[3 * i + 1] > dom->L[1]);
+  dom->outside = outside;
+  return (PetscBool)(moved || (half_skin == 0 && nlocal > 0));
+}
+
+/* After a drift: rebuild when some particle on some rank has moved more than half the skin since
+   the last rebuild, else refresh the ghosts. The one reduction carries the caller's flag too. */
+static PetscErrorCode DEMRefresh(DEM *dem, PetscBool moved)
+{
+  PetscInt v[2] = {moved, dem->flag};
+
+  PetscFunctionBeginUser;
+  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, v, 2, MPIU_INT, MPI_MAX, dem->comm));
+  dem->flag = v[1];
+  if (!dem->lists.valid || v[0]) PetscCall(DEMRebuild(dem));
+  else PetscCall(DEMForward(&dem->dom, &dem->p, dem->full_refresh, (PetscBool)(dem->full_refresh || dem->check_exchange)));
+  PetscFunctionReturn(0);
 }
 
 PetscErrorCode DEMStep(DEM *dem)
 {
-  Particles *p = &dem->p;
-
   PetscFunctionBeginUser;
   for (PetscInt sub = 0; sub < dem->substeps; sub++) {
+    PetscBool moved = PETSC_FALSE;
+    if (!dem->lists.valid) PetscCall(DEMRebuild(dem)); // read back from a checkpoint: the records hold the history
     if (!dem->fixed) {
-      HalfKick(dem);
       for (int e = 0; e < 3; e++) dem->wall_impulse[e] += dem->stats.wall_half[e];
-      for (PetscInt i = 0; i < p->nlocal; i++)
-        for (int e = 0; e < 3; e++) p->x[3 * i + e] += dem->h * p->v[3 * i + e];
+      moved = KickDrift(dem);
     }
-    PetscCall(DEMMigrate(&dem->dom, p));
-    PetscCall(DEMBorders(&dem->dom, p));
+    PetscCall(DEMRefresh(dem, moved));
     if (dem->check_exchange) PetscCall(DEMCheckExchange(dem));
     PetscCall(DEMForces(dem));
     if (!dem->fixed) {

@@ -2,7 +2,8 @@
 #include "exchange.h"
 #include "record.h"
 
-#define BORDER_WIDTH  17 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3]
+#define BORDER_WIDTH  20 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3], shift[3]
+#define FORWARD_WIDTH 12 // x[3], v[3], w[3], and with the frames shift[3]
 
 PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *dom)
 {
@@ -13,6 +14,7 @@ PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal
   PetscFunctionBeginUser;
   PetscCall(PetscMemzero(dom, sizeof(*dom)));
   PetscCall(PetscObjectGetComm((PetscObject)da, &dom->comm));
+  PetscCallMPI(MPI_Comm_rank(dom->comm, &dom->rank));
   PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], &P[0], &P[1], &P[2], NULL, NULL, NULL, NULL, NULL, NULL));
   PetscCall(DMDAGetCorners(da, &s[0], &s[1], &s[2], &l[0], &l[1], &l[2]));
   PetscCall(DMDAGetOwnershipRanges(da, &own[0], &own[1], &own[2]));
@@ -51,6 +53,11 @@ PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
   for (int k = 0; k < EXCHANGE_SWAPS; k++) PetscCall(PetscFree(dom->list[k]));
   PetscCall(PetscFree(dom->sendbuf));
   PetscCall(PetscFree(dom->recvbuf));
+  PetscCall(PetscFree(dom->need));
+  for (int side = 0; side < 2; side++) {
+    PetscCall(PetscFree(dom->fsend[side]));
+    PetscCall(PetscFree(dom->frecv[side]));
+  }
   PetscFunctionReturn(0);
 }
 
@@ -84,6 +91,12 @@ static PetscErrorCode Swap(DEMDomain *dom, PetscMPIInt dest, PetscMPIInt source,
   PetscMPIInt sn = (PetscMPIInt)n, rn = 0;
 
   PetscFunctionBeginUser;
+  if (dest == dom->rank && source == dom->rank) { // a periodic image of this rank's own: a copy
+    PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)n + 1));
+    PetscCall(PetscArraycpy(dom->recvbuf, dom->sendbuf, n));
+    *m = n;
+    PetscFunctionReturn(0);
+  }
   PetscCallMPI(MPI_Sendrecv(&sn, 1, MPI_INT, dest, tag, &rn, 1, MPI_INT, source, tag, dom->comm, MPI_STATUS_IGNORE));
   if (source == MPI_PROC_NULL) rn = 0;
   PetscCall(Reserve(&dom->recvbuf, &dom->recvcap, (size_t)rn + 1));
@@ -140,7 +153,10 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
     }
   }
   for (PetscInt i = 0; i < p->nlocal; i++)
-    for (int e = 0; e < 3; e++) p->xb[3 * i + e] = p->x[3 * i + e];
+    for (int e = 0; e < 3; e++) {
+      p->xb[3 * i + e]    = p->x[3 * i + e];
+      p->shift[3 * i + e] = 0;
+    }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -188,6 +204,7 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
           b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
           b[11 + e] = p->v[3 * i + e];
           b[14 + e] = p->w[3 * i + e];
+          b[17 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
         }
       }
       PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], ns * BORDER_WIDTH, &m, 200 + 2 * swap));
@@ -198,6 +215,10 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
       for (PetscInt k = 0; k < m; k++) {
         const PetscReal *b = dom->recvbuf + (size_t)k * BORDER_WIDTH;
         const PetscInt   i = p->n++;
+        if (dom->nb[d][side] == dom->rank) { // sent to itself: an image of an owned particle
+          const PetscInt src = dom->list[swap][k];
+          p->image_of[i]     = src < p->nlocal ? src : p->image_of[src];
+        } else p->image_of[i] = -1;
         p->id[i]           = (PetscInt64)b[0];
         p->species[i]      = (PetscInt)b[1];
         p->radius[i]       = b[2];
@@ -209,6 +230,7 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
           p->xb[3 * i + e] = b[8 + e];
           p->v[3 * i + e]  = b[11 + e];
           p->w[3 * i + e]  = b[14 + e];
+          p->shift[3 * i + e] = b[17 + e];
           p->f[3 * i + e]  = 0;
           p->t[3 * i + e]  = 0;
           p->fh[3 * i + e] = 0;
@@ -216,6 +238,20 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
         }
       }
     }
+  }
+  /* Which ghosts the contacts need refreshed between rebuilds: those of other ranks, and the
+     images of this rank's own particles that another rank, or a needed image, is made from
+     (swaps in reverse: an image comes after what it copies). */
+  if (p->n > dom->capneed) {
+    dom->capneed = PetscMax(p->n, 2 * dom->capneed);
+    PetscCall(PetscFree(dom->need));
+    PetscCall(PetscMalloc1(dom->capneed, &dom->need));
+  }
+  for (PetscInt i = 0; i < p->n; i++) dom->need[i] = (unsigned char)(i >= p->nlocal && p->image_of[i] < 0);
+  for (int swap = EXCHANGE_SWAPS - 1; swap >= 0; swap--) {
+    const PetscBool self = (PetscBool)(dom->nb[swap / 2][swap % 2] == dom->rank);
+    for (PetscInt k = 0; k < dom->nlist[swap]; k++)
+      if (!self || dom->need[dom->first[swap] + k]) dom->need[dom->list[swap][k]] = 1;
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
@@ -236,6 +272,86 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
     PetscCheck(m == dom->nlist[swap] * width, PETSC_COMM_SELF, PETSC_ERR_PLIB, "reverse sum: %" PetscInt_FMT " values back for %" PetscInt_FMT " sent", m, dom->nlist[swap] * width);
     for (PetscInt k = 0; k < dom->nlist[swap]; k++)
       for (PetscInt e = 0; e < width; e++) field[(size_t)dom->list[swap][k] * width + e] += dom->recvbuf[(size_t)k * width + e];
+  }
+  PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+/* Forward communication (LAMMPS comm->forward_comm) between rebuilds: each ghost gets its
+   owner's position x, velocity and angular velocity, and with frames its period shift (xb = x +
+   shift, the shift of the swaps added), along the lists of the last DEMBorders, in the same order,
+   so ghosts of ghosts get the new values too. A rank's images of its own particles are copied in place, or
+   left as they are when the caller reads only the particles themselves. */
+PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool frames, PetscBool images)
+{
+  const PetscInt width = frames ? FORWARD_WIDTH : FORWARD_WIDTH - 3;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
+  for (int d = 0; d < 3; d++) { // the two sides of a dimension at once: neither sends what the other brings
+    MPI_Request req[4];
+    PetscMPIInt nreq = 0;
+    for (int side = 0; side < 2; side++) {
+      const int       swap  = 2 * d + side;
+      const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
+      const PetscInt  first = dom->first[swap];
+      PetscReal      *sb, *rb;
+
+      if (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL) continue;
+      if (dom->nb[d][side] == dom->rank) {
+        for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+          const PetscInt i = dom->list[swap][k], g = first + k;
+          if (!images && !dom->need[g]) continue; // an image the contacts never read: they read the particle itself
+          for (int e = 0; e < 3; e++) {
+            p->x[3 * g + e] = p->x[3 * i + e];
+            p->v[3 * g + e] = p->v[3 * i + e];
+            p->w[3 * g + e] = p->w[3 * i + e];
+          }
+          if (frames)
+            for (int e = 0; e < 3; e++) {
+              const PetscReal s = p->shift[3 * i + e] + (e == d ? shift : 0);
+              p->shift[3 * g + e] = s;
+              p->xb[3 * g + e]    = p->x[3 * g + e] + s;
+            }
+        }
+        continue;
+      }
+      PetscCall(Reserve(&dom->fsend[side], &dom->fsendcap[side], (size_t)dom->nlist[swap] * width + 1));
+      PetscCall(Reserve(&dom->frecv[side], &dom->frecvcap[side], (size_t)dom->nrecv[swap] * width + 1));
+      sb = dom->fsend[side];
+      rb = dom->frecv[side];
+      PetscCallMPI(MPI_Irecv(rb, (PetscMPIInt)(dom->nrecv[swap] * width), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, &req[nreq++]));
+      for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
+        const PetscInt i = dom->list[swap][k];
+        PetscReal     *b = sb + (size_t)k * width;
+        for (int e = 0; e < 3; e++) {
+          b[e]     = p->x[3 * i + e];
+          b[3 + e] = p->v[3 * i + e];
+          b[6 + e] = p->w[3 * i + e];
+          if (frames) b[9 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
+        }
+      }
+      PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(dom->nlist[swap] * width), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->comm, &req[nreq++]));
+    }
+    if (!nreq) continue;
+    PetscCallMPI(MPI_Waitall(nreq, req, MPI_STATUSES_IGNORE));
+    for (int side = 0; side < 2; side++) {
+      const int swap = 2 * d + side;
+      if (dom->nb[d][side] == dom->rank || (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL)) continue;
+      for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+        const PetscReal *b = dom->frecv[side] + (size_t)k * width;
+        const PetscInt   g = dom->first[swap] + k;
+        for (int e = 0; e < 3; e++) {
+          p->x[3 * g + e] = b[e];
+          p->v[3 * g + e] = b[3 + e];
+          p->w[3 * g + e] = b[6 + e];
+          if (frames) {
+            p->shift[3 * g + e] = b[9 + e];
+            p->xb[3 * g + e]    = b[e] + b[9 + e];
+          }
+        }
+      }
+    }
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);

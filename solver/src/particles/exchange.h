@@ -12,8 +12,14 @@
      contact history (the record carries its own length).
    - DEMBorders: ghosts, the particles within the halo of a neighbour's subdomain, one dimension
      at a time so that edges and corners come for free. Ghosts keep their true (wrapped)
-     coordinates in x; the period shift goes only into xb, the frame used for the cells.
-   - DEMReverseSum: values accumulated on ghosts go back to their owners, swaps in reverse. */
+     coordinates in x; the period shift goes only into shift and xb = x + shift, the frame of
+     the cells and the coverage. A ghost that a rank sends itself (one rank across a periodic
+     dimension) is an image of one of its own particles: image_of says which.
+   - DEMForward: between rebuilds, the owners' x, v and w (and where asked the frame shift) go
+     to their ghosts along the lists of the last DEMBorders (LAMMPS forward_comm).
+   - DEMReverseSum: values accumulated on ghosts go back to their owners, swaps in reverse.
+   DEMMigrate and DEMBorders run on rebuild steps only (particles.c, dem.c): in between, a
+   particle may stray from its subdomain by half the neighbour skin, which the halo includes. */
 
 #define EXCHANGE_SWAPS 6
 
@@ -24,15 +30,20 @@ typedef struct {
   PetscInt    nodes[3];    // lattice nodes along each dimension
   PetscBool   periodic[3];
   PetscReal   lo[3], hi[3]; // owned box
-  PetscReal   halo;         // ghost reach, dx
+  PetscReal   halo;         // ghost reach, dx (the neighbour skin included)
+  PetscMPIInt rank;
   PetscMPIInt nb[3][2];     // [dimension][lower, upper], MPI_PROC_NULL at a wall
   PetscInt    P[3], coord[3];
   PetscInt   *edge[3]; // edge[d][k]: first node of rank k along d, k = 0..P[d]
   /* send lists of the last DEMBorders, for DEMReverseSum */
   PetscInt   *list[EXCHANGE_SWAPS], nlist[EXCHANGE_SWAPS], caplist[EXCHANGE_SWAPS];
   PetscInt    first[EXCHANGE_SWAPS], nrecv[EXCHANGE_SWAPS];
+  unsigned char *need; // per stored particle: refreshed between rebuilds even where images are not asked for
+  PetscInt       capneed;
   PetscReal  *sendbuf, *recvbuf;
   size_t      sendcap, recvcap;
+  PetscReal  *fsend[2], *frecv[2]; // DEMForward's, one pair per side
+  size_t      fsendcap[2], frecvcap[2];
   PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
 } DEMDomain;
 
@@ -43,6 +54,8 @@ PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);
 PetscErrorCode DEMMigrate(DEMDomain *, Particles *);
 PetscErrorCode DEMBorders(DEMDomain *, Particles *);
 PetscErrorCode DEMReverseSum(DEMDomain *, Particles *, PetscReal *field, PetscInt width);
+/* frames: the shifts and xb too; images: the ghosts that image this rank's own particles too. */
+PetscErrorCode DEMForward(DEMDomain *, Particles *, PetscBool frames, PetscBool images);
 PetscErrorCode DEMForwardVelocities(DEMDomain *, Particles *);
 
 #endif
