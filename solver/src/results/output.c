@@ -355,8 +355,9 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   PetscFunctionReturn(0);
 }
 
-/* The XDMF file beside the result (result.h5 -> result.xdmf), for ParaView. */
-static PetscErrorCode WriteXdmf(Result *r)
+/* The XDMF file beside the result (result.h5 -> result.xdmf), for ParaView; written from the
+   first snapshot on. */
+static PetscErrorCode SetUpXdmf(Result *r)
 {
   char        path[PETSC_MAX_PATH_LEN], *dot;
   const char *base = strrchr(r->path, '/');
@@ -367,16 +368,8 @@ static PetscErrorCode WriteXdmf(Result *r)
   dot = strrchr(path, '.');
   if (dot && !strchr(dot, '/')) *dot = 0;
   PetscCall(PetscStrlcat(path, ".xdmf", sizeof(path)));
-  l = (XdmfLayout){base ? base + 1 : r->path, r->fields ? r->nx : 0, r->ny, r->nz, r->dx, (0.5 - r->lattice_offset) * r->dx, (PetscInt)r->snap_n, 0, (PetscInt)r->snap_rows, r->snap_time};
-  PetscCall(XdmfWrite(path, &l));
-  PetscFunctionReturn(0);
-}
-
-static PetscErrorCode RecordSnapshotTime(Result *r, PetscInt step)
-{
-  PetscFunctionBeginUser;
-  PetscCall(PetscRealloc(sizeof(PetscReal) * (r->snap_rows + 1), &r->snap_time));
-  r->snap_time[r->snap_rows] = step * r->dt;
+  l = (XdmfLayout){r->fields ? r->nx : 0, r->ny, r->nz, r->dx, (0.5 - r->lattice_offset) * r->dx, (PetscInt)r->snap_n};
+  PetscCall(XdmfSetUp(&r->xdmf, path, base ? base + 1 : r->path, &l));
   PetscFunctionReturn(0);
 }
 
@@ -399,9 +392,8 @@ PetscErrorCode ResultCommitSnapshot(Result *r, PetscInt step)
   if (r->rank) PetscFunctionReturn(0);
   PetscCall(PetscLogEventBegin(LOG_OUTPUT, 0, 0, 0, 0));
   PetscCall(AppendRow(r->snap_step, H5T_NATIVE_LLONG, r->snap_rows, 0, &s)); // step last: the snapshot is whole
-  PetscCall(RecordSnapshotTime(r, step));
   r->snap_rows++;
-  PetscCall(WriteXdmf(r));
+  PetscCall(XdmfAppend(&r->xdmf, step * r->dt)); // once the snapshot is whole in the result file
   PetscCall(PetscLogEventEnd(LOG_OUTPUT, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }
@@ -635,6 +627,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
 
   PetscFunctionBeginUser;
   PetscCall(PetscMemzero(r, sizeof(*r)));
+  r->xdmf.fd = -1; // no XDMF file until rank 0 sets it up
   PetscCallMPI(MPI_Comm_rank(comm, &r->rank));
   PetscCallMPI(MPI_Comm_size(comm, &size));
   PetscCall(PetscStrncpy(r->path, c->output_file, sizeof(r->path)));
@@ -667,6 +660,7 @@ PetscErrorCode ResultCreate(MPI_Comm comm, const Case *c, PetscInt restart_step,
     HCALL(H5Pclose(fapl));
     if (ok) {
       PetscCall(WriteLayout(r, c, size));
+      PetscCall(SetUpXdmf(r));
       if (restart_step >= 0) {
         PetscCall(AppendKept(r, &kept));
         if (r->fields || r->snap_n) PetscCall(CopySnapshots(r, restart_step, c->snapshot_interval));
@@ -798,7 +792,7 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
     HCALL(H5Dclose(r->snap_density));
   }
   if (r->snap_step) HCALL(H5Dclose(r->snap_step));
-  PetscCall(PetscFree(r->snap_time));
+  PetscCall(XdmfClose(&r->xdmf));
   HCALL(H5Fclose(r->file));
   HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
   PetscCall(ResultWriteTextAttribute_Private(r->file, "status", status));

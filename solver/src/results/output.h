@@ -3,6 +3,7 @@
 
 #include <hdf5.h>
 #include "diagnostics.h"
+#include "xdmf.h"
 
 /* The result file (DESIGN.md 4b; the layout is documented in solver/RESULT.md). Rank 0 writes
    it with the HDF5 API in single-writer/multiple-reader mode: every row is flushed, readers may
@@ -46,10 +47,10 @@ typedef struct {
   hsize_t     species;
   hid_t       cj, c, csigma; // csigma only with two species or more
   hid_t       phi, phi_j;
-  /* snapshots: fluid fields, and the times of all snapshots for the XDMF file */
+  /* snapshots: fluid fields, and the XDMF file beside the result */
   PetscBool   fields;
   hid_t       snap_velocity, snap_density;
-  PetscReal  *snap_time;
+  Xdmf        xdmf;
   PetscInt    nx, ny, nz;
   PetscReal   dx, dt;
   PetscReal   lattice_offset; // the channel's y = 0 in lattice rows (rough walls with fluid)
@@ -75,7 +76,7 @@ PetscErrorCode ResultAppendParticleProfile(Result *, PetscInt step, const PetscR
    nx x 3 in m/s, and density in kg/m^3 of every node in natural order), the particles (rank 0
    gives all n ordered by id; the id, radius and species datasets are written with the first
    one), each where the scene has them; ResultCommitSnapshot writes the step, which makes the
-   snapshot whole, and rewrites the XDMF file beside the result. */
+   snapshot whole, and appends it to the XDMF file beside the result. */
 PetscErrorCode ResultAppendFields(Result *, const PetscReal velocity[], const PetscReal density[]);
 PetscErrorCode ResultAppendSnapshot(Result *, PetscInt n, const PetscInt64 id[], const PetscReal radius[], const PetscInt species[], const PetscReal x[], const PetscReal v[], const PetscReal w[]);
 PetscErrorCode ResultCommitSnapshot(Result *, PetscInt step);

@@ -5,20 +5,34 @@
 
 /* The XDMF description of the snapshots in a result file, so ParaView opens them directly: a
    temporal collection of the fluid fields on the lattice (node-centred 3DCoRectMesh at the
-   node centres) and of the particles (Polyvertex), each a hyperslab of the growing datasets
-   under /snapshots. Written to a temporary file and renamed after every snapshot. */
+   node centres) or of the particles (Polyvertex), or, where a scene has both, of spatial
+   collections of the two; each a hyperslab of the growing datasets under /snapshots.
+
+   The first snapshot writes the file whole (to a temporary file, renamed); each later one is
+   appended in place, at a cost in proportion to its own text, and the file is a whole XML
+   document at every moment, a kill -9 included (XdmfAppend in xdmf.c says how). */
 
 typedef struct {
-  const char *h5;         // the result file's name, as the XDMF refers to it (same folder)
-  PetscInt    nx, ny, nz; // fields: lattice nodes (0: no fields)
-  PetscReal   dx;
-  PetscReal   y0;         // fields: y of the first row of node centres in the particles' frame (m)
-  PetscInt    particles; // particles in each snapshot (0: none)
-  PetscInt    species;   // datasets under /snapshots/particles: id, radius, species (N)
-  PetscInt    count;     // snapshots written
-  PetscReal  *time;      // their times (s)
+  PetscInt  nx, ny, nz; // fields: lattice nodes (0: no fields)
+  PetscReal dx;
+  PetscReal y0;        // fields: y of the first row of node centres in the particles' frame (m)
+  PetscInt  particles; // particles in each snapshot (0: none)
 } XdmfLayout;
 
-PetscErrorCode XdmfWrite(const char *path, const XdmfLayout *);
+typedef struct {
+  XdmfLayout layout;
+  char       path[PETSC_MAX_PATH_LEN]; // the XDMF file
+  char       h5[PETSC_MAX_PATH_LEN];   // the result file's name as the XDMF refers to it (same folder), XML-escaped
+  int        fd;                       // -1 until the first snapshot
+  PetscInt   count;                    // snapshots described
+  long long  tail, reserve, end;       // offsets of the closing tags, of the room after them, of the room's end
+} Xdmf;
+
+/* Nothing is written until the first snapshot. */
+PetscErrorCode XdmfSetUp(Xdmf *, const char *path, const char *h5, const XdmfLayout *);
+/* Describe the next snapshot, at a time (s); its datasets must be whole in the result file. */
+PetscErrorCode XdmfAppend(Xdmf *, PetscReal time);
+/* Close (the file keeps its room for more snapshots: see xdmf.c). */
+PetscErrorCode XdmfClose(Xdmf *);
 
 #endif
