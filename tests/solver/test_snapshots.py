@@ -1,14 +1,24 @@
 """Snapshots: the fluid fields and the particles in the result file, and the XDMF beside it,
-read back through VTK's XDMF reader (the one ParaView uses)."""
+read back through VTK's XDMF reader (the one ParaView uses); what a snapshot costs, and the XDMF
+after a kill and a restart."""
 
 from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import time
+import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import channel_case, run_case
+from conftest import MPI_ENV, SOLVER, channel_case, run_case, write_case
 from dem_cases import DX, dry_case
+from suspension_cases import suspension_case
 
 xdmf2 = pytest.importorskip("vtkmodules.vtkIOXdmf2")
 from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
@@ -103,3 +113,160 @@ def test_particle_snapshots_open_in_vtk(tmp_path):
         assert np.array_equal(cloud["points"], x[s])
         assert np.array_equal(cloud["radius"], radius)
     assert x[-1, 0, 0] > x[0, 0, 0]  # they moved
+
+
+def test_suspension_snapshots_open_in_vtk(tmp_path):
+    """A scene with fluid and particles: each time step is a spatial collection of the two."""
+    sphere = [6 * DX, 8 * DX, 6 * DX, 2.5 * DX]
+    case = suspension_case(12, 16, 12, sphere, walls="smooth", gradient=1e5, steps=30)
+    case["output"]["snapshot_interval"] = 10
+    run = run_case(case, tmp_path)
+    assert run.returncode == 0, run.stderr
+    steps = read_xdmf(run.result.with_suffix(".xdmf"))
+    with h5py.File(run.result, "r") as f:
+        u = f["snapshots/fields/velocity"][...]
+        x = f["snapshots/particles/position"][...]
+    assert len(steps) == u.shape[0] == x.shape[0] == 4
+    for s, t in enumerate(sorted(steps)):
+        grid, cloud = steps[t]
+        assert grid["class"] == "vtkImageData"
+        assert np.array_equal(grid["velocity"], u[s].reshape(-1, 3))
+        assert np.array_equal(cloud["points"], x[s])
+    assert np.max(np.abs(u[-1])) > 0 and x[-1, 0, 0] > x[0, 0, 0]  # the flow carries the particle
+
+
+def two_particles(steps, snapshot_interval, series_interval=10, **output):
+    """The issue's scene: two particles between smooth walls, one snapshot every few steps."""
+    positions = [4e-6, 5e-6, 4e-6, 1.0e-6, 4e-6, 12e-6, 4e-6, 1.2e-6]
+    velocities = [0.01, 0, 0, 0, 0.01, 0]
+    case = dry_case(16 * DX, 50 * DX, 16 * DX, "smooth", positions=positions, velocities=velocities)
+    case["run"] = {"steps": steps}
+    case["output"] = {"series_interval": series_interval, "snapshot_interval": snapshot_interval}
+    case["output"].update(output)
+    return case
+
+
+def xdmf_times(path):
+    """The XDMF parsed as XML: the time of each snapshot (the children of its one temporal
+    collection)."""
+    (collection,) = ET.parse(path).getroot().findall("./Domain/Grid")
+    assert collection.get("CollectionType") == "Temporal"
+    return [float(grid.find("Time").get("Value")) for grid in collection.findall("Grid")]
+
+
+def snapshot_times(result):
+    """The times of the snapshots the result file holds (read as an SWMR reader, so also while
+    or after the run was killed)."""
+    with h5py.File(result, "r", swmr=True) as f:
+        return list(f["snapshots/step"][...] * f["lattice"].attrs["dt"])
+
+
+def bytes_written(case, workdir):
+    """Run the solver on one rank: what its write calls passed to the kernel (wchar of
+    /proc/PID/io, read once it has exited and before it is reaped)."""
+    workdir.mkdir(parents=True)
+    path = write_case(case, workdir / "case.yaml")
+    with open(workdir / "stderr.txt", "w") as err:
+        cmd = [str(SOLVER), str(path), "-output", str(workdir / "case.h5")]
+        env = {**os.environ, **MPI_ENV}
+        proc = subprocess.Popen(cmd, cwd=workdir, env=env, stdout=subprocess.DEVNULL, stderr=err)
+        os.waitid(os.P_PID, proc.pid, os.WEXITED | os.WNOWAIT)
+        lines = Path(f"/proc/{proc.pid}/io").read_text().splitlines()
+        io = dict(line.split(": ") for line in lines)
+        assert proc.wait() == 0, (workdir / "stderr.txt").read_text()
+    return int(io["wchar"])
+
+
+N = 600  # snapshots of the shorter run, one every step; the longer run takes 4 N
+
+
+@pytest.mark.skipif(not Path("/proc/self/io").exists(), reason="needs Linux's /proc/PID/io")
+def test_a_snapshot_costs_the_same_at_any_count(tmp_path):
+    """What a snapshot writes (its rows in the result file and its grid in the XDMF: the bytes of
+    a run with snapshots less those of the same run without) is the same for N and 4 N snapshots,
+    and so is the wall time per row from the first quarter of the run to the last. Rewriting
+    the XDMF whole after each snapshot, as the solver did, made both grow with the count: 4 and
+    about 6 times as much."""
+    per_snapshot, size = {}, {}
+    for n in (N, 4 * N):
+        work = tmp_path / f"s{n}"
+        written = bytes_written(two_particles(n, 1), work)
+        written -= bytes_written(two_particles(n, 0), tmp_path / f"none{n}")
+        per_snapshot[n] = written / (n + 1)
+        size[n] = (work / "case.xdmf").stat().st_size / (n + 1)
+        times = snapshot_times(work / "case.h5")
+        assert len(times) == n + 1
+        assert xdmf_times(work / "case.xdmf") == times  # every snapshot, at its time
+    assert per_snapshot[4 * N] < 1.5 * per_snapshot[N], per_snapshot
+    assert abs(size[4 * N] / size[N] - 1) < 0.03, size  # bytes per grid
+    with h5py.File(tmp_path / f"s{4 * N}" / "case.h5", "r") as f:
+        rows = np.diff(f["series/wall_time"][...])  # a row every 10 steps, each 10 snapshots
+    quarter = rows.size // 4
+    assert np.median(rows[-quarter:]) < 3 * np.median(rows[:quarter])  # loose: a loaded machine
+
+
+def start(workdir, case, *args):
+    path = write_case(case, workdir / "case.yaml")
+    cmd = [str(SOLVER), str(path), "-output", str(workdir / "case.h5"), *args]
+    env = {**os.environ, **MPI_ENV}
+    out = subprocess.DEVNULL
+    return subprocess.Popen(cmd, cwd=workdir, env=env, stdout=out, stderr=subprocess.PIPE)
+
+
+def test_xdmf_is_whole_after_sigkill_at_random_moments(tmp_path):
+    """Kill -9 at 10 random moments of a run that takes a snapshot every 5 steps (4001 in all):
+    each time the XDMF, once there is one, parses as XML and describes the snapshots of the
+    result file at their times, all of them or all but the last (a grid follows its snapshot's
+    step), and the last checkpoint continues to the same XDMF, byte for byte, as the run that
+    never stopped."""
+    case = two_particles(20000, 5, series_interval=50, checkpoint_interval=2000)  # about 0.9 s
+    reference = run_case(case, tmp_path / "reference")
+    assert reference.returncode == 0, reference.stderr
+    whole = reference.result.with_suffix(".xdmf").read_bytes()
+    rng = random.Random(20261215)
+    killed = described = 0
+    for trial in range(10):
+        work = tmp_path / f"kill{trial}"
+        work.mkdir()
+        proc = start(work, case)
+        time.sleep(rng.uniform(0.05, 0.9))
+        proc.send_signal(signal.SIGKILL)
+        proc.communicate(timeout=60)
+        killed += proc.returncode == -signal.SIGKILL
+        xdmf = work / "case.xdmf"
+        if not xdmf.exists():
+            continue
+        described += 1
+        times, grids = snapshot_times(work / "case.h5"), xdmf_times(xdmf)
+        assert len(times) - len(grids) in (0, 1) and grids == times[: len(grids)]
+        checkpoint = work / "case.h5.checkpoint.h5"
+        if checkpoint.exists():
+            resumed = run_case(case, work, args=("-restart", str(checkpoint)))
+            assert resumed.returncode == 0, resumed.stderr
+            assert xdmf.read_bytes() == whole
+    assert killed >= 5 and described >= 5, "most kills must land while the run goes on"
+
+
+@pytest.mark.parametrize("scene", ["particles", "fluid"])
+def test_restart_rewrites_the_xdmf_up_to_its_checkpoint(tmp_path, scene):
+    """A run stopped at step 2250 (with snapshots every 100 steps; a particle scene takes one at
+    its last step too) and continued from its checkpoint at 2000 leaves the same XDMF, byte for
+    byte, as the run that never stopped: the grids after the checkpoint are dropped, the later
+    ones appended."""
+    if scene == "particles":
+        case = two_particles(3000, 100, checkpoint_interval=1000)
+    else:
+        case = channel_case(ny=16, nx=4, nz=4, steps=3000)
+        case["output"].update(snapshot_interval=100, checkpoint_interval=1000)
+    whole = run_case(case, tmp_path / "whole")
+    assert whole.returncode == 0, whole.stderr
+    part = tmp_path / "part"
+    stopped = run_case(case, part, args=("-run_steps", "2250"))
+    assert stopped.returncode == 0, stopped.stderr
+    # 0, 100, ..., 2200, and 2250 in a particle scene
+    assert len(xdmf_times(part / "case.xdmf")) == (24 if scene == "particles" else 23)
+    resumed = run_case(case, part, args=("-restart", str(part / "case.h5.checkpoint.h5")))
+    assert resumed.returncode == 0, resumed.stderr
+    assert (part / "case.xdmf").read_bytes() == (tmp_path / "whole" / "case.xdmf").read_bytes()
+    times = snapshot_times(part / "case.h5")
+    assert len(times) == 31 and xdmf_times(part / "case.xdmf") == times
