@@ -52,6 +52,7 @@ bench: build solver/build/stream
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py
+	$(PYTHON) bench/snapshots.py
 
 solver/build/stream: bench/stream.c
 	mkdir -p solver/build
