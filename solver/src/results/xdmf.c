@@ -13,17 +13,18 @@
    hold "?>" (the result file's name is escaped). A snapshot's grid G is appended in two writes:
      1. G + pad + CLOSE + OPEN into the room, after the old OPEN: the text is inside the
         processing instruction, so the document is the previous one, whatever part is written;
-     2. the old CLOSE + OPEN overwritten with white space: now G is in the collection, the new CLOSE
-        closes it and the new OPEN opens what is left of the room.
+     2. the old CLOSE + OPEN overwritten with white space: now G is in the collection, the new
+        CLOSE closes it and the new OPEN opens what is left of the room.
    Write 2 is the commit. It is 42 bytes that never cross a 4096-byte boundary of the file (pad
    sees to it), and a write within one page is done whole or not at all when a kill arrives:
    Linux copies a write into the page cache one page or folio at a time and checks for a fatal
    signal only between them (generic_perform_write, iomap_write_iter); a page is at least 4096
-   bytes and folios are aligned to their size. Readers that read whole pages see the old
-   document or the new one. When the room is too small it grows by whole pages, each a new
-   processing instruction written within its page, then joined to the room by turning the
-   room's "?" of TERM into a space: two more writes, each keeping the document whole. The
-   cost of a snapshot is its grid, the commit and about one page of room: O(its size).
+   bytes and folios are aligned to their size. A reader that reads the file while it grows
+   (page after page) also gets a whole document, since no commit crosses a page.
+   When the room is too small it grows by whole pages, each a new processing instruction
+   written within its page, then joined to the room by turning the room's "?" of TERM into a
+   space: two more writes, each keeping the document whole. The cost of a snapshot is its
+   grid, the commit and about one page of room: O(its size).
    The room stays when the run ends (less than a page or two of spaces): cutting it off would
    leave a reader that read part of it before the cut with an unterminated instruction.
    Nothing is synced to disk (as the result file's rows: they survive a killed process, not a
