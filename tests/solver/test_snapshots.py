@@ -214,37 +214,69 @@ def start(workdir, case, *args):
 
 
 def test_xdmf_is_whole_after_sigkill_at_random_moments(tmp_path):
-    """Kill -9 at 10 random moments of a run that takes a snapshot every 5 steps (4001 in all):
-    each time the XDMF, once there is one, parses as XML and describes the snapshots of the
+    """Kill -9 at 10 random moments of a run that takes a snapshot every 5 steps (4001 in all),
+    once its XDMF is there: each time the XDMF parses as XML and describes the snapshots of the
     result file at their times, all of them or all but the last (a grid follows its snapshot's
     step), and the last checkpoint continues to the same XDMF, byte for byte, as the run that
     never stopped."""
-    case = two_particles(20000, 5, series_interval=50, checkpoint_interval=2000)  # about 0.9 s
+    case = two_particles(20000, 5, series_interval=50, checkpoint_interval=2000)
     reference = run_case(case, tmp_path / "reference")
     assert reference.returncode == 0, reference.stderr
     whole = reference.result.with_suffix(".xdmf").read_bytes()
+    with h5py.File(reference.result, "r") as f:
+        stepping = float(f["timing"].attrs["total"])  # about 0.5 s
     rng = random.Random(20261215)
-    killed = described = 0
+    killed = 0
     for trial in range(10):
         work = tmp_path / f"kill{trial}"
         work.mkdir()
         proc = start(work, case)
-        time.sleep(rng.uniform(0.05, 0.9))
+        xdmf = work / "case.xdmf"
+        deadline = time.monotonic() + 60
+        while not xdmf.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.001)  # the first snapshot is taken
+        time.sleep(rng.uniform(0, stepping))
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
         killed += proc.returncode == -signal.SIGKILL
-        xdmf = work / "case.xdmf"
-        if not xdmf.exists():
-            continue
-        described += 1
         times, grids = snapshot_times(work / "case.h5"), xdmf_times(xdmf)
-        assert len(times) - len(grids) in (0, 1) and grids == times[: len(grids)]
+        assert len(times) - len(grids) in (0, 1), (trial, len(times), len(grids))
+        assert grids == times[: len(grids)], trial
         checkpoint = work / "case.h5.checkpoint.h5"
         if checkpoint.exists():
             resumed = run_case(case, work, args=("-restart", str(checkpoint)))
             assert resumed.returncode == 0, resumed.stderr
-            assert xdmf.read_bytes() == whole
-    assert killed >= 5 and described >= 5, "most kills must land while the run goes on"
+            assert xdmf.read_bytes() == whole, trial
+    assert killed >= 6, "most kills must land while the run goes on"
+
+
+def read_as_it_grows(path):
+    """Read the file as an XML reader does, 4096 bytes at a time to its end, parsing as it goes
+    (the file may grow meanwhile); the grids of the document, or the error."""
+    parser = ET.XMLParser()
+    try:
+        with open(path, "rb", buffering=0) as f:
+            while chunk := f.read(4096):
+                parser.feed(chunk)
+        root = parser.close()
+    except ET.ParseError as e:
+        return e
+    return len(root.findall("./Domain/Grid/Grid"))
+
+
+def test_xdmf_parses_while_the_run_appends(tmp_path):
+    """Read the XDMF again and again while a run appends a snapshot every 100 steps (4001 in
+    about 2 s): every read is a whole document, with as many grids as the last read or more."""
+    case = two_particles(400000, 100, series_interval=1000)
+    proc = start(tmp_path, case)
+    xdmf, seen = tmp_path / "case.xdmf", []
+    while proc.poll() is None:
+        if xdmf.exists():
+            seen.append(read_as_it_grows(xdmf))
+    assert proc.wait() == 0
+    errors = [e for e in seen if isinstance(e, Exception)]
+    assert not errors and len(seen) >= 5, (len(seen), errors[:3])
+    assert seen == sorted(seen) and seen[-1] <= 4001
 
 
 @pytest.mark.parametrize("scene", ["particles", "fluid"])

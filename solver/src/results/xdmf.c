@@ -5,42 +5,51 @@
 #include <unistd.h>
 #include "xdmf.h"
 
-/* How a snapshot is appended with the file whole at every moment.
+/* How a snapshot is appended with the file a whole XML document at every moment.
 
-   The file is the head and the grids, the closing tags CLOSE, then, after the root element, a
-   processing instruction that holds spaces: the room, OPEN + spaces + TERM. XML allows a
-   processing instruction after the root, with any text in it but "?>", and the grids never
-   hold "?>" (the result file's name is escaped). A snapshot's grid G is appended in two writes:
-     1. G + pad + CLOSE + OPEN into the room, after the old OPEN: the text is inside the
-        processing instruction, so the document is the previous one, whatever part is written;
-     2. the old CLOSE + OPEN overwritten with white space: now G is in the collection, the new
-        CLOSE closes it and the new OPEN opens what is left of the room.
-   Write 2 is the commit. It is 42 bytes that never cross a 4096-byte boundary of the file (pad
-   sees to it), and a write within one page is done whole or not at all when a kill arrives:
-   Linux copies a write into the page cache one page or folio at a time and checks for a fatal
-   signal only between them (generic_perform_write, iomap_write_iter); a page is at least 4096
-   bytes and folios are aligned to their size. A reader that reads the file while it grows
-   (page after page) also gets a whole document, since no commit crosses a page.
-   When the room is too small it grows by whole pages, each a new processing instruction
-   written within its page, then joined to the room by turning the room's "?" of TERM into a
-   space: two more writes, each keeping the document whole. The cost of a snapshot is its
-   grid, the commit and about one page of room: O(its size).
-   The room stays when the run ends (less than a page or two of spaces): cutting it off would
-   leave a reader that read part of it before the cut with an unterminated instruction.
-   Nothing is synced to disk (as the result file's rows: they survive a killed process, not a
-   crash of the machine). */
+   The file ends in whole pages of 4096 bytes (spares), each a processing instruction of spaces:
+   OPEN + spaces + TERM. XML allows processing instructions after the root element, holding any
+   text but "?>", and no snapshot's text holds "?>" (the result file's name is escaped). After
+   the last grid come FLIP (" !-- ", text in the collection), the closing tags CLOSE and an OPEN
+   whose instruction ends at the TERM of its page. The next snapshot's text X, UNFLIP (" -->"
+   and a line end), its grid G and a new FLIP + CLOSE + OPEN, is written after that OPEN and on
+   into the spares that follow, never over an OPEN or a TERM: where a page is full, X breaks
+   after a line of G, with "<!--" before the page's TERM and "-->" after the next page's OPEN.
+     1. X is written, a page at a time: all of it inside processing instructions, so the
+        document is the previous one, whatever part of X is written;
+     2. the commit: the first byte of the old FLIP becomes "<", opening a comment that holds the
+        old CLOSE, OPEN and whatever is left up to the UNFLIP of X. Now G is in the collection,
+        the breaks are comments, the new CLOSE closes the collection and the new OPEN opens what
+        is left of its page.
+   The commit is one byte, written whole or not at all. A kill (-9 included) stops the process
+   between writes, or within one: Linux copies a write into the page cache a page or folio at a
+   time and checks for a fatal signal only between them (generic_perform_write,
+   iomap_write_iter; folios are aligned to their size, at least 4096 bytes), so each write here,
+   never across a page, is whole or absent, and every state between them is a whole document.
+   A reader reads pages in order, each as it is at that moment (Linux does not lock a page it
+   copies against writers, and a reader that reached the end may read on as the file grows).
+   Any such mix is a whole document too: no OPEN or TERM is ever overwritten and nothing is
+   written before a page's OPEN or after its TERM, so whatever the reader got of the text after
+   the last commit it saw lies inside instructions, and that commit's comment closes at an
+   UNFLIP written before it. Spares are appended one snapshot before they are written into: a
+   reader that took the file's size before a spare existed and then read a later commit would
+   have had to stall inside one read for a snapshot's interval.
+
+   The cost of a snapshot is X, about |X| of spares and the commit: O(its size). The file keeps
+   its last page and up to some pages of spares when the run ends. Nothing is synced to disk (as
+   the result file's rows: they survive a killed process, not a crash of the machine). */
 
 #define PAGE 4096
 
-static const char HEAD[]  = "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"%s\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
-static const char CLOSE[] = "  </Grid>\n </Domain>\n</Xdmf>\n";
-static const char OPEN[]  = "<?lbdem-room "; // after the last snapshot: room for the next ones
-static const char TERM[]  = "?>\n";
+static const char HEAD[]   = "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n <Domain>\n  <Grid Name=\"%s\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+static const char FLIP[]   = " !-- "; // the commit turns its " " into "<"
+static const char UNFLIP[] = " -->\n";
+static const char CLOSE[]  = "  </Grid>\n </Domain>\n</Xdmf>\n";
+static const char OPEN[]   = "<?lbdem-room "; // room for the next snapshots, to the end of its page
+static const char TERM[]   = "?>\n";
+static const char BREAK[]  = "<!--", RESUME[] = "-->"; // where X goes on in the next page
 
-#define NCLOSE ((long long)sizeof(CLOSE) - 1)
-#define NOPEN  ((long long)sizeof(OPEN) - 1)
-#define NTERM  ((long long)sizeof(TERM) - 1)
-_Static_assert(sizeof(CLOSE) + sizeof(OPEN) <= 64, "the commit's spaces (XdmfAppend)");
+#define LEN(s) ((long long)sizeof(s) - 1)
 
 static const char *DOUBLE = "NumberType=\"Float\" Precision=\"8\"", *INT = "NumberType=\"Int\" Precision=\"8\"";
 
@@ -122,33 +131,62 @@ static PetscErrorCode PWrite(const Xdmf *x, const char *buf, long long n, long l
   PetscFunctionReturn(0);
 }
 
-/* Spaces before CLOSE at `at` so that CLOSE + OPEN, the next commit, lies within one page. */
-static long long Pad(long long at)
-{
-  return at % PAGE + NCLOSE + NOPEN > PAGE ? PAGE - at % PAGE : 0;
-}
-
-/* Grow the room to at least `need` bytes, a page at a time (see the top of the file). */
-static PetscErrorCode Grow(Xdmf *x, long long need)
+/* Append a spare page at the end of the file, in one write within the page. */
+static PetscErrorCode Spare(Xdmf *x)
 {
   char buf[PAGE];
 
   PetscFunctionBeginUser;
-  while (x->end - x->reserve < need) {
-    long long eof = x->end + NTERM, room = PAGE - eof % PAGE;
-    if (room < NOPEN + NTERM + 1) { // no processing instruction fits before the page's end: white space to it
-      memset(buf, '\n', (size_t)room);
-      PetscCall(PWrite(x, buf, room, eof));
-      eof += room;
-      room = PAGE;
+  memset(buf, ' ', sizeof(buf));
+  memcpy(buf, OPEN, (size_t)LEN(OPEN));
+  memcpy(buf + PAGE - LEN(TERM), TERM, (size_t)LEN(TERM));
+  PetscCall(PWrite(x, buf, PAGE, x->eof));
+  x->eof += PAGE;
+  PetscFunctionReturn(0);
+}
+
+/* Lay X out from the room at x->reserve on (the top of the file): *pages is how many pages it
+   touches, *last the first byte after it, *flip where its FLIP begins; with write, write it,
+   a page at a time. X is UNFLIP (nh bytes), G (lines, ng bytes), FLIP + CLOSE + OPEN. */
+static PetscErrorCode Lay(Xdmf *x, const char *text, long long nh, long long ng, long long n, PetscBool write, long long *pages, long long *last, long long *flip)
+{
+  char      buf[PAGE];
+  long long pos = x->reserve, begin = pos, used = 0, at = 0;
+
+  PetscFunctionBeginUser;
+  *pages = 1;
+  while (at < n) {
+    const long long limit = pos - pos % PAGE + PAGE - LEN(TERM);
+    long long       m;
+    PetscBool       tail = PETSC_FALSE;
+    if (at == 0) m = nh; // UNFLIP
+    else if (at < nh + ng) m = (long long)((const char *)memchr(text + at, '\n', (size_t)(nh + ng - at)) - (text + at)) + 1; // a line of G
+    else m = n - at, tail = PETSC_TRUE; // FLIP + CLOSE + OPEN
+    if (pos + m + (tail ? 0 : LEN(BREAK)) > limit) { // on to the next page
+      if (at) {
+        memcpy(buf + used, BREAK, (size_t)LEN(BREAK));
+        used += LEN(BREAK);
+      }
+      if (write && used) PetscCall(PWrite(x, buf, used, begin));
+      pos   = pos - pos % PAGE + PAGE + LEN(OPEN);
+      begin = pos;
+      used  = 0;
+      (*pages)++;
+      if (at) {
+        memcpy(buf, RESUME, (size_t)LEN(RESUME));
+        used = LEN(RESUME);
+        pos += used;
+      }
+      PetscCheck(pos + m + LEN(BREAK) <= pos - pos % PAGE + PAGE - LEN(TERM), PETSC_COMM_SELF, PETSC_ERR_SUP, "a line of %lld bytes of XDMF does not fit in a page (result file name too long?)", m);
     }
-    memset(buf, ' ', (size_t)room);
-    memcpy(buf, OPEN, (size_t)NOPEN);
-    memcpy(buf + room - NTERM, TERM, (size_t)NTERM);
-    PetscCall(PWrite(x, buf, room, eof)); // a second processing instruction, in one page
-    PetscCall(PWrite(x, " ", 1, x->end)); // the first now runs on to the second's end
-    x->end = eof + room - NTERM;
+    if (tail) *flip = pos;
+    memcpy(buf + used, text + at, (size_t)m);
+    used += m;
+    pos += m;
+    at += m;
   }
+  if (write) PetscCall(PWrite(x, buf, used, begin));
+  *last = pos;
   PetscFunctionReturn(0);
 }
 
@@ -171,25 +209,32 @@ PetscErrorCode XdmfSetUp(Xdmf *x, const char *path, const char *h5, const XdmfLa
   PetscFunctionReturn(0);
 }
 
-/* The text written at `offset` for snapshot s: its grid, padded, CLOSE and OPEN; for the first
-   snapshot the head before it and TERM after (the room is empty). *tail is the offset of CLOSE. */
-static PetscErrorCode Text(const Xdmf *x, PetscReal time, long long offset, char **text, long long *n, long long *tail)
+/* The text of the next snapshot: X (the top of the file), or, for the first, the whole file: the
+   head, G, FLIP, CLOSE, OPEN and spaces to the end of the page, TERM, then spares for two more.
+   *nh and *ng are the bytes of UNFLIP (or the head) and G. */
+static PetscErrorCode Text(const Xdmf *x, PetscReal time, char **text, long long *n, long long *nh, long long *ng)
 {
   const char *name = x->layout.nx && x->layout.particles ? "snapshots" : x->layout.nx ? "fluid" : "particles";
   size_t      size = 0;
   FILE       *fp;
-  long long   pad;
 
   PetscFunctionBeginUser;
   fp = open_memstream(text, &size);
   PetscCheck(fp, PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot make the XDMF text of a snapshot");
   if (x->fd < 0) fprintf(fp, HEAD, name);
+  else fprintf(fp, "%s", UNFLIP);
+  PetscCheck(!fflush(fp), PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot make the XDMF text of a snapshot");
+  *nh = (long long)size;
   Snapshot(fp, x, x->count, time);
   PetscCheck(!fflush(fp), PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot make the XDMF text of a snapshot");
-  *tail = offset + (long long)size;
-  pad   = Pad(*tail);
-  *tail += pad;
-  fprintf(fp, "%*s%s%s%s", (int)pad, "", CLOSE, OPEN, x->fd < 0 ? TERM : "");
+  *ng = (long long)size - *nh;
+  fprintf(fp, "%s%s%s", FLIP, CLOSE, OPEN);
+  PetscCheck(!fflush(fp), PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot make the XDMF text of a snapshot");
+  if (x->fd < 0) {
+    const long long whole = (long long)size + LEN(TERM), spares = 2 * ((*ng + 64) / (PAGE - 128) + 2);
+    fprintf(fp, "%*s%s", (int)((PAGE - whole % PAGE) % PAGE), "", TERM);
+    for (long long k = 0; k < spares; k++) fprintf(fp, "%s%*s%s", OPEN, (int)(PAGE - LEN(OPEN) - LEN(TERM)), "", TERM);
+  }
   PetscCheck(!fclose(fp), PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot make the XDMF text of a snapshot");
   *n = (long long)size;
   PetscFunctionReturn(0);
@@ -200,30 +245,32 @@ static PetscErrorCode Text(const Xdmf *x, PetscReal time, long long offset, char
    later one is appended in place, as the top of the file says. */
 PetscErrorCode XdmfAppend(Xdmf *x, PetscReal time)
 {
-  char     *text = NULL, spaces[64];
-  long long n, tail;
+  char     *text = NULL;
+  long long n, nh, ng, pages, last, flip;
 
   PetscFunctionBeginUser;
+  PetscCall(Text(x, time, &text, &n, &nh, &ng));
   if (x->fd < 0) {
     char tmp[PETSC_MAX_PATH_LEN + 8];
-    PetscCall(Text(x, time, 0, &text, &n, &tail));
     PetscCall(PetscSNPrintf(tmp, sizeof(tmp), "%s.tmp", x->path));
     x->fd = open(tmp, O_WRONLY | O_CREAT | O_TRUNC, 0666);
     PetscCheck(x->fd >= 0, PETSC_COMM_SELF, PETSC_ERR_FILE_OPEN, "cannot write %s: %s", tmp, strerror(errno));
     PetscCall(PWrite(x, text, n, 0));
     PetscCheck(!rename(tmp, x->path), PETSC_COMM_SELF, PETSC_ERR_FILE_WRITE, "cannot rename %s to %s: %s", tmp, x->path, strerror(errno));
-    x->end = n - NTERM;
+    x->eof     = n;
+    x->flip    = nh + ng;
+    x->reserve = x->flip + LEN(FLIP) + LEN(CLOSE) + LEN(OPEN);
+    pages      = (ng + 64) / (PAGE - 128) + 1;
   } else {
-    PetscCall(Text(x, time, x->reserve, &text, &n, &tail));
-    PetscCall(Grow(x, n));
-    PetscCall(PWrite(x, text, n, x->reserve)); // 1. inside the room: the document is the previous one
-    memset(spaces, ' ', sizeof(spaces));
-    spaces[x->reserve - x->tail - 1] = '\n'; // so that the grid starts its line
-    PetscCall(PWrite(x, spaces, x->reserve - x->tail, x->tail)); // 2. the commit, within one page
+    PetscCall(Lay(x, text, nh, ng, n, PETSC_FALSE, &pages, &last, &flip));
+    while (x->eof < last) PetscCall(Spare(x)); // more than the spares (not in the course of a run)
+    PetscCall(Lay(x, text, nh, ng, n, PETSC_TRUE, &pages, &last, &flip)); // 1. inside instructions
+    PetscCall(PWrite(x, "<", 1, x->flip));                                  // 2. the commit
+    x->flip    = flip;
+    x->reserve = last;
   }
   free(text);
-  x->tail    = tail;
-  x->reserve = tail + NCLOSE + NOPEN;
+  while (x->eof - (x->reserve - x->reserve % PAGE + PAGE) < (pages + 1) * PAGE) PetscCall(Spare(x)); // for the next snapshot
   x->count++;
   PetscFunctionReturn(0);
 }

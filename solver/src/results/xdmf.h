@@ -10,7 +10,8 @@
 
    The first snapshot writes the file whole (to a temporary file, renamed); each later one is
    appended in place, at a cost in proportion to its own text, and the file is a whole XML
-   document at every moment, a kill -9 included (XdmfAppend in xdmf.c says how). */
+   document at every moment, after a kill -9 and to a reader while the run goes on (the top of
+   xdmf.c says how). */
 
 typedef struct {
   PetscInt  nx, ny, nz; // fields: lattice nodes (0: no fields)
@@ -25,7 +26,7 @@ typedef struct {
   char       h5[PETSC_MAX_PATH_LEN];   // the result file's name as the XDMF refers to it (same folder), XML-escaped
   int        fd;                       // -1 until the first snapshot
   PetscInt   count;                    // snapshots described
-  long long  tail, reserve, end;       // offsets of the closing tags, of the room after them, of the room's end
+  long long  flip, reserve, eof;       // offsets: the next commit's byte, the room after the last OPEN, the end
 } Xdmf;
 
 /* Nothing is written until the first snapshot. */
