@@ -161,7 +161,10 @@ static PetscErrorCode Lay(Xdmf *x, const char *text, long long nh, long long ng,
     PetscBool       tail = PETSC_FALSE;
     if (at == 0) m = nh; // UNFLIP
     else if (at < nh + ng) m = (long long)((const char *)memchr(text + at, '\n', (size_t)(nh + ng - at)) - (text + at)) + 1; // a line of G
-    else m = n - at, tail = PETSC_TRUE; // FLIP + CLOSE + OPEN
+    else { // FLIP + CLOSE + OPEN, in one page
+      m    = n - at;
+      tail = PETSC_TRUE;
+    }
     if (pos + m + (tail ? 0 : LEN(BREAK)) > limit) { // on to the next page
       if (at) {
         memcpy(buf + used, BREAK, (size_t)LEN(BREAK));
