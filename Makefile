@@ -58,6 +58,7 @@ bench: build solver/build/stream bench-deps
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py
+	$(PYTHON) bench/snapshots.py
 
 # The tiny cases of cases/regression against their references (tests/solver/test_regression.py
 # runs the same in `make test`).

@@ -90,9 +90,10 @@ SchedulerType=sched/backfill
 SelectType=select/cons_tres
 SelectTypeParameters=CR_CPU
 ReturnToService=2
-# Fast reactions for tests: a few seconds between SIGTERM and SIGKILL, ended jobs stay
+# Slurm's default 30 s between SIGTERM and SIGKILL (a loaded host may need more than a few
+# seconds to write the checkpoint; srun gives up after KillWait + 2 s and exits 143); ended jobs stay
 # visible to squeue for a while, no accounting database (sacct reads nothing here).
-KillWait=5
+KillWait=30
 MinJobAge=600
 InactiveLimit=0
 SlurmctldTimeout=30
