@@ -761,14 +761,20 @@ static void JSONReal(FILE *fp, const char *key, double v)
 
 static void JSONInt(FILE *fp, const char *key, PetscInt v) { fprintf(fp, ", \"%s\": %" PetscInt_FMT, key, v); }
 
-static void JSONReals(FILE *fp, const char *key, const PetscReal *v, PetscInt n)
+static void JSONRealList(FILE *fp, const PetscReal *v, PetscInt n)
 {
-  fprintf(fp, ", \"%s\": [", key);
+  fputc('[', fp);
   for (PetscInt j = 0; j < n; j++) {
     if (j) fputs(", ", fp);
     JSONRealValue(fp, v[j]);
   }
   fputc(']', fp);
+}
+
+static void JSONReals(FILE *fp, const char *key, const PetscReal *v, PetscInt n)
+{
+  fprintf(fp, ", \"%s\": ", key);
+  JSONRealList(fp, v, n);
 }
 
 PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
@@ -816,12 +822,8 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
     JSONReal(fp, "dem_dt_ratio", c->dem_dt_ratio);
     JSONInt(fp, "dem_substeps", c->dem_substeps);
     JSONReal(fp, "dem_dt_max", c->dem_dt_max);
-    fputs(", \"species\": {\"radius\": [", fp);
-    for (PetscInt j = 0; j < p->K; j++) {
-      if (j) fputs(", ", fp);
-      JSONRealValue(fp, p->radius[j]);
-    }
-    fputc(']', fp);
+    fputs(", \"species\": {\"radius\": ", fp);
+    JSONRealList(fp, p->radius, p->K);
     JSONReals(fp, "number_fraction", p->number_fraction, p->K);
     fputs(", \"count\": [", fp);
     for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%" PetscInt_FMT, j ? ", " : "", p->count[j]);

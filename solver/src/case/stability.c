@@ -102,7 +102,7 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
   const PetscReal mmin  = c->particle_density * 4.0 / 3.0 * PETSC_PI * amin * amin * amin;
   const PetscReal Estar = c->young_modulus / (2.0 * (1.0 - c->poisson_ratio * c->poisson_ratio));
   const PetscReal le = log(c->restitution), beta = c->restitution >= 1 ? 0.0 : le / sqrt(le * le + PETSC_PI * PETSC_PI);
-  PetscReal       d = c->max_overlap * amin, vmax = 0, kn, gn, w, z, ratio1, halo, amaxall = apart;
+  PetscReal       d = c->max_overlap * amin, vmax = 0, kn, gn, w, z, ratio1, need, halo, amaxall = apart;
   PetscInt        best = 0;
 
   if (!(amin > 0) || !(mmin > 0) || !(Estar > 0)) return;
@@ -118,16 +118,16 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
     return;
   }
   ratio1 = c->dem_dt / c->dem_dt_max;
-  if (!(ceil(ratio1 / c->max_dem_dt_ratio - 1e-12) <= PETSC_MAX_INT)) {
-    CaseError(c, "%s: dt_DEM / dt_max = %.4g (dt_max = %g s from (2.7), particles.contact.young_modulus = %g Pa) needs %.4g DEM substeps per step for stability.max_dem_dt_ratio = %g, more than the %d a PetscInt holds", c->has_fluid ? "dem.substeps" : "dem.dt", (double)ratio1, (double)c->dem_dt_max, (double)c->young_modulus, ceil(ratio1 / c->max_dem_dt_ratio - 1e-12), (double)c->max_dem_dt_ratio, PETSC_MAX_INT);
+  need   = ceil(ratio1 / c->max_dem_dt_ratio - 1e-12); // substeps that bring the ratio under the limit
+  if (!(need <= PETSC_MAX_INT)) {
+    CaseError(c, "%s: dt_DEM / dt_max = %.4g (dt_max = %g s from (2.7), particles.contact.young_modulus = %g Pa) needs %.4g DEM substeps per step for stability.max_dem_dt_ratio = %g, more than the %d a PetscInt holds", c->has_fluid ? "dem.substeps" : "dem.dt", (double)ratio1, (double)c->dem_dt_max, (double)c->young_modulus, (double)need, (double)c->max_dem_dt_ratio, PETSC_MAX_INT);
     return;
   }
-  if (c->dem_substeps_auto) c->dem_substeps = PetscMax(1, (PetscInt)ceil(ratio1 / c->max_dem_dt_ratio - 1e-12));
+  if (c->dem_substeps_auto) c->dem_substeps = PetscMax(1, (PetscInt)need);
   c->dem_dt_ratio = ratio1 / c->dem_substeps;
   if (c->dem_dt_ratio > c->max_dem_dt_ratio) {
-    const PetscInt need = (PetscInt)ceil(ratio1 / c->max_dem_dt_ratio - 1e-12);
     CaseError(c, "dem.dt = %g: dt_DEM/dt_max = %.4g with dem.substeps = %" PetscInt_FMT " exceeds stability.max_dem_dt_ratio = %g (dt_max = %.4g s from (2.7), Hertz at an overlap of %.3g m); dem.substeps: %" PetscInt_FMT " (or auto) would give %.4g",
-              (double)c->dem_dt, (double)c->dem_dt_ratio, c->dem_substeps, (double)c->max_dem_dt_ratio, (double)c->dem_dt_max, (double)d, need, (double)(ratio1 / need));
+              (double)c->dem_dt, (double)c->dem_dt_ratio, c->dem_substeps, (double)c->max_dem_dt_ratio, (double)c->dem_dt_max, (double)d, (PetscInt)need, (double)(ratio1 / need));
   }
 
   /* Periodic lengths hold a contact once (minimum image), and subdomains hold the halo. A lone
