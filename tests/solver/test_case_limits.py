@@ -21,6 +21,12 @@ def _no_constant(name: str) -> Any:
     raise AssertionError(f"{name} in the -check report: not JSON")
 
 
+def machine_memory() -> int:
+    """This machine's memory in bytes (MemTotal), what -check weighs estimates against."""
+    with open("/proc/meminfo") as f:
+        return int(f.readline().split()[1]) * 1024
+
+
 def refusal(tmp_path, case: dict[str, Any]) -> tuple[str, dict[str, Any]]:
     """The refusal of a run (exit 2, nothing written) and the -check report of the same case."""
     run = run_case(case, tmp_path / "run", timeout=60)
@@ -143,8 +149,7 @@ def test_particle_count_beyond_a_checkpoints_gather(tmp_path):
 
 def test_dry_scene_memory_against_the_machine(tmp_path):
     """A dry scene's particles are weighed against the machine's memory too (3456 B each)."""
-    with open("/proc/meminfo") as f:
-        total = int(f.readline().split()[1]) * 1024
+    total = machine_memory()
     n = 1.2 * 0.9 * total / 3456  # particles beyond 90 % of memory, but within the gather limit
     if n > (2**31 - 1) // 92:
         pytest.skip("this machine's memory holds more particles than a checkpoint gathers")
@@ -196,8 +201,7 @@ def test_dry_scene_weighs_the_decomposition_it_shares(tmp_path):
     """Two particles in a channel 1 m long: the DMDA of 2.5e6 x 20 x 20 nodes whose
     decomposition they share holds 22 B per node (measured: 15.5 GB before the run's first
     step), so the estimate counts it and the case is refused on this machine."""
-    with open("/proc/meminfo") as f:
-        total = int(f.readline().split()[1]) * 1024
+    total = machine_memory()
     if 24 * 1e9 < 0.9 * total:
         pytest.skip("this machine holds a DMDA of 1e9 nodes")
     case = dry_case(

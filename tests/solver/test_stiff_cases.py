@@ -13,19 +13,12 @@ import numpy as np
 import pytest
 from conftest import channel_case, read_result, run_case
 from dem_cases import dry_case, series, snapshots
+from suspension_cases import CONTACT, DX, NU, RHO
 from test_dem_collision import head_on
+from test_packing import PSDS
 
 CS = 1 / math.sqrt(3)
-RHO, NU, DX = 1000.0, 1.0e-6, 0.4e-6
-P2 = {
-    "type": "weibull",
-    "shape": 1.0,
-    "scale": 1.3e-6,
-    "min_radius": 1.0e-6,
-    "max_radius": 3.9e-6,
-    "radius_step": 0.1e-6,
-}
-CONTACT = {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5}
+P2 = PSDS["weibull"]
 
 
 def check(tmp_path, case, *args):
