@@ -210,3 +210,19 @@ def test_dry_scene_weighs_the_decomposition_it_shares(tmp_path):
     message, report = refusal(tmp_path, case)
     assert "domain: the 2 particles and the decomposition of 2500000 x 20 x 20 nodes" in message
     assert report["memory_bytes"] >= 22 * 1e9
+
+
+def test_wall_sphere_radius_beyond_petscint(tmp_path):
+    """A rough wall's lattice rows behind the wall spheres, 2 a_w / dx, must be countable too."""
+    case = channel_case(walls="rough")
+    case["particles"] = {
+        "density": 1000.0,
+        "positions": [0.8e-6, 3.2e-6, 0.8e-6, 1.0e-6],
+        "contact": {"young_modulus": 1.0e7},
+    }
+    case["walls"]["sphere_radius"] = 1000.0
+    message, _ = refusal(tmp_path, case)
+    assert (
+        "walls.sphere_radius = 1000: 5e+09 lattice spacings, more than PETSc's PetscInt counts"
+        in message
+    )
