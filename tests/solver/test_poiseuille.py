@@ -76,3 +76,18 @@ def test_series_units(resolutions):
     units = resolutions[16].units
     assert units["time"] == "s" and units["mean_velocity"] == "m/s" and units["eta_s"] == "Pa s"
     assert units["L_over_W"] == "1"
+
+
+@pytest.mark.parametrize("nx", [1, 3, 13])
+def test_rows_of_any_length_wrap_round_x(tmp_path, nx):
+    """x is periodic and each row holds all of it, its ends pulling round through ghosts the
+    kernel writes with the row: a flow that does not vary along x must come out the same for a
+    row of one node, of three, or of 13 (whose end is not on a 64-byte line), as for 8."""
+    profiles = {}
+    for n in (8, nx):
+        case = channel_case(ny=16, nx=n, dx=W / 16, gradient=G, steps=400)
+        run = run_case(case, tmp_path / f"nx{n}", name=f"nx{n}.yaml")
+        assert run.returncode == 0, run.stderr
+        profiles[n] = read_result(run.result).profiles["velocity"][-1]
+    np.testing.assert_allclose(profiles[nx], profiles[8], rtol=1e-13, atol=0)
+    assert profiles[8].max() > 0.1 * parabola(np.array([W / 2]))[0]  # the flow has started

@@ -115,9 +115,11 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   PetscFunctionReturn(0);
 }
 
-/* Send the owned plane next to face s of dimension d to that neighbour, for the populations
-   that cross it, and receive the neighbour's into the ghost plane on the other side. The
-   planes span the ghosts of the dimensions exchanged before, so edges and corners follow. */
+/* Send the owned plane next to face s of dimension d (y or z) to that neighbour, for the
+   populations that cross it, and receive the neighbour's into the ghost plane on the other side.
+   The planes span the x ghosts and the z planes the y ghosts too, so edges and corners follow.
+   x needs no exchange: it is periodic and never split, and the kernel writes each row's x
+   ghosts with the row (KernelCollideStreamRow). */
 static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
 {
   double        *f = fl->f[fl->cur], *send = fl->buffer[0], *recv = fl->buffer[1];
@@ -196,7 +198,7 @@ PetscErrorCode FluidStep(Fluid *fl)
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
-  for (int d = 0; d < 3; d++)
+  for (int d = 1; d < 3; d++)
     for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, d, s));
   if (fl->wall_lower) BounceBackWall(fl, 0, +1);
   if (fl->wall_upper) BounceBackWall(fl, fl->ly - 1, -1);
@@ -250,6 +252,19 @@ PetscErrorCode FluidFinishInitialState(Fluid *fl)
   PetscFunctionBeginUser;
   PetscCall(CollideInitial(fl));
   PetscFunctionReturn(0);
+}
+
+void FluidFillGhostsX(Fluid *fl)
+{
+  double *f = fl->f[fl->cur];
+
+  for (PetscInt z = 0; z < fl->lz; z++)
+    for (PetscInt y = 0; y < fl->ly; y++)
+      for (int i = 0; i < LATTICE_Q; i++) {
+        double *row = f + i * fl->slab + FLUID_NODE(fl, 0, y, z);
+        if (LATTICE_C[i][0] > 0) row[-1] = row[fl->lx - 1];
+        if (LATTICE_C[i][0] < 0) row[fl->lx] = row[0];
+      }
 }
 
 /* Mass deviation (mass minus nodes) and raw momentum of the current post-collision

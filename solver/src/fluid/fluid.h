@@ -12,8 +12,9 @@
 
 /* Storage index of node (x, y, z) of the owned box, ghosts at -1 and l. Each row along x starts
    FLUID_XPAD doubles into its stride gx (a multiple of FLUID_XPAD), so the owned part of every
-   row is 64-byte aligned for the kernel's streaming stores; the ghost at x = -1 sits just
-   before it. */
+   row is 64-byte aligned for the kernel's streaming stores; the ghost at x = -1 ends the line
+   of padding before it, and the ghost at lx begins a line of padding where lx fills whole
+   lines (gx leaves room), as the kernel's contract asks (kernels.h). */
 #define FLUID_XPAD 8
 #define FLUID_NODE(fl, x, y, z) ((((size_t)((z) + 1)) * (size_t)(fl)->gy + (size_t)((y) + 1)) * (size_t)(fl)->gx + (size_t)((x) + FLUID_XPAD))
 
@@ -61,6 +62,9 @@ PetscErrorCode FluidTotals(const Fluid *, ExactInt *mass, ExactInt momentum[3]);
    (lattice units) instead; FluidFinishInitialState then makes the initial state anew. */
 PetscErrorCode FluidSetInitialVelocity(Fluid *, PetscInt x, PetscInt y, PetscInt z, const double u[3]);
 PetscErrorCode FluidFinishInitialState(Fluid *);
+/* After the owned populations were written from outside (a checkpoint): each row's x ghosts
+   anew, as the kernel leaves them (KernelCollideStreamRow). */
+void FluidFillGhostsX(Fluid *);
 /* The velocity (3 per node) and density of every node, in lattice units and natural order
    (z, y, x), gathered on rank 0 (NULL elsewhere); the caller frees them with PetscFree2. */
 PetscErrorCode FluidGatherFields(const Fluid *, PetscReal **velocity, PetscReal **density);

@@ -52,6 +52,28 @@ static inline void StreamStore(double *restrict dst, const double *restrict src,
   for (; x < n; x++) dst[x] = src[x];
 }
 
+/* Write g into the x ghost at slot, a double before the row or just after it. Where slot opens
+   a line of its own padding (kernels.h), the whole line is streamed with g in every lane: no
+   read for ownership, and nothing else lives there. Otherwise (the end of a row whose length
+   is not a whole number of lines) the line holds the row's last nodes, just stored through the
+   cache, and a plain store is as cheap. */
+static inline void StreamStoreGhost(double *slot, double g, bool line_is_padding)
+{
+  if (!line_is_padding) {
+    *slot = g;
+    return;
+  }
+  double *line = (double *)((uintptr_t)slot & ~(uintptr_t)63);
+#if defined(__AVX512F__)
+  _mm512_stream_pd(line, _mm512_set1_pd(g));
+#elif defined(__AVX__)
+  _mm256_stream_pd(line, _mm256_set1_pd(g));
+  _mm256_stream_pd(line + 4, _mm256_set1_pd(g));
+#else
+  for (int k = 0; k < 8; k += 2) _mm_stream_pd(line + k, _mm_set1_pd(g));
+#endif
+}
+
 void KernelStreamFence(void) { _mm_sfence(); }
 
 size_t KernelBlock(void) { return KERNEL_BLOCK; }
@@ -135,6 +157,7 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
   double                 sa[LATTICE_Q], sb[LATTICE_Q], sc[LATTICE_Q]; // Guo's source, split into row constants
   double                 srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
   size_t                 c = 0; // next covered node
+  double                 node0[LATTICE_Q];          // the row's first node, for the ghost after its end
 
   for (int i = 0; i < LATTICE_Q; i++) {
     const double cf = LATTICE_C[i][0] * fx + LATTICE_C[i][1] * fy + LATTICE_C[i][2] * fz;
@@ -199,7 +222,17 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
         const size_t x = (size_t)cover->x[c];
         ux[x] += CollideNodePSM(src + x, slab, row + (x - x0), KERNEL_BLOCK, pull, p, forced, cover->B[c], &cover->solid[cover->first[c]], cover->first[c + 1] - cover->first[c]);
       }
+    if (x0 == 0)
+      for (int i = 0; i < LATTICE_Q; i++) node0[i] = row[out[i]];
     for (int i = 0; i < LATTICE_Q; i++) StreamStore(dst + i * slab + x0, row + i * KERNEL_BLOCK, nb);
+    /* x is periodic within the row: the ghost before node 0 is node n - 1 and the ghost after
+       node n - 1 is node 0, for the populations that pull across them (c_x = +1 and -1). */
+    if (x0 + nb == n)
+      for (int i = 0; i < LATTICE_Q; i++) {
+        double *r = dst + i * slab;
+        if (LATTICE_C[i][0] > 0) StreamStoreGhost(r - 1, row[out[i] + (ptrdiff_t)(nb - 1)], (uintptr_t)r % 64 == 0);
+        if (LATTICE_C[i][0] < 0) StreamStoreGhost(r + n, node0[i], (uintptr_t)(r + n) % 64 == 0);
+      }
   }
   for (size_t x = 0; x < n; x++) {
     srho += rho[x];

@@ -32,7 +32,14 @@ typedef struct {
    Pull-stream and BGK-collide one row of n nodes (2.2), with Guo's second-order forcing when
    forced is true. src and dst point at population 0 of the row's first node; population i
    lives `slab` doubles further on, and is pulled from offset pull[i] (which is -c_i in
-   storage units). Fills *sums. */
+   storage units). Fills *sums.
+
+   x is periodic and each row holds all of it: the kernel also writes the row's x ghosts, the
+   slot before node 0 (a copy of node n - 1, for the populations with c_x = +1) and the slot
+   after node n - 1 (a copy of node 0, for c_x = -1), so that the next step pulls across the
+   row's ends with no exchange. Where such a slot begins a 64-byte line (node 0 and node n on
+   line boundaries), the caller keeps the rest of that line as padding, which the kernel writes
+   whole. */
 void KernelCollideStreamRow_BGK(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 

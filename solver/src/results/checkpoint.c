@@ -283,6 +283,7 @@ PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *fl)
   PetscCall(VecLoad(v, viewer));
   PetscCall(PetscViewerDestroy(&viewer));
   PetscCall(CopyPopulations(fl, da27, v, PETSC_FALSE));
+  FluidFillGhostsX(fl);
   PetscCall(VecDestroy(&v));
   PetscCall(DMDestroy(&da27));
   PetscFunctionReturn(0);
