@@ -54,7 +54,7 @@ bench-deps:
 	@if ! dpkg -s $(BENCH_PACKAGES) >/dev/null 2>&1; then \
 	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(BENCH_PACKAGES); fi
 
-bench: build solver/build/stream bench-deps
+bench: build solver/build/stream solver/build/pattern bench-deps
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py
@@ -76,6 +76,11 @@ fuzz: build
 solver/build/stream: bench/stream.c
 	mkdir -p solver/build
 	gcc -O3 -march=native -fno-tree-loop-distribute-patterns -o $@ $<
+
+# The fluid kernel's memory pattern without its arithmetic: the copy limit of bench/fluid.py.
+solver/build/pattern: bench/pattern.c solver/src/fluid/lattice.h
+	mkdir -p solver/build
+	gcc -O3 -march=native -o $@ $<
 
 serve: build
 	PORT=$(PORT) bash service/scripts/serve.sh

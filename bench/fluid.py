@@ -1,15 +1,23 @@
-"""Fluid benchmark (`make bench`): MLUPS of the D3Q27 kernel against the memory-bandwidth
-roofline measured in the same run, and one rank against two on the same lattice.
+"""Fluid benchmark (`make bench`, issue 13): MLUPS of the D3Q27 step against the limits of the same
+machine and the peers a user would pick, every figure measured in this run, RUNS times each
+(minimum, median, maximum).
 
-Roofline: each lattice update reads and writes 27 doubles, 432 bytes, so the bandwidth-bound
-rate is bandwidth / 432 B. The bandwidth is the best of STREAM copy and triad on one core,
-counted as STREAM counts it (bench/stream.c). Writes bench/results/fluid.json.
+- The case: 96^3 nodes, fully periodic, tau = 1, forced (Guo), one rank and two; and a 128 x 128 x
+  64 channel between smooth walls (bounce-back in the halo), one rank and two.
+- The copy limit: bench/pattern.c, the kernel's memory pattern without its arithmetic (27 pulled
+  rows into a block buffer, streamed out into 27 others, on the solver's padded layout), one core
+  and two at once. STREAM copy and triad (bench/stream.c) are reported beside it: they understate
+  what 54 concurrent streams reach.
+- The peers: lbmpy and Palabos on the same periodic case (bench/peers/peers.py).
+
+Ratios are medians over medians. Writes bench/results/fluid.json.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -21,82 +29,101 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 SOLVER = REPO / "solver" / "build" / "lbdem"
 STREAM = REPO / "solver" / "build" / "stream"
+PATTERN = REPO / "solver" / "build" / "pattern"
 BYTES_PER_UPDATE = 27 * 2 * 8
+RUNS = int(os.environ.get("LBDEM_BENCH_RUNS", "5"))
 ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+DX = 0.4e-6
 
-# 128 x 128 x 64 nodes: 0.9 GB of populations, far beyond the caches
-CASE = {
-    "name": "bench-fluid",
-    "domain": {"length": 128 * 0.4e-6, "width": 128 * 0.4e-6, "depth": 64 * 0.4e-6},
-    "lattice": {"dx": 0.4e-6, "tau": 1.0},
+PERIODIC = {  # the issue's case: 0.8 GB of populations, far beyond the caches
+    "name": "bench-fluid-periodic",
+    "domain": {"length": 96 * DX, "width": 96 * DX, "depth": 96 * DX},
+    "lattice": {"dx": DX, "tau": 1.0},
     "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e6},
-    "walls": {"type": "smooth"},
-    "run": {"steps": 60},
+    "walls": {"type": "none"},
+    "run": {"steps": 200},
     "output": {"series_interval": 1000, "profile_interval": 100000},
+}
+CHANNEL = {
+    **PERIODIC,
+    "name": "bench-fluid-channel",
+    "domain": {"length": 128 * DX, "width": 128 * DX, "depth": 64 * DX},
+    "walls": {"type": "smooth"},
+    "run": {"steps": 120},
 }
 
 
-def bandwidth() -> dict[str, float]:
-    runs = [json.loads(subprocess.run([str(STREAM)], capture_output=True, text=True, check=True).stdout) for _ in range(3)]
-    return {
-        "copy_GBps": max(r["copy_GBps"] for r in runs),
-        "triad_GBps": max(r["triad_GBps"] for r in runs),
-    }
+def spread(values: list[float]) -> dict[str, float]:
+    return {"min": min(values), "median": statistics.median(values), "max": max(values)}
 
 
-def bandwidth_two_cores() -> float:
-    """Two STREAM processes at once: the bandwidth two ranks share (best of three, triad or copy)."""
-    best = 0.0
-    for _ in range(3):
-        procs = [subprocess.Popen([str(STREAM)], stdout=subprocess.PIPE, text=True) for _ in range(2)]
-        runs = [json.loads(p.communicate()[0]) for p in procs]
-        best = max(best, sum(max(r["copy_GBps"], r["triad_GBps"]) for r in runs))
-    return best
+def copy_limit(cores: int) -> dict[str, float]:
+    """MLUPS of the memory pattern alone: one process per core, pinned, their rates summed."""
+    rates = []
+    for _ in range(RUNS):
+        procs = [subprocess.Popen(["taskset", "-c", str(c), str(PATTERN), "96"], stdout=subprocess.PIPE, text=True) for c in range(cores)]
+        rates.append(sum(json.loads(p.communicate()[0])["mlups"] for p in procs))
+    return spread(rates)
 
 
-def fluid(ranks: int, workdir: Path) -> dict[str, float]:
-    case = workdir / "bench.yaml"
-    case.write_text(yaml.safe_dump(CASE))
-    output = workdir / f"bench{ranks}.h5"
-    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(SOLVER), str(case), "-output", str(output)]
+def stream() -> dict[str, dict[str, float]]:
+    runs = [json.loads(subprocess.run(["taskset", "-c", "0", str(STREAM)], capture_output=True, text=True, check=True).stdout) for _ in range(3)]
+    return {k: spread([r[k] for r in runs]) for k in ("copy_GBps", "triad_GBps")}
+
+
+def fluid_run(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
+    path = workdir / f"{case['name']}.yaml"
+    path.write_text(yaml.safe_dump(case))
+    output = workdir / f"{case['name']}-{ranks}.h5"
+    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(SOLVER), str(path), "-output", str(output)]
     subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
     with h5py.File(output, "r") as f:
         t = {k: float(v) for k, v in f["timing"].attrs.items() if k != "unit"}
         nodes = int(f["lattice"].attrs["nx"] * f["lattice"].attrs["ny"] * f["lattice"].attrs["nz"])
-    steps = CASE["run"]["steps"]
-    return {
-        "ranks": ranks,
-        "mlups": t["mlups"],
-        "kernel_mlups": nodes * steps / t["collide_stream"] / 1e6,
-        "seconds": t["total"],
-        "halo_fraction": t["halo"] / t["total"],
-    }
+    return {"mlups": t["mlups"], "kernel_mlups": nodes * case["run"]["steps"] / t["collide_stream"] / 1e6, "halo_fraction": t["halo"] / t["total"]}
+
+
+def fluid(case: dict, ranks: int, workdir: Path) -> dict[str, dict[str, float]]:
+    runs = [fluid_run(case, ranks, workdir) for _ in range(RUNS)]
+    return {k: spread([r[k] for r in runs]) for k in runs[0]}
+
+
+def peers() -> dict:
+    sys.path.insert(0, str(REPO / "bench" / "peers"))
+    try:
+        import peers as peer_codes  # noqa: PLC0415 (bench/peers/peers.py, beside this file's folder)
+    except ImportError as e:
+        return {"error": f"bench/peers/peers.py: {e}"}
+    return peer_codes.measure(repeats=RUNS)
 
 
 def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
-        bw = bandwidth()
-        bw2 = bandwidth_two_cores()
-        one = max((fluid(1, Path(tmp)) for _ in range(2)), key=lambda r: r["mlups"])
-        two = max((fluid(2, Path(tmp)) for _ in range(2)), key=lambda r: r["mlups"])
-    best = max(bw.values())
-    roofline = best * 1e9 / BYTES_PER_UPDATE / 1e6
-    roofline2 = bw2 * 1e9 / BYTES_PER_UPDATE / 1e6
-    report = {
-        "lattice": [128, 128, 64],
-        "tau": 1.0,
-        "forcing": True,
-        "bandwidth": bw,
-        "roofline_mlups": roofline,
-        "one_rank": one,
-        "two_ranks": two,
-        "fraction_of_roofline_one_rank": one["mlups"] / roofline,
-        "kernel_fraction_of_roofline_one_rank": one["kernel_mlups"] / roofline,
-        "two_over_one_ranks": two["mlups"] / one["mlups"],
-        "bandwidth_two_cores_GBps": bw2,
-        "roofline_mlups_two_cores": roofline2,
-        "fraction_of_roofline_two_ranks": two["mlups"] / roofline2,
+        work = Path(tmp)
+        report = {
+            "runs": RUNS,
+            "machine": subprocess.run(["sh", "-c", "lscpu | sed -n 's/^Model name: *//p'"], capture_output=True, text=True).stdout.strip(),
+            "stream_one_core": stream(),
+            "copy_limit_mlups": {"one_core": copy_limit(1), "two_cores": copy_limit(2)},
+            "periodic_96": {"one_rank": fluid(PERIODIC, 1, work), "two_ranks": fluid(PERIODIC, 2, work)},
+            "channel_128x128x64": {"one_rank": fluid(CHANNEL, 1, work), "two_ranks": fluid(CHANNEL, 2, work)},
+        }
+    report["peers"] = peers()
+    med = lambda d: d["median"]  # noqa: E731
+    one, two = report["periodic_96"]["one_rank"], report["periodic_96"]["two_ranks"]
+    limit1, limit2 = report["copy_limit_mlups"]["one_core"], report["copy_limit_mlups"]["two_cores"]
+    report["ratios"] = {
+        "one_rank_over_copy_limit": med(one["mlups"]) / med(limit1),
+        "one_rank_kernel_over_copy_limit": med(one["kernel_mlups"]) / med(limit1),
+        "two_ranks_over_copy_limit_two_cores": med(two["mlups"]) / med(limit2),
+        "two_ranks_over_one_rank": med(two["mlups"]) / med(one["mlups"]),
+        "copy_limit_two_cores_over_one": med(limit2) / med(limit1),
+        "channel_two_ranks_over_one_rank": med(report["channel_128x128x64"]["two_ranks"]["mlups"]) / med(report["channel_128x128x64"]["one_rank"]["mlups"]),
+        "copy_limit_GBps_over_stream_triad": med(limit1) * BYTES_PER_UPDATE / 1e3 / med(report["stream_one_core"]["triad_GBps"]),
     }
+    for name, peer in report["peers"].items():
+        if isinstance(peer, dict) and "mlups" in peer:
+            report["ratios"][f"one_rank_over_{name}"] = med(one["mlups"]) / med(peer["mlups"])
     out = REPO / "bench" / "results"
     out.mkdir(parents=True, exist_ok=True)
     (out / "fluid.json").write_text(json.dumps(report, indent=2) + "\n")

@@ -24,7 +24,7 @@ build/coverage_check: test/coverage_check.c build/obj/coupling/coverage.o
 
 # The particle loops (drift, pair sweep, contact lanes) run a quarter faster in 512-bit vectors
 # where the CPU has them (no effect elsewhere; no value changes).
-build/obj/particles/%.o: LBDEM_CFLAGS += -mprefer-vector-width=512
+build/obj/particles/%.o build/obj/fluid/kernels.o: LBDEM_CFLAGS += -mprefer-vector-width=512
 
 build/obj/%.o: src/%.c
 	@mkdir -p $(dir $@)
