@@ -7,22 +7,24 @@ run with OMP_NUM_THREADS=1).  Code generation and compilation are excluded
 from the timing: `steps` time steps are timed after `warmup` steps, and
 MLUPS = n^3 * steps / seconds.
 
-Option sets (--options), the ones a performance-minded lbmpy user tries:
+Option sets (--options), the ones a performance-minded lbmpy user tries
+(all with fixed loop sizes, fzyx layout, -Ofast -march=native, no OpenMP):
   pull          two-field pull stream-collide, ghost-layer periodicity via
                 the data handling's synchronization_function (what
-                LatticeBoltzmannStep does), fixed loop sizes, no SIMD
+                LatticeBoltzmannStep does), no intrinsics
   pull_simd     as pull, plus intrinsic vectorization (AVX-512 on this
-                CPU), aligned fields, inner stride one
-  aa            in-place AA pattern (one field, even/odd kernels),
-                periodicity via lbmpy's LBMPeriodicityHandling, no SIMD
-  aa_simd       in-place AA pattern (one field, even/odd kernels),
-                periodicity via lbmpy's LBMPeriodicityHandling, fixed loop
-                sizes, intrinsic vectorization
-  pull_builtin  two-field pull with the periodicity built into the kernel
+                CPU), 64-byte aligned fields, inner stride one
+  pull_simd_nt  as pull_simd, plus nontemporal (streaming) stores
+  pull_builtin  as pull, with the periodicity built into the kernel
                 (LBMOptimisation.builtin_periodicity), no ghost-layer copies
+  aa            in-place AA pattern (one field, even/odd kernels),
+                periodicity via lbmpy's LBMPeriodicityHandling
+  aa_simd       as aa, plus intrinsic vectorization
+(LBMOptimisation.split, the other classic option, raises "Loop splitting
+was requested, but is not implemented yet" in pystencils 2.0.)
 
 Prints one JSON object per run.
-usage: lbmpy_fluid.py [--options NAME] [--n 96] [--steps 40] [--warmup 4]
+usage: lbmpy_fluid.py [--options NAME] [--n 96] [--steps 40] [--warmup 4] [--repeats 1]
        lbmpy_fluid.py --check   (small grid: all option sets agree)
 """
 import argparse
@@ -41,14 +43,24 @@ from lbmpy.advanced_streaming import LBMPeriodicityHandling, Timestep  # noqa: E
 from lbmpy.macroscopic_value_kernels import (macroscopic_values_getter,  # noqa: E402
                                              macroscopic_values_setter)
 
-OPTION_SETS = ("pull", "pull_simd", "aa", "aa_simd", "pull_builtin")
+# option set -> (streaming pattern, periodicity, intrinsic SIMD,
+#                nontemporal stores, LBMOptimisation.split)
+OPTION_SETS = {
+    "pull":         dict(pattern="pull", periodicity="ghost_copy", simd=False, nontemporal=False, split=False),
+    "pull_simd":    dict(pattern="pull", periodicity="ghost_copy", simd=True, nontemporal=False, split=False),
+    "pull_simd_nt": dict(pattern="pull", periodicity="ghost_copy", simd=True, nontemporal=True, split=False),
+    "pull_builtin": dict(pattern="pull", periodicity="in_kernel", simd=False, nontemporal=False, split=False),
+    "aa":           dict(pattern="aa", periodicity="ghost_copy", simd=False, nontemporal=False, split=False),
+    "aa_simd":      dict(pattern="aa", periodicity="ghost_copy", simd=True, nontemporal=False, split=False),
+}
 TAU = 1.0
 FORCE = (1e-6, 0.0, 0.0)
 
 
-def kernel_config(simd):
+def kernel_config(settings):
     """pystencils config: the host CPU (compiled -march=native), no OpenMP,
     SIMD (the host's widest, AVX-512 here) on request."""
+    simd = settings["simd"]
     target = ps.Target.auto_cpu() if simd else ps.Target.CurrentCPU
     # ghost_layers=1: update the inner nodes only (else the AA even kernel,
     # which touches no neighbour, would also sweep the ghost layer)
@@ -58,6 +70,7 @@ def kernel_config(simd):
         config.cpu.vectorize.enable = True
         config.cpu.vectorize.assume_aligned = True
         config.cpu.vectorize.assume_inner_stride_one = True
+        config.cpu.vectorize.use_nontemporal_stores = settings["nontemporal"]
     return config
 
 
@@ -66,23 +79,24 @@ class Case:
 
     def __init__(self, options, n, initial_velocity=None):
         self.options = options
+        self.settings = settings = OPTION_SETS[options]
         self.n = n
-        simd = options.endswith("_simd")
-        aa = options.startswith("aa")
-        builtin = options == "pull_builtin"
+        self.aa = aa = settings["pattern"] == "aa"
+        self.ghost_copy = settings["periodicity"] == "ghost_copy"
         stencil = LBStencil(Stencil.D3Q27)
         self.dh = ps.create_data_handling((n, n, n), periodicity=True, default_target=ps.Target.CPU)
-        alignment = 64 if simd else False
+        alignment = 64 if settings["simd"] else False
         src = self.dh.add_array("pdfs", values_per_cell=27, layout="fzyx", alignment=alignment)
         self.dh.add_array("rho", values_per_cell=1, layout="fzyx")
         self.dh.add_array("u", values_per_cell=3, layout="fzyx")
-        config = kernel_config(simd)
-        optimisation = LBMOptimisation(symbolic_field=src)  # fixed loop sizes
+        config = kernel_config(settings)
+        # symbolic fields taken from the data handling: fixed loop sizes
+        optimisation = LBMOptimisation(symbolic_field=src, split=settings["split"])
         if not aa:
             dst = self.dh.add_array("pdfs_tmp", values_per_cell=27, layout="fzyx", alignment=alignment)
             optimisation = LBMOptimisation(
-                symbolic_field=src, symbolic_temporary_field=dst,
-                builtin_periodicity=(True, True, True) if builtin else (False, False, False))
+                symbolic_field=src, symbolic_temporary_field=dst, split=settings["split"],
+                builtin_periodicity=(not self.ghost_copy,) * 3)
 
         def lb_config(streaming_pattern, timestep=Timestep.BOTH):
             return LBMConfig(stencil=stencil, method=Method.SRT, relaxation_rate=1.0 / TAU,
@@ -117,18 +131,26 @@ class Case:
     def step(self, k):
         dh = self.dh
         for _ in range(k):
-            if self.options.startswith("aa"):
+            if self.aa:
                 # each kernel is followed by the periodic copies its
                 # timestep needs (lbmpy's `prev_timestep` convention)
                 parity = self.time_steps % 2
                 dh.run_kernel(self.kernels[parity])
                 self.periodicity((Timestep.EVEN, Timestep.ODD)[parity])
             else:
-                if self.options != "pull_builtin":
+                if self.ghost_copy:
                     self.sync()
                 dh.run_kernel(self.kernels[0])
                 dh.swap("pdfs", "pdfs_tmp")
             self.time_steps += 1
+
+    def periodic_copies(self, k):
+        """Only the ghost-layer copies of k time steps (to cost them)."""
+        for t in range(k):
+            if self.aa:
+                self.periodicity((Timestep.EVEN, Timestep.ODD)[t % 2])
+            elif self.ghost_copy:
+                self.sync()
 
     def velocity(self):
         """Velocity field (Guo: includes F/2), valid after an even number of steps."""
@@ -137,26 +159,38 @@ class Case:
         return self.dh.cpu_arrays["u"][1:-1, 1:-1, 1:-1, :].copy()
 
 
-def run(options, n, steps, warmup):
+def run(options, n, steps, warmup, repeats=1):
+    """Build the case once (code generation untimed), then per repeat: warm
+    up, time `steps` steps, cost the periodic copies. One dict per repeat."""
     steps += steps % 2  # AA: keep the layout standard at the end
     warmup += warmup % 2
     build_start = time.perf_counter()
     case = Case(options, n)
     build_seconds = time.perf_counter() - build_start
-    case.step(warmup)
-    start = time.perf_counter()
-    case.step(steps)
-    seconds = time.perf_counter() - start
-    mean_ux = float(case.velocity()[..., 0].mean())
-    return {
-        "peer": "lbmpy", "options": options,
-        "lbmpy": lbmpy.__version__, "pystencils": ps.__version__,
-        "lattice": "D3Q27", "method": "SRT", "force_model": "GUO", "tau": TAU,
-        "force_x": FORCE[0], "n": n, "steps": steps, "warmup": warmup,
-        "build_seconds": round(build_seconds, 3), "seconds": round(seconds, 6),
-        "mlups": round(n ** 3 * steps / seconds / 1e6, 3), "mean_ux": mean_ux,
-        "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
-    }
+    results = []
+    for repeat in range(repeats):
+        case.step(warmup)
+        start = time.perf_counter()
+        case.step(steps)
+        seconds = time.perf_counter() - start
+        mean_ux = float(case.velocity()[..., 0].mean())
+        start = time.perf_counter()
+        case.periodic_copies(steps)
+        copy_seconds = time.perf_counter() - start
+        results.append({
+            "peer": "lbmpy", "options": options, "repeat": repeat,
+            "lbmpy": lbmpy.__version__, "pystencils": ps.__version__,
+            "settings": OPTION_SETS[options],
+            "lattice": "D3Q27", "method": "SRT", "force_model": "GUO", "tau": TAU,
+            "force_x": FORCE[0], "n": n, "steps": steps, "warmup": warmup,
+            "build_seconds": round(build_seconds, 3), "seconds": round(seconds, 6),
+            "mlups": round(n ** 3 * steps / seconds / 1e6, 3), "mean_ux": mean_ux,
+            # the periodic ghost-layer copies alone, timed separately, as a
+            # share of the time loop (0 where the kernel does the periodicity)
+            "periodic_copy_share": round(copy_seconds / seconds, 3),
+            "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+        })
+    return results
 
 
 def check(n=16, steps=10):
@@ -187,16 +221,18 @@ def check(n=16, steps=10):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--options", choices=OPTION_SETS, default="aa_simd")
+    parser.add_argument("--options", choices=list(OPTION_SETS), default="aa_simd")
     parser.add_argument("--n", type=int, default=96)
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--warmup", type=int, default=4)
+    parser.add_argument("--repeats", type=int, default=1, help="timed runs after one build")
     parser.add_argument("--check", action="store_true")
     args = parser.parse_args()
     if args.check:
         check()
     else:
-        print(json.dumps(run(args.options, args.n, args.steps, args.warmup)))
+        for result in run(args.options, args.n, args.steps, args.warmup, args.repeats):
+            print(json.dumps(result), flush=True)
 
 
 if __name__ == "__main__":
