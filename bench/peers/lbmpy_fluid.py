@@ -34,24 +34,32 @@ import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402
-import pystencils as ps  # noqa: E402
-import lbmpy  # noqa: E402
-from lbmpy import (LBMConfig, LBMOptimisation, LBStencil, Method,  # noqa: E402
-                   ForceModel, Stencil, create_lb_function)
-from lbmpy.advanced_streaming import LBMPeriodicityHandling, Timestep  # noqa: E402
-from lbmpy.macroscopic_value_kernels import (macroscopic_values_getter,  # noqa: E402
-                                             macroscopic_values_setter)
+import lbmpy
+import numpy as np
+import pystencils as ps
+from lbmpy import (
+    ForceModel,
+    LBMConfig,
+    LBMOptimisation,
+    LBStencil,
+    Method,
+    Stencil,
+    create_lb_function,
+)
+from lbmpy.advanced_streaming import LBMPeriodicityHandling, Timestep
+from lbmpy.macroscopic_value_kernels import (
+    macroscopic_values_getter,
+    macroscopic_values_setter,
+)
 
-# option set -> (streaming pattern, periodicity, intrinsic SIMD,
-#                nontemporal stores, LBMOptimisation.split)
+# option set -> streaming pattern, periodicity, intrinsic SIMD, nontemporal stores
 OPTION_SETS = {
-    "pull":         dict(pattern="pull", periodicity="ghost_copy", simd=False, nontemporal=False, split=False),
-    "pull_simd":    dict(pattern="pull", periodicity="ghost_copy", simd=True, nontemporal=False, split=False),
-    "pull_simd_nt": dict(pattern="pull", periodicity="ghost_copy", simd=True, nontemporal=True, split=False),
-    "pull_builtin": dict(pattern="pull", periodicity="in_kernel", simd=False, nontemporal=False, split=False),
-    "aa":           dict(pattern="aa", periodicity="ghost_copy", simd=False, nontemporal=False, split=False),
-    "aa_simd":      dict(pattern="aa", periodicity="ghost_copy", simd=True, nontemporal=False, split=False),
+    "pull":         {"pattern": "pull", "periodicity": "ghost_copy", "simd": False, "nontemporal": False},
+    "pull_simd":    {"pattern": "pull", "periodicity": "ghost_copy", "simd": True, "nontemporal": False},
+    "pull_simd_nt": {"pattern": "pull", "periodicity": "ghost_copy", "simd": True, "nontemporal": True},
+    "pull_builtin": {"pattern": "pull", "periodicity": "in_kernel", "simd": False, "nontemporal": False},
+    "aa":           {"pattern": "aa", "periodicity": "ghost_copy", "simd": False, "nontemporal": False},
+    "aa_simd":      {"pattern": "aa", "periodicity": "ghost_copy", "simd": True, "nontemporal": False},
 }
 TAU = 1.0
 FORCE = (1e-6, 0.0, 0.0)
@@ -91,11 +99,11 @@ class Case:
         self.dh.add_array("u", values_per_cell=3, layout="fzyx")
         config = kernel_config(settings)
         # symbolic fields taken from the data handling: fixed loop sizes
-        optimisation = LBMOptimisation(symbolic_field=src, split=settings["split"])
+        optimisation = LBMOptimisation(symbolic_field=src)
         if not aa:
             dst = self.dh.add_array("pdfs_tmp", values_per_cell=27, layout="fzyx", alignment=alignment)
             optimisation = LBMOptimisation(
-                symbolic_field=src, symbolic_temporary_field=dst, split=settings["split"],
+                symbolic_field=src, symbolic_temporary_field=dst,
                 builtin_periodicity=(not self.ghost_copy,) * 3)
 
         def lb_config(streaming_pattern, timestep=Timestep.BOTH):

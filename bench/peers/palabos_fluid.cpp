@@ -5,6 +5,13 @@
 // and prints one JSON object with MLUPS.
 //
 // usage: palabos_fluid [n=96] [steps=100] [warmup=10] [force=1e-6]
+//
+// build (bench/peers/peers.py does it): Debian's libplb is built with MPI, so
+//   mpicxx -O3 -march=native -DPLB_MPI_PARALLEL -DPLB_DEBIAN_VERSION='"1.5~r1+repack1-5"' \
+//       -I/usr/include/palabos -I/usr/include/eigen3 palabos_fluid.cpp -o palabos_fluid \
+//       -lplb -ltinyxml
+// run it without mpirun (one rank); as root OpenMPI may want
+// OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1.
 
 #include "palabos3D.h"
 // The generic template code (palabos3D.hh) minus multiGrid/, whose
@@ -25,6 +32,10 @@
 #include <cstdlib>
 
 using namespace plb;
+
+#ifndef PLB_DEBIAN_VERSION
+#define PLB_DEBIAN_VERSION "unknown"
+#endif
 
 typedef double T;
 #define DESCRIPTOR descriptors::ForcedD3Q27Descriptor

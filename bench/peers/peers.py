@@ -53,14 +53,14 @@ ENV = {**os.environ, "OMP_NUM_THREADS": "1",
 
 
 def machine() -> str:
-    for line in subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines():
+    for line in subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout.splitlines():
         if line.startswith("Model name:"):
             return line.split(":", 1)[1].strip()
     return "unknown"
 
 
 def debian_version(package: str) -> str | None:
-    done = subprocess.run(["dpkg-query", "-W", "-f=${Version}", package], capture_output=True, text=True)
+    done = subprocess.run(["dpkg-query", "-W", "-f=${Version}", package], capture_output=True, text=True, check=False)
     return done.stdout.strip() if done.returncode == 0 else None
 
 
@@ -80,7 +80,7 @@ def build_palabos() -> Path:
                f'-DPLB_DEBIAN_VERSION="{version}"',
                "-I/usr/include/palabos", "-I/usr/include/eigen3",
                str(PALABOS_SOURCE), "-o", str(binary), "-lplb", "-ltinyxml"]
-    done = subprocess.run(command, capture_output=True, text=True)
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError("Palabos build failed:\n" + done.stderr[-4000:])
     stamp.write_text(key)
@@ -90,7 +90,7 @@ def build_palabos() -> Path:
 def json_lines(command: list[str], core: int, timeout: float) -> list[dict]:
     """Run `command` pinned to `core`; the JSON objects it prints, one a line."""
     done = subprocess.run(["taskset", "-c", str(core), *command], capture_output=True, text=True,
-                          env=ENV, timeout=timeout)
+                          env=ENV, timeout=timeout, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-4000:]}")
     return [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
@@ -146,7 +146,7 @@ def measure(repeats: int = 5, core: int = 1, lbmpy_options: tuple[str, ...] = LB
                  "precision": "double", "threads": 1},
         "repeats": repeats, "core": core,
         "machine": machine(),
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "lbmpy": {"best_options": best, "mlups": option_sets[best]["mlups"],
                   "versions": option_sets[best]["versions"], "option_sets": option_sets},
         "palabos": palabos,
