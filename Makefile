@@ -16,8 +16,10 @@ APT_PACKAGES := build-essential pkg-config petsc-dev libopenmpi-dev openmpi-bin 
 # The web page's browser tests (tests/service/test_web_ui.py) drive Debian's Chromium; the
 # Docker image builds with APT_TEST_PACKAGES= so the service's image carries no browser.
 APT_TEST_PACKAGES ?= chromium chromium-driver
-# make bench compares the DEM with LIGGGHTS (bench/dem.py), Debian's package.
-BENCH_PACKAGES := liggghts
+# make bench compares the DEM with LIGGGHTS (bench/dem.py) and the fluid with Palabos (bench/peers),
+# Debian's packages, and with lbmpy from PyPI (lbmpy 2.1 needs Python 3.12; Debian 12 has 3.11).
+BENCH_PACKAGES := liggghts libplb-dev
+BENCH_PIP := lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0
 # Only the tests of the slurm launcher need these (a one-host Slurm: make slurm-up).
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
@@ -50,9 +52,10 @@ demo: build
 	$(PYTHON) -m lbdem.cli plot out/demo/demo.h5 --out out/demo
 	@echo "demo: result in out/demo/demo.h5, plots in out/demo/"
 
-bench-deps:
+bench-deps: .deps-stamp
 	@if ! dpkg -s $(BENCH_PACKAGES) >/dev/null 2>&1; then \
 	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(BENCH_PACKAGES); fi
+	$(VENV)/bin/pip install -q $(BENCH_PIP)
 
 bench: build solver/build/stream solver/build/pattern bench-deps
 	$(PYTHON) bench/fluid.py
