@@ -22,7 +22,7 @@ BENCH_PACKAGES := liggghts
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps bench-deps build test demo bench fuzz regress serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build test demo bench fuzz regress verify serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -64,6 +64,13 @@ bench: build solver/build/stream bench-deps
 # runs the same in `make test`).
 regress: build
 	$(PYTHON) cases/regression/regress.py
+
+# Error against run time over a ladder of resolutions for each verification case (issue 9):
+# out/verify/$(LADDER)/report.md with the plot, the orders and the needed-resolution table.
+# LADDER=full (about 15 minutes on one core) or reduced (about 1.5; tests/solver/test_verify.py).
+LADDER ?= full
+verify: build
+	$(PYTHON) cases/verification/verify.py --ladder $(LADDER)
 
 # Many more mutated cases than CI draws, from a random seed (or LBDEM_FUZZ_SEED=N to replay one).
 LBDEM_FUZZ_EXAMPLES ?= 3000

@@ -1,0 +1,552 @@
+"""`make verify`: error against run time (issue 9), one ladder of resolutions (or DEM time steps)
+for each verification case, each rung's error against its analytic or published reference and
+the solver's own wall time (/timing total, the step loop), the fitted order of convergence, one
+log-log plot of error against run time, and the resolution a given accuracy needs.
+
+    .venv/bin/python cases/verification/verify.py                  # full ladder: out/verify/full
+    .venv/bin/python cases/verification/verify.py --ladder reduced # tests/solver/test_verify.py
+
+Every run is one rank, one after the other. The cases (DESIGN.md 4, the paper's section 2.2):
+  poiseuille    plane Poiseuille flow between smooth walls against G y (W - y) / (2 rho nu)
+  shear_wave    a decaying shear wave against the viscous rate nu k^2
+  collision     an elastic Hertz impact of two spheres, in DEM dt, against Hertz's contact time
+  drag_array    a fixed sphere in a periodic simple cubic array against Sangani & Acrivos (1982)
+  suspension    a neutrally buoyant suspension in a periodic box under G against <u> = G t / rho
+  settling      a sphere settling between two walls at a quarter of the gap against Faxen (1923)
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parents[1]
+SOLVER = REPO / "solver" / "build" / "lbdem"
+ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+
+DX = 0.4e-6  # m
+RHO = 1000.0  # kg/m^3
+NU = 1.0e-6  # m^2/s
+MU = RHO * NU
+DT_FLUID = DX * DX / (6.0 * NU)  # (2.4) at tau = 1
+CONTACT = {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5}
+TARGETS = (0.1, 0.01, 0.001)  # the accuracies of the needed-resolution table
+
+
+# ---------------------------------------------------------------------------------------------
+# Running the solver
+
+
+@dataclass
+class Output:
+    series: dict[str, np.ndarray]
+    profiles: dict[str, np.ndarray]
+    lattice: dict[str, float]
+    wall_time: float  # s, the solver's /timing total
+
+
+def solve(case: dict[str, Any], folder: Path) -> Output:
+    """Run lbdem on one rank on a case and read back its result file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "case.yaml"
+    path.write_text(yaml.safe_dump(case, sort_keys=False))
+    result = folder / "result.h5"
+    proc = subprocess.run(
+        [str(SOLVER), str(path), "-output", str(result)],
+        cwd=folder, env=ENV, capture_output=True, text=True, timeout=1200, check=False,
+    )  # fmt: skip
+    if proc.returncode != 0:
+        raise RuntimeError(f"{folder.name}: lbdem exited {proc.returncode}: {proc.stderr[-2000:]}")
+    with h5py.File(result, "r") as f:
+        return Output(
+            series={k: f["series"][k][...] for k in f["series"]},
+            profiles={k: f["profiles"][k][...] for k in f["profiles"]} if "profiles" in f else {},
+            lattice={k: float(v) for k, v in f["lattice"].attrs.items()},
+            wall_time=float(f["timing"].attrs["total"]),
+        )
+
+
+def fluid_case(
+    nx: int, ny: int, nz: int, walls: str, gradient: float, dx: float = DX
+) -> dict[str, Any]:
+    """A clear water-like fluid of nx x ny x nz nodes, tau = 1."""
+    return {
+        "name": "verify",
+        "domain": {"length": nx * dx, "width": ny * dx, "depth": nz * dx},
+        "lattice": {"dx": dx, "tau": 1.0},
+        "fluid": {"density": RHO, "viscosity": NU, "pressure_gradient": gradient},
+        "walls": {"type": walls},
+        "run": {"steps": 1},
+        "output": {"series_interval": 100, "profile_interval": 10**9, "profile_bins": ny},
+    }
+
+
+def suspension_case(
+    n: tuple[int, int, int],
+    positions: list[float],
+    walls: str,
+    gradient: float,
+    steps: int,
+    **particles: Any,
+) -> dict[str, Any]:
+    """A fluid of n nodes with explicit spheres (x, y, z, radius per sphere, m)."""
+    case = fluid_case(*n, walls=walls, gradient=gradient)
+    case["particles"] = {
+        "density": RHO,
+        "positions": positions,
+        "contact": dict(CONTACT),
+        **particles,
+    }
+    case["run"] = {"steps": steps}
+    case["output"] = {
+        "series_interval": max(steps // 50, 1),
+        "profile_interval": steps,
+        "profile_bins": 8,
+    }
+    return case
+
+
+# ---------------------------------------------------------------------------------------------
+# The cases: each rung returns its resolution, its error against the reference and its wall time
+
+
+@dataclass
+class Rung:
+    resolution: float  # what the ladder refines (nodes across, a/dx, steps per contact)
+    error: float  # relative, against the reference; signed
+    wall_time: float  # s
+    extra: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass
+class Case:
+    name: str
+    title: str
+    reference: str
+    resolution: str  # what `resolution` counts
+    ladders: dict[str, list[Any]]
+    rung: Callable[[Any, Path], Rung]
+
+
+def poiseuille(ny: int, folder: Path) -> Rung:
+    """Plane Poiseuille flow between smooth walls (halfway bounce-back at y = 0 and W): the
+    steady profile against u(y) = G y (W - y) / (2 rho nu), relative L2 error."""
+    W, G = 6.4e-6, 1.0e5
+    dx = W / ny
+    case = fluid_case(4, ny, 4, walls="smooth", gradient=G, dx=dx)
+    case["run"] = {"time": 1.5 * W * W / NU}  # slowest mode exp(-pi^2 nu t / W^2): e^-15
+    case["output"]["series_interval"] = 1000
+    out = solve(case, folder)
+    y, u = out.profiles["y"], out.profiles["velocity"][-1]
+    exact = G / (2 * RHO * NU) * y * (W - y)
+    return Rung(ny, float(np.linalg.norm(u - exact) / np.linalg.norm(exact)), out.wall_time)
+
+
+def shear_wave(ny: int, folder: Path) -> Rung:
+    """u_x = U sin(k y) in a periodic box decays as exp(-nu k^2 t): the fitted decay rate against
+    nu k^2, k = 2 pi / W, with W = ny dx at a fixed dx and tau (so the same lattice viscosity)."""
+    dx = 0.2e-6
+    W = ny * dx
+    k = 2 * math.pi / W
+    case = fluid_case(2, ny, 2, walls="none", gradient=0.0, dx=dx)
+    case["fluid"]["initial"] = {"type": "shear_wave", "amplitude": 1.0e-3, "wavenumber": 1}
+    case["run"] = {"time": 1.5 / (NU * k * k)}
+    steps = round(1.5 / (NU * k * k) / (dx * dx / (6 * NU)))
+    case["output"].update(series_interval=max(steps // 40, 1), profile_interval=max(steps // 40, 1))
+    out = solve(case, folder)
+    y, u = out.profiles["y"], out.profiles["velocity"]
+    t = out.profiles["step"] * out.lattice["dt"]
+    amplitude = 2 / len(y) * u @ np.sin(k * y)  # projection on the mode
+    late = t > 0.2 * t[-1]  # past the start-up layer of the equilibrium initial state
+    rate = -np.polyfit(t[late], np.log(amplitude[late]), 1)[0]
+    return Rung(ny, float(rate / (NU * k * k) - 1), out.wall_time)
+
+
+A_DEM, V_DEM = 1.0e-6, 0.05  # collision: radius (m), speed of each sphere (m/s)
+
+
+def hertz_contact_time(young: float, poisson: float) -> float:
+    """Duration of an elastic Hertz impact of two like spheres at approach speed 2 V (Hertz 1882;
+    Johnson 1985, 11.2): 2 (d_max / v) int_0^1 (1 - x^(5/2))^(-1/2) dx,
+    d_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5), E* = E / (2 (1 - nu^2)), m* = m/2, R* = a/2."""
+    estar = young / (2.0 * (1.0 - poisson**2))
+    mstar, rstar, v = RHO * 4.0 / 3.0 * math.pi * A_DEM**3 / 2, A_DEM / 2, 2 * V_DEM
+    d_max = (15.0 * mstar * v * v / (16.0 * estar * math.sqrt(rstar))) ** 0.4
+    integral = 0.4 * math.gamma(0.4) * math.gamma(0.5) / math.gamma(0.9)  # B(2/5, 1/2) / (5/2)
+    return 2.0 * d_max / v * integral
+
+
+def collision(steps_per_contact: int, folder: Path) -> Rung:
+    """Two like spheres meet head on at 2 V, restitution 1 (no damping: beta = 0): the contact
+    time against Hertz's, the ladder in dt_DEM = T_Hertz / steps_per_contact. The time is read
+    from the overlap series (every step), each end extrapolated linearly to zero overlap; the
+    rebound speed against the approach (restitution 1) goes in beside it."""
+    t_hertz = hertz_contact_time(CONTACT["young_modulus"], CONTACT["poisson_ratio"])
+    dt = t_hertz / steps_per_contact
+    gap, box = 0.02e-6, 12.0e-6
+    steps = round((gap / (2 * V_DEM) + 1.5 * t_hertz) / dt)
+    case = {
+        "name": "verify-collision",
+        "domain": {"length": box, "width": box, "depth": box},
+        "lattice": {"dx": DX},
+        "walls": {"type": "none"},
+        "particles": {
+            "density": RHO,
+            "positions": [5e-6, 6e-6, 6e-6, A_DEM, 5e-6 + 2 * A_DEM + gap, 6e-6, 6e-6, A_DEM],
+            "velocities": [V_DEM, 0, 0, -V_DEM, 0, 0],
+            "contact": {**CONTACT, "restitution": 1.0},
+        },
+        "dem": {"dt": dt},
+        "run": {"steps": steps},
+        "output": {"series_interval": 1},
+    }
+    out = solve(case, folder)
+    t, d = out.series["time"], out.series["max_overlap"]
+    inside = np.flatnonzero(d > 0)
+    first, last = inside[0], inside[-1]
+    start = t[first] - d[first] * (t[first + 1] - t[first]) / (d[first + 1] - d[first])
+    end = t[last] + d[last] * (t[last] - t[last - 1]) / (d[last - 1] - d[last])
+    e = out.series["kinetic_energy"]
+    restitution = math.sqrt(e[-1] / e[0])
+    return Rung(
+        steps_per_contact,
+        float((end - start) / t_hertz - 1),
+        out.wall_time,
+        {"restitution_error": restitution - 1},
+    )
+
+
+def sangani_acrivos_sc(phi: float) -> float:
+    """Drag K = F / (6 pi mu a U) of a simple cubic array at volume fraction phi, U superficial:
+    Hasimoto's (1959) series as extended by Sangani & Acrivos (1982), which Zick & Homsy (1982)
+    confirm to 0.1% up to phi = 0.2."""
+    c = phi ** (1.0 / 3.0)
+    return 1.0 / (1.0 - 1.7601 * c + phi - 1.5593 * phi**2 + 3.9799 * c**8 - 3.0734 * c**10)
+
+
+def drag_array(a_dx: int, folder: Path) -> Rung:
+    """One fixed sphere in a periodic box of L = 3.25 a (phi = 0.122) under G: in steady flow the
+    sphere takes F = G L^3; K = F / (6 pi mu a U) against Sangani & Acrivos."""
+    n = round(3.25 * a_dx)
+    a, L, G = a_dx * DX, n * DX, 1.0e4
+    steps = max(2500, round(6.7 * n * n))  # the box's slowest viscous mode well decayed
+    case = suspension_case((n, n, n), [L / 2, L / 2, L / 2, a], "none", G, steps, fixed=True)
+    out = solve(case, folder)
+    U = out.series["mean_velocity"]
+    phi = 4.0 / 3.0 * math.pi * a**3 / L**3
+    K = G * L**3 / (6.0 * math.pi * MU * a * U[-1])
+    return Rung(
+        a_dx,
+        float(K / sangani_acrivos_sc(phi) - 1),
+        out.wall_time,
+        {"steady": float(abs(U[-1] / U[-2] - 1))},
+    )
+
+
+def suspension(a_dx: int, folder: Path) -> Rung:
+    """One neutrally buoyant sphere in a periodic box of L = 4 a (phi = 0.065) under G: fluid and
+    particle must accelerate as one body, <u> = G t / rho (DESIGN.md 4). The fluid's fitted
+    acceleration over the second half of the run against G / rho."""
+    n = 4 * a_dx
+    a, L, G = a_dx * DX, n * DX, 1.0e5
+    steps = n * n  # the relative motion of sphere and fluid has died out by then (a^2 / nu)
+    case = suspension_case((n, n, n), [L / 2, L / 2, L / 2, a], "none", G, steps)
+    out = solve(case, folder)
+    t, u = out.series["time"], out.series["mean_velocity"]
+    late = t > 0.5 * t[-1]
+    acceleration = np.polyfit(t[late], u[late], 1)[0]
+    mp = RHO * 4.0 / 3.0 * math.pi * a**3
+    particle = np.polyfit(t[late], out.series["momentum_x"][late] / mp, 1)[0]
+    phi = 4.0 / 3.0 * math.pi * a**3 / L**3
+    clear = fluid_case(n, n, n, walls="none", gradient=G)  # the same box without the sphere
+    clear["run"] = {"steps": steps}
+    fluid = solve(clear, folder / "clear")
+    s = fluid.series
+    return Rung(a_dx, float(acceleration / (G / RHO) - 1), out.wall_time, {
+        "clear_fluid_error": float(np.max(np.abs(s["mean_velocity"] / (G * s["time"] / RHO) - 1))),
+        "particle_error": float(particle / (G / RHO) - 1),
+        "psm_mass_error": float(acceleration / (G / (RHO * (1 + phi))) - 1),  # solver/PSM.md
+    })  # fmt: skip
+
+
+def faxen_quarter(ratio: float) -> float:
+    """Drag F / (6 pi mu a U) of a sphere translating parallel to two plane walls with its centre
+    at a quarter of the gap, l the distance to the nearer wall, ratio = a / l (Faxen 1923, as
+    given by Happel & Brenner 1965, Low Reynolds number hydrodynamics, 7-4.39):
+    1 / (1 - 0.6526 (a/l) + 0.1475 (a/l)^3 - 0.131 (a/l)^4 - 0.0644 (a/l)^5)."""
+    return 1.0 / (1.0 - 0.6526 * ratio + 0.1475 * ratio**3 - 0.131 * ratio**4 - 0.0644 * ratio**5)
+
+
+def terminal(u: np.ndarray, k: int = 5) -> float:
+    """The limit of a series closing in on it exponentially: Aitken's delta-squared on its last
+    rows k apart, u_inf = u_3 - (u_3 - u_2)^2 / (u_3 - 2 u_2 + u_1); the last row if not closing."""
+    u1, u2, u3 = u[-1 - 2 * k], u[-1 - k], u[-1]
+    curvature = u3 - 2 * u2 + u1
+    if curvature == 0 or (u3 - u2) * (u2 - u1) <= 0:
+        return float(u3)
+    return float(u3 - (u3 - u2) ** 2 / curvature)
+
+
+def settling(a_dx: int, folder: Path) -> Rung:
+    """A sphere of density 2 rho settling along x between smooth walls W = 8 a apart, centre at
+    y = W / 4 (a / l = 1/2), in a periodic cell of X = Z = 12 a (the paper's figure 3 benchmark).
+    Terminal velocity against Faxen's, U = F / (6 pi mu a K_Faxen).
+
+    The periodic images move the sphere by about +-0.9 a W K / X Z of U (the leading term of
+    the Hele-Shaw far field): the net force per cell drives a mean flow that carries it, and
+    with that force balanced by a pressure gradient on the whole cell (no mean flow) the backflow
+    slows it by as much. The rung runs both and takes the mean of their mobilities U / F, in which
+    that term cancels (measured at a/dx = 4: +16.5% and +3.4% at X = 12 a, +29.9% and +0.4% at
+    8 a; the mean 1.10 and 1.15, so about 1% of the cell's image effect is left at 12 a)."""
+    a = a_dx * DX
+    ny, n = 8 * a_dx, 12 * a_dx
+    W, L = ny * DX, n * DX
+    mp = 2 * RHO * 4.0 / 3.0 * math.pi * a**3
+    u_target = 4.0e-3 / a_dx * DX / DT_FLUID  # m/s: Re = U a / nu = 0.024
+    g = 6 * math.pi * MU * a * u_target / mp
+    steps = round(3.0 * W * W / (math.pi**2 * NU) / DT_FLUID)  # three decay times across the gap
+    mobility, wall, drift = [], 0.0, []
+    for balanced in (False, True):
+        gradient = -mp * g / (L * W * L) if balanced else 0.0
+        case = suspension_case(
+            (n, ny, n), [L / 2, W / 4, L / 2, a], "smooth", gradient, steps, gravity=[g, 0.0, 0.0]
+        )
+        case["particles"]["density"] = 2 * RHO
+        out = solve(case, folder / ("balanced" if balanced else "free"))
+        U = out.series["momentum_x"] / mp
+        drag = (
+            mp * g + gradient * 4.0 / 3.0 * math.pi * a**3
+        )  # the imposed gradient's share on the sphere
+        mobility.append(terminal(U) / drag)
+        drift.append(float(abs(U[-1] / mobility[-1] / drag - 1)))  # last row against the limit
+        wall += out.wall_time
+    U_faxen = 1.0 / (6 * math.pi * MU * a * faxen_quarter(a / (W / 4)))
+    return Rung(a_dx, float(np.mean(mobility) / U_faxen - 1), wall, {
+        "free_error": float(mobility[0] / U_faxen - 1),
+        "balanced_error": float(mobility[1] / U_faxen - 1),
+        "unsteady": max(drift),
+    })  # fmt: skip
+
+
+CASES = [
+    Case("poiseuille", "Poiseuille, smooth walls", "G y (W - y) / (2 rho nu), L2", "nodes across W",
+         {"reduced": [8, 16, 32], "full": [8, 16, 32, 64, 128]}, poiseuille),
+    Case("shear_wave", "decaying shear wave", "decay rate nu k^2", "nodes per wavelength",
+         {"reduced": [16, 32, 64], "full": [16, 32, 64, 128, 256]}, shear_wave),
+    Case("collision", "binary collision (DEM dt)", "Hertz contact time", "DEM steps per contact",
+         {"reduced": [10, 20, 40, 80], "full": [10, 20, 40, 80, 160, 320]}, collision),
+    Case("drag_array", "fixed sphere, simple cubic array", "Sangani & Acrivos (1982) K", "a/dx",
+         {"reduced": [4, 8], "full": [4, 8, 12]}, drag_array),
+    Case("suspension", "suspension under G, periodic", "<u> = G t / rho", "a/dx",
+         {"reduced": [3, 4], "full": [3, 4, 6, 8]}, suspension),
+    Case("settling", "sphere settling between walls", "Faxen (1923), quarter gap", "a/dx",
+         {"reduced": [4, 5], "full": [4, 5, 6, 8]}, settling),
+]  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# Orders, the needed resolution and the report
+
+
+def fit(x: np.ndarray, err: np.ndarray) -> tuple[float, float]:
+    """Least squares log|err| = c + s log x, returns (s, c); x = 1/resolution makes s the order."""
+    s, c = np.polyfit(np.log(x), np.log(np.abs(err)), 1)
+    return float(s), float(c)
+
+
+def summarise(case: Case, rungs: list[Rung]) -> dict[str, Any]:
+    res = np.array([r.resolution for r in rungs], dtype=float)
+    err = np.array([abs(r.error) for r in rungs])
+    seconds = np.array([r.wall_time for r in rungs])
+    order, c_res = fit(1.0 / res, err)
+    slope_time, c_time = fit(seconds, err)
+    pairwise = [
+        float(math.log(err[i] / err[i + 1]) / math.log(res[i + 1] / res[i]))
+        for i in range(len(rungs) - 1)
+    ]
+    needed = []
+    for target in TARGETS:
+        row: dict[str, Any] = {"target": target}
+        measured = [r for r in rungs if abs(r.error) <= target]
+        if measured:
+            row["measured"] = {
+                "resolution": measured[0].resolution,
+                "wall_time": measured[0].wall_time,
+            }
+        if order > 0.5:  # the error falls: invert the fitted lines
+            row["fitted"] = {
+                "resolution": float((target / math.exp(c_res)) ** (-1.0 / order)),
+                "wall_time": float((target / math.exp(c_time)) ** (1.0 / slope_time)),
+            }
+        needed.append(row)
+    return {
+        "name": case.name,
+        "title": case.title,
+        "reference": case.reference,
+        "resolution": case.resolution,
+        "rungs": [asdict(r) for r in rungs],
+        "order": order,
+        "pairwise_orders": pairwise,
+        "error_vs_time_slope": slope_time,
+        "needed": needed,
+    }
+
+
+def machine() -> str:
+    for line in subprocess.run(
+        ["lscpu"], capture_output=True, text=True, check=False
+    ).stdout.splitlines():
+        if line.startswith("Model name:"):
+            return line.split(":", 1)[1].strip()
+    return platform.processor() or "unknown"
+
+
+def plot(summaries: list[dict[str, Any]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for s in summaries:
+        seconds = [r["wall_time"] for r in s["rungs"]]
+        err = [abs(r["error"]) for r in s["rungs"]]
+        ax.loglog(seconds, err, "o-", label=f"{s['title']} (order {s['order']:.2f})")
+    ax.set_xlabel("wall time of the run, one core (s)")
+    ax.set_ylabel("|relative error| against the reference")
+    ax.set_title("lbdem verification: error against run time")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def cell(row: dict[str, Any]) -> str:
+    """One cell of the needed-resolution table: measured rung if one meets it, else the fit."""
+    if "measured" in row:
+        m = row["measured"]
+        return f"{m['resolution']:g}, {m['wall_time']:.3g} s (measured)"
+    if "fitted" in row:
+        f = row["fitted"]
+        return f"{f['resolution']:.3g}, {f['wall_time']:.3g} s (fitted, beyond the ladder)"
+    return "not reached (the error does not fall)"
+
+
+def markdown(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> str:
+    lines = [
+        f"# Verification: error against run time ({meta['ladder']} ladder)",
+        "",
+        f"Machine: {meta['machine']}, one rank. Date: {meta['date']}. Total wall time of the runs: "
+        f"{meta['total_wall_time']:.0f} s (the solver's own /timing total; the driver took "
+        f"{meta['elapsed']:.0f} s). Produced by `make verify` (cases/verification/verify.py).",
+        "",
+        "![error against run time](error_vs_time.png)",
+        "",
+        "## Rungs",
+        "",
+    ]
+    for s in summaries:
+        pairwise = ", ".join(f"{p:.2f}" for p in s["pairwise_orders"])
+        lines += [
+            f"### {s['title']} (`{s['name']}`), against {s['reference']}",
+            "",
+            f"Fitted order {s['order']:.2f} (pairwise: {pairwise}); "
+            f"error against wall time slope {s['error_vs_time_slope']:.2f}.",
+            "",
+            f"| {s['resolution']} | error | wall time (s) | more |",
+            "|---:|---:|---:|---|",
+        ]
+        for r in s["rungs"]:
+            more = ", ".join(f"{k} {v:.3g}" for k, v in r["extra"].items())
+            lines.append(
+                f"| {r['resolution']:g} | {r['error']:+.3e} | {r['wall_time']:.3g} | {more} |"
+            )
+        lines.append("")
+    lines += [
+        "## The resolution a given accuracy needs, and its cost",
+        "",
+        "Each cell: the resolution and the wall time of one run on one core. *measured*: the "
+        "coarsest rung that meets the accuracy and its measured time; *fitted*: from the fitted "
+        "error-against-resolution and error-against-time lines, extrapolated beyond the ladder.",
+        "",
+        "| case | resolution | " + " | ".join(f"{t:g} ({t:.1%})" for t in TARGETS) + " |",
+        "|---|---|" + "---|" * len(TARGETS),
+    ]
+    for s in summaries:
+        lines.append(
+            f"| {s['title']} | {s['resolution']} | "
+            + " | ".join(cell(r) for r in s["needed"])
+            + " |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def run_ladder(ladder: str, out: Path, only: list[str] | None = None) -> list[dict[str, Any]]:
+    """Run every case's ladder and write report.md, results.json, results.csv and the plot."""
+    start = datetime.now(UTC)
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = []
+    for case in CASES:
+        if only and case.name not in only:
+            continue
+        rungs = []
+        for step in case.ladders[ladder]:
+            rung = case.rung(step, out / "runs" / case.name / f"{step}")
+            print(  # noqa: T201
+                f"verify: {case.name} {step}: error {rung.error:+.3e}, {rung.wall_time:.2f} s",
+                flush=True,
+            )
+            rungs.append(rung)
+        summaries.append(summarise(case, rungs))
+    meta = {
+        "ladder": ladder,
+        "machine": machine(),
+        "date": start.strftime("%Y-%m-%d %H:%M UTC"),
+        "total_wall_time": sum(r["wall_time"] for s in summaries for r in s["rungs"]),
+        "elapsed": (datetime.now(UTC) - start).total_seconds(),
+    }
+    (out / "results.json").write_text(json.dumps({"meta": meta, "cases": summaries}, indent=1))
+    with (out / "results.csv").open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["case", "resolution", "error", "wall_time_s"])
+        for s in summaries:
+            for r in s["rungs"]:
+                w.writerow([s["name"], r["resolution"], r["error"], r["wall_time"]])
+    plot(summaries, out / "error_vs_time.png")
+    (out / "report.md").write_text(markdown(summaries, meta))
+    return summaries
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ladder", choices=["reduced", "full"], default="full")
+    parser.add_argument("--out", type=Path, default=None, help="default: out/verify/LADDER")
+    parser.add_argument("--only", nargs="*", help="case names to run (default: all)")
+    args = parser.parse_args()
+    if not SOLVER.exists():
+        sys.exit(f"{SOLVER} is missing: run `make build` first")
+    out = args.out or REPO / "out" / "verify" / args.ladder
+    run_ladder(args.ladder, out, args.only)
+    print(f"verify: report in {out / 'report.md'}")  # noqa: T201
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
