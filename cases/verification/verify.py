@@ -293,34 +293,28 @@ def faxen_quarter(ratio: float) -> float:
     return 1.0 / (1.0 - 0.6526 * ratio + 0.1475 * ratio**3 - 0.131 * ratio**4 - 0.0644 * ratio**5)
 
 
-def terminal(u: np.ndarray, k: int = 5) -> float:
-    """The limit of a series closing in on it exponentially: Aitken's delta-squared on its last
-    rows k apart, u_inf = u_3 - (u_3 - u_2)^2 / (u_3 - 2 u_2 + u_1); the last row if not closing."""
-    u1, u2, u3 = u[-1 - 2 * k], u[-1 - k], u[-1]
-    curvature = u3 - 2 * u2 + u1
-    if curvature == 0 or (u3 - u2) * (u2 - u1) <= 0:
-        return float(u3)
-    return float(u3 - (u3 - u2) ** 2 / curvature)
-
-
 def settling(a_dx: int, folder: Path) -> Rung:
     """A sphere of density 2 rho settling along x between smooth walls W = 8 a apart, centre at
     y = W / 4 (a / l = 1/2), in a periodic cell of X = Z = 12 a (the paper's figure 3 benchmark).
     Terminal velocity against Faxen's, U = F / (6 pi mu a K_Faxen).
 
-    The periodic images move the sphere by about +-0.9 a W K / X Z of U (the leading term of
-    the Hele-Shaw far field): the net force per cell drives a mean flow that carries it, and
-    with that force balanced by a pressure gradient on the whole cell (no mean flow) the backflow
-    slows it by as much. The rung runs both and takes the mean of their mobilities U / F, in which
-    that term cancels (measured at a/dx = 4: +16.5% and +3.4% at X = 12 a, +29.9% and +0.4% at
-    8 a; the mean 1.10 and 1.15, so about 1% of the cell's image effect is left at 12 a)."""
+    The periodic images move the sphere by about +-0.9 a W K / (X Z) of U, the leading term of
+    the Hele-Shaw far field (a Stokeslet between walls is a 2D source dipole beyond W): with the
+    net force per cell free, it drives a mean flow that carries the sphere; with that force
+    balanced by a pressure gradient on the whole cell (no mean flow), the backflow slows it by as
+    much. The rung runs both and takes the mean of their mobilities U / F, in which that term
+    cancels. Measured at a/dx = 4 against Faxen: +29.9% and +0.4% at X = Z = 8 a, +16.5% and
+    +3.4% at 12 a (half-differences 14.7% and 6.6%: as 1 / X Z); the means +15.2% and +10.0%.
+    If what is left falls as exp(-pi X / W), as the walls' screening would have it, about 1.4%
+    of the mean at 12 a is the cell's and not the lattice's."""
     a = a_dx * DX
     ny, n = 8 * a_dx, 12 * a_dx
     W, L = ny * DX, n * DX
-    mp = 2 * RHO * 4.0 / 3.0 * math.pi * a**3
+    vp = 4.0 / 3.0 * math.pi * a**3
+    mp = 2 * RHO * vp
     u_target = 4.0e-3 / a_dx * DX / DT_FLUID  # m/s: Re = U a / nu = 0.024
     g = 6 * math.pi * MU * a * u_target / mp
-    steps = round(3.0 * W * W / (math.pi**2 * NU) / DT_FLUID)  # three decay times across the gap
+    steps = round(5.0 * W * W / (math.pi**2 * NU) / DT_FLUID)  # five decay times across the gap
     mobility, wall, drift = [], 0.0, []
     for balanced in (False, True):
         gradient = -mp * g / (L * W * L) if balanced else 0.0
@@ -330,11 +324,9 @@ def settling(a_dx: int, folder: Path) -> Rung:
         case["particles"]["density"] = 2 * RHO
         out = solve(case, folder / ("balanced" if balanced else "free"))
         U = out.series["momentum_x"] / mp
-        drag = (
-            mp * g + gradient * 4.0 / 3.0 * math.pi * a**3
-        )  # the imposed gradient's share on the sphere
-        mobility.append(terminal(U) / drag)
-        drift.append(float(abs(U[-1] / mobility[-1] / drag - 1)))  # last row against the limit
+        drag = mp * g + gradient * vp  # less the imposed gradient's share on the sphere
+        mobility.append(U[-1] / drag)
+        drift.append(float(abs(U[-1] / U[-2] - 1)))  # over the last tenth of a decay time
         wall += out.wall_time
     U_faxen = 1.0 / (6 * math.pi * MU * a * faxen_quarter(a / (W / 4)))
     return Rung(a_dx, float(np.mean(mobility) / U_faxen - 1), wall, {
@@ -356,7 +348,7 @@ CASES = [
     Case("suspension", "suspension under G, periodic", "<u> = G t / rho", "a/dx",
          {"reduced": [3, 4], "full": [3, 4, 6, 8]}, suspension),
     Case("settling", "sphere settling between walls", "Faxen (1923), quarter gap", "a/dx",
-         {"reduced": [4, 5], "full": [4, 5, 6, 8]}, settling),
+         {"reduced": [4, 5], "full": [4, 5, 6, 7]}, settling),
 ]  # fmt: skip
 
 
@@ -523,6 +515,12 @@ def run_ladder(ladder: str, out: Path, only: list[str] | None = None) -> list[di
         "elapsed": (datetime.now(UTC) - start).total_seconds(),
     }
     (out / "results.json").write_text(json.dumps({"meta": meta, "cases": summaries}, indent=1))
+    write_report(summaries, meta, out)
+    return summaries
+
+
+def write_report(summaries: list[dict[str, Any]], meta: dict[str, Any], out: Path) -> None:
+    """results.csv, the plot and report.md from the summaries."""
     with (out / "results.csv").open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["case", "resolution", "error", "wall_time_s"])
@@ -531,7 +529,6 @@ def run_ladder(ladder: str, out: Path, only: list[str] | None = None) -> list[di
                 w.writerow([s["name"], r["resolution"], r["error"], r["wall_time"]])
     plot(summaries, out / "error_vs_time.png")
     (out / "report.md").write_text(markdown(summaries, meta))
-    return summaries
 
 
 def main() -> int:
@@ -539,10 +536,15 @@ def main() -> int:
     parser.add_argument("--ladder", choices=["reduced", "full"], default="full")
     parser.add_argument("--out", type=Path, default=None, help="default: out/verify/LADDER")
     parser.add_argument("--only", nargs="*", help="case names to run (default: all)")
+    parser.add_argument("--report-only", action="store_true", help="rewrite from results.json")
     args = parser.parse_args()
+    out = args.out or REPO / "out" / "verify" / args.ladder
+    if args.report_only:
+        saved = json.loads((out / "results.json").read_text())
+        write_report(saved["cases"], saved["meta"], out)
+        return 0
     if not SOLVER.exists():
         sys.exit(f"{SOLVER} is missing: run `make build` first")
-    out = args.out or REPO / "out" / "verify" / args.ladder
     run_ladder(args.ladder, out, args.only)
     print(f"verify: report in {out / 'report.md'}")  # noqa: T201
     return 0

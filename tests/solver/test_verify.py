@@ -1,0 +1,120 @@
+"""`make verify LADDER=reduced` (cases/verification/verify.py, issue 9): every verification case
+on its short ladder, each rung's error against its analytic or published reference, and the order
+at which the error falls. About a minute and a half on one core."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+import pytest
+from conftest import REPO
+
+sys.path.insert(0, str(REPO / "cases" / "verification"))
+import verify  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory, solver):
+    assert solver.exists()
+    out = tmp_path_factory.mktemp("verify")
+    summaries = verify.run_ladder("reduced", out)
+    return {s["name"]: s for s in summaries}, out
+
+
+def errors(summary) -> dict[float, float]:
+    return {r["resolution"]: r["error"] for r in summary["rungs"]}
+
+
+def test_report_written(study):
+    cases, out = study
+    assert set(cases) == {c.name for c in verify.CASES}
+    for name in ("report.md", "results.json", "results.csv", "error_vs_time.png"):
+        assert (out / name).stat().st_size > 0
+    for s in cases.values():
+        assert all(r["wall_time"] > 0 for r in s["rungs"])  # the solver's /timing total
+
+
+def test_poiseuille_second_order(study):
+    """The parabola G y (W - y) / (2 rho nu) with halfway bounce-back walls: second order."""
+    s = study[0]["poiseuille"]
+    assert s["order"] >= 1.9, s
+    assert abs(errors(s)[16]) <= 0.01
+
+
+def test_shear_wave_decay_rate_error_falls(study):
+    """The decay rate against nu k^2: at least second order, below 0.01% at 64 nodes."""
+    s = study[0]["shear_wave"]
+    e = np.abs(list(errors(s).values()))
+    assert np.all(np.diff(e) < 0), e
+    assert min(s["pairwise_orders"]) >= 2.0, s
+    assert e[-1] < 1e-4
+
+
+def test_collision_against_hertz(study):
+    """Velocity Verlet on the Hertz law: the contact time closes on Hertz's at second order,
+    within 0.1% at 40 steps per contact; an undamped impact gives back its energy to 0.01%."""
+    s = study[0]["collision"]
+    e = errors(s)
+    assert abs(e[40]) < 1e-3 and abs(e[80]) < 2e-4, e
+    assert s["pairwise_orders"][-1] >= 1.8, s
+    for r in s["rungs"]:
+        if r["resolution"] >= 40:
+            assert abs(r["extra"]["restitution_error"]) < 1e-4, r
+
+
+def test_drag_of_a_sphere_array_against_sangani_acrivos(study):
+    """K of the simple cubic array at phi = 0.122 below the published value, by 18.4% at
+    a/dx = 4 and within 6% at 8 (solver/PSM.md), falling at better than 1.5."""
+    s = study[0]["drag_array"]
+    e = errors(s)
+    assert e[4] < e[8] < 0, e
+    assert abs(e[8]) < 0.06, e
+    assert s["order"] > 1.5, s
+    for r in s["rungs"]:
+        assert r["extra"]["steady"] < 1e-6, r
+
+
+def test_clear_fluid_box_accelerates_at_g_over_rho_to_round_off(study):
+    for r in study[0]["suspension"]["rungs"]:
+        assert r["extra"]["clear_fluid_error"] < 1e-12, r
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the PSM counts the fluid inside each particle in the mass G moves (solver/PSM.md): a "
+    "neutrally buoyant suspension at phi = 0.065 accelerates at G / (rho (1 + phi)), measured "
+    "-6.13% against G / rho at a/dx = 3 and 4, an error that does not fall with resolution",
+)
+def test_suspension_accelerates_at_g_over_rho(study):
+    for r in study[0]["suspension"]["rungs"]:
+        assert abs(r["error"]) < 0.01, r
+
+
+def test_suspension_accelerates_as_one_body_of_fluid_and_covered_fluid(study):
+    """What the PSM gives, to 0.2%: fluid and particle at one acceleration, G / (rho (1 + phi))."""
+    for r in study[0]["suspension"]["rungs"]:
+        phi = 4.0 / 3.0 * math.pi / 64  # one sphere of radius a in a box of 4 a
+        assert r["error"] == pytest.approx(1 / (1 + phi) - 1, abs=2e-3), r
+        assert r["extra"]["particle_error"] == pytest.approx(r["error"], abs=2e-3), r
+
+
+def test_settling_sphere_between_walls_against_faxen(study):
+    """Issue 8: the sphere at a quarter of the gap (a / l = 1/2) settles faster than Faxen's
+    velocity, by less than 10% at a/dx = 5, and the error falls with resolution."""
+    s = study[0]["settling"]
+    e = errors(s)
+    assert 0 < e[5] < e[4], e
+    assert e[5] < 0.10, e
+    for r in s["rungs"]:
+        assert r["extra"]["unsteady"] < 1e-3, r
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the paper's figure 3 shows second order; measured 1.65 between a/dx = 4 and 5 "
+    "(errors +9.95% and +6.89%; docs/verification/README.md has the full ladder)",
+)
+def test_settling_sphere_second_order(study):
+    assert study[0]["settling"]["order"] >= 1.8
