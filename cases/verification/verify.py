@@ -49,7 +49,6 @@ CONTACT = {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "fr
 TARGETS = (0.1, 0.01, 0.001)  # the accuracies of the needed-resolution table
 
 
-# ---------------------------------------------------------------------------------------------
 # Running the solver
 
 
@@ -122,7 +121,6 @@ def suspension_case(
     return case
 
 
-# ---------------------------------------------------------------------------------------------
 # The cases: each rung returns its resolution, its error against the reference and its wall time
 
 
@@ -183,7 +181,7 @@ A_DEM, V_DEM = 1.0e-6, 0.05  # collision: radius (m), speed of each sphere (m/s)
 
 def hertz_contact_time(young: float, poisson: float) -> float:
     """Duration of an elastic Hertz impact of two like spheres at approach speed 2 V (Hertz 1882;
-    Johnson 1985, 11.2): 2 (d_max / v) int_0^1 (1 - x^(5/2))^(-1/2) dx,
+    Johnson 1985, Contact mechanics, chapter 11): 2 (d_max / v) int_0^1 (1 - x^(5/2))^(-1/2) dx,
     d_max = (15 m* v^2 / (16 E* sqrt(R*)))^(2/5), E* = E / (2 (1 - nu^2)), m* = m/2, R* = a/2."""
     estar = young / (2.0 * (1.0 - poisson**2))
     mstar, rstar, v = RHO * 4.0 / 3.0 * math.pi * A_DEM**3 / 2, A_DEM / 2, 2 * V_DEM
@@ -288,7 +286,7 @@ def suspension(a_dx: int, folder: Path) -> Rung:
 def faxen_quarter(ratio: float) -> float:
     """Drag F / (6 pi mu a U) of a sphere translating parallel to two plane walls with its centre
     at a quarter of the gap, l the distance to the nearer wall, ratio = a / l (Faxen 1923, as
-    given by Happel & Brenner 1965, Low Reynolds number hydrodynamics, 7-4.39):
+    given by Happel & Brenner 1965, Low Reynolds number hydrodynamics, section 7-4):
     1 / (1 - 0.6526 (a/l) + 0.1475 (a/l)^3 - 0.131 (a/l)^4 - 0.0644 (a/l)^5)."""
     return 1.0 / (1.0 - 0.6526 * ratio + 0.1475 * ratio**3 - 0.131 * ratio**4 - 0.0644 * ratio**5)
 
@@ -352,7 +350,6 @@ CASES = [
 ]  # fmt: skip
 
 
-# ---------------------------------------------------------------------------------------------
 # Orders, the needed resolution and the report
 
 
@@ -381,7 +378,7 @@ def summarise(case: Case, rungs: list[Rung]) -> dict[str, Any]:
                 "resolution": measured[0].resolution,
                 "wall_time": measured[0].wall_time,
             }
-        if order > 0.5:  # the error falls: invert the fitted lines
+        if order > 0.5 and slope_time < 0:  # the error falls: invert the fitted lines
             row["fitted"] = {
                 "resolution": float((target / math.exp(c_res)) ** (-1.0 / order)),
                 "wall_time": float((target / math.exp(c_time)) ** (1.0 / slope_time)),
@@ -541,7 +538,11 @@ def main() -> int:
     out = args.out or REPO / "out" / "verify" / args.ladder
     if args.report_only:
         saved = json.loads((out / "results.json").read_text())
-        write_report(saved["cases"], saved["meta"], out)
+        cases = {c.name: c for c in CASES}
+        summaries = [
+            summarise(cases[s["name"]], [Rung(**r) for r in s["rungs"]]) for s in saved["cases"]
+        ]
+        write_report(summaries, saved["meta"], out)
         return 0
     if not SOLVER.exists():
         sys.exit(f"{SOLVER} is missing: run `make build` first")
