@@ -416,7 +416,9 @@ def plot(summaries: list[dict[str, Any]], path: Path) -> None:
     for s in summaries:
         seconds = [r["wall_time"] for r in s["rungs"]]
         err = [abs(r["error"]) for r in s["rungs"]]
-        ax.loglog(seconds, err, "o-", label=f"{s['title']} (order {s['order']:.2f})")
+        ax.loglog(
+            seconds, err, "o-", label=f"{s['title']} (order {round(s['order'], 2) + 0.0:.2f})"
+        )
     ax.set_xlabel("wall time of the run, one core (s)")
     ax.set_ylabel("|relative error| against the reference")
     ax.set_title("lbdem verification: error against run time")
@@ -452,11 +454,11 @@ def markdown(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         "",
     ]
     for s in summaries:
-        pairwise = ", ".join(f"{p:.2f}" for p in s["pairwise_orders"])
+        pairwise = ", ".join(f"{round(p, 2) + 0.0:.2f}" for p in s["pairwise_orders"])
         lines += [
             f"### {s['title']} (`{s['name']}`), against {s['reference']}",
             "",
-            f"Fitted order {s['order']:.2f} (pairwise: {pairwise}); "
+            f"Fitted order {round(s['order'], 2) + 0.0:.2f} (pairwise: {pairwise}); "
             f"error against wall time slope {s['error_vs_time_slope']:.2f}.",
             "",
             f"| {s['resolution']} | error | wall time (s) | more |",
