@@ -67,7 +67,7 @@ regress: build
 
 # Error against run time over a ladder of resolutions for each verification case (issue 9):
 # out/verify/$(LADDER)/report.md with the plot, the orders and the needed-resolution table.
-# LADDER=full (about 15 minutes on one core) or reduced (about 1.5; tests/solver/test_verify.py).
+# LADDER=full (about 20 minutes on one core) or reduced (about 2; tests/solver/test_verify.py).
 LADDER ?= full
 verify: build
 	$(PYTHON) cases/verification/verify.py --ladder $(LADDER)

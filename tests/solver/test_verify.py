@@ -1,6 +1,6 @@
 """`make verify LADDER=reduced` (cases/verification/verify.py, issue 9): every verification case
 on its short ladder, each rung's error against its analytic or published reference, and the order
-at which the error falls. About a minute and a half on one core."""
+at which the error falls. About 2.3 minutes on one idle core (3 with the other core busy)."""
 
 from __future__ import annotations
 
