@@ -302,9 +302,9 @@ def settling(a_dx: int, folder: Path) -> Rung:
     balanced by a pressure gradient on the whole cell (no mean flow), the backflow slows it by as
     much. The rung runs both and takes the mean of their mobilities U / F, in which that term
     cancels. Measured at a/dx = 4 against Faxen: +29.9% and +0.4% at X = Z = 8 a, +16.5% and
-    +3.4% at 12 a (half-differences 14.7% and 6.6%: as 1 / X Z); the means +15.2% and +10.0%.
-    If what is left falls as exp(-pi X / W), as the walls' screening would have it, about 1.4%
-    of the mean at 12 a is the cell's and not the lattice's."""
+    +3.4% at 12 a, +12.9% and +5.5% at 16 a (half-differences 14.7%, 6.6%, 3.7%: as 1 / (X Z));
+    the means +15.2%, +10.0%, +9.2%, closing in geometrically (the walls screen the rest), so
+    about 0.9% of the mean at X = 12 a is the cell's and not the lattice's."""
     a = a_dx * DX
     ny, n = 8 * a_dx, 12 * a_dx
     W, L = ny * DX, n * DX
