@@ -30,6 +30,8 @@ from typing import Any
 
 from .config import Settings
 from .solver import (
+    EXIT_MEANING,
+    EXIT_STOPPED,
     Run,
     end_session,
     parse_event,
@@ -231,6 +233,20 @@ def batch_script(run: list[str], job_id: str) -> str:
     )
 
 
+def timeout_exit_code(code: int | None, state: str, solver_end: str | None) -> int | None:
+    """The attempt's exit code once Slurm has ended it.
+
+    At the time limit Slurm sends SIGTERM to every step of the job: the solver's, which
+    checkpoints and exits 4, and the batch step, where srun itself may end on it first and
+    report 143 (128 + SIGTERM) whatever its tasks did. The solver's own last line, its end
+    event with status "stopped", then says what the attempt's code was.
+    """
+    signalled = code is not None and code in (128 + signal.SIGTERM, -signal.SIGTERM)
+    if state == "TIMEOUT" and signalled and solver_end == EXIT_MEANING[EXIT_STOPPED]:
+        return EXIT_STOPPED
+    return code
+
+
 def _run_tool(cmd: list[str], timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL
@@ -393,6 +409,8 @@ class SlurmLauncher(Launcher):
                     handle.state["code"] = int(m.group(1))
                 event = parse_event(line)
                 if event is not None:
+                    if event.get("event") == "end":
+                        handle.state["solver_end"] = event.get("status")
                     yield event
             if ended:
                 handle.state["slurm_state"], handle.state["reason"] = state, reason
@@ -408,6 +426,7 @@ class SlurmLauncher(Launcher):
         if code is None and not lost and ":" in details.get("ExitCode", ""):
             exit_code, sig = (int(x) for x in details["ExitCode"].split(":")[:2])
             code = -sig if sig else exit_code
+        code = timeout_exit_code(code, state, handle.state.get("solver_end"))
         spec: LaunchSpec = handle.state["limit"]
         where = f"Slurm job {handle.launcher_id}"
         if state == "TIMEOUT":

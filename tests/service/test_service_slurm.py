@@ -295,9 +295,10 @@ def test_slurm_time_limit_stops_the_job_and_resume_goes_on(slurm_api: Any) -> No
     assert job["status"] == "stopped", job
     assert job["message"].startswith(f"Slurm job {slurm_id} reached its time limit (TIMEOUT")
     assert job["message"].endswith("; resumable from its checkpoint")
-    assert job["exit_code"] == 4  # the solver caught Slurm's SIGTERM and checkpointed
-    assert slurm_job(slurm_id)["JobState"] == "TIMEOUT"
     folder = folder_of(job_id)
+    log = (folder / "solver.log").read_text()
+    assert job["exit_code"] == 4, log[-4000:]  # the solver caught Slurm's SIGTERM and checkpointed
+    assert slurm_job(slurm_id)["JobState"] == "TIMEOUT"
     assert (folder / "result.h5.checkpoint.h5").stat().st_size > 0
     assert processes_in(folder) == []
     stopped_at = job["progress"]["step"]

@@ -377,3 +377,19 @@ def test_batch_script_keeps_the_solvers_exit_code_when_slurm_signals_everything(
         os.killpg(proc.pid, signal.SIGTERM)  # the whole job, as slurmstepd does
         out, _ = proc.communicate(timeout=10)
         assert (proc.returncode, out.splitlines()[-1]) == (4, "# exit 4"), out
+
+
+def test_a_time_limit_keeps_the_solvers_stop_when_srun_ends_on_the_sigterm() -> None:
+    """srun is in the batch step, which Slurm signals at the time limit too: its 143 (or -15 from
+    Slurm's record) gives way to the solver's own end event, "stopped" (exit 4); without that
+    event, or for any other end, the code stands."""
+    from lbdem.launchers import timeout_exit_code
+
+    assert timeout_exit_code(143, "TIMEOUT", "stopped") == 4
+    assert timeout_exit_code(-15, "TIMEOUT", "stopped") == 4
+    assert timeout_exit_code(143, "TIMEOUT", None) == 143  # the solver never said it stopped
+    assert timeout_exit_code(143, "TIMEOUT", "unstable") == 143
+    assert timeout_exit_code(143, "CANCELLED", "stopped") == 143  # not the time limit
+    assert timeout_exit_code(137, "TIMEOUT", "stopped") == 137  # SIGKILL: no clean stop
+    assert timeout_exit_code(4, "TIMEOUT", "stopped") == 4
+    assert timeout_exit_code(None, "TIMEOUT", None) is None

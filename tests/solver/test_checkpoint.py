@@ -174,12 +174,15 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
     startup = time.monotonic() - began
     proc.send_signal(signal.SIGKILL)
     proc.communicate(timeout=60)
-    opened = 0
-    for trial in range(12):
-        work = tmp_path / f"early{trial}"
+    # A staircase about the moment the file appears, which varies from run to run (the singleton
+    # MPI start): a kill that finds no file aims later next time, one that finds it earlier.
+    window, opened, trials = startup, 0, 0
+    while opened < 3 and trials < 40:  # until 3 kills have landed after the file exists
+        trials += 1
+        work = tmp_path / f"early{trials}"
         work.mkdir()
         proc = start(work, case_for())
-        time.sleep(rng.uniform(0.0, 2.0 * startup))
+        time.sleep(rng.uniform(0.0, 2.0 * window))
         proc.send_signal(signal.SIGKILL)
         proc.communicate(timeout=60)
         if (work / "case.h5").exists():
@@ -187,6 +190,9 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
                 assert f.attrs["format"] == "lbdem-result/1"
                 assert f["series/time"].shape[0] - f["series/step"].shape[0] in (0, 1)  # step is written last
             opened += 1
+            window *= 0.8
+        else:
+            window *= 1.25
     assert opened >= 3, "some kills must land after the file exists"
 
 
