@@ -58,6 +58,7 @@ bench-deps: .deps-stamp
 	$(VENV)/bin/pip install -q $(BENCH_PIP)
 
 bench: build solver/build/stream solver/build/pattern bench-deps
+	$(MAKE) -C solver build/fluid-only/lbdem
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py

@@ -9,6 +9,9 @@ machine and the peers a user would pick, every figure measured in this run, RUNS
   and two at once. STREAM copy and triad (bench/stream.c) are reported beside it: they understate
   what 54 concurrent streams reach.
 - The peers: lbmpy and Palabos on the same periodic case (bench/peers/peers.py).
+- What the coupling costs a clear fluid: the periodic case on one rank, run by turns with the
+  solver and with solver/build/fluid-only/lbdem, the same sources with the PSM's pass and covered
+  nodes compiled out of the fluid's step (issue 9).
 
 Ratios are medians over medians. Writes bench/results/fluid.json.
 """
@@ -30,6 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 SOLVER = REPO / "solver" / "build" / "lbdem"
 STREAM = REPO / "solver" / "build" / "stream"
 PATTERN = REPO / "solver" / "build" / "pattern"
+FLUID_ONLY = REPO / "solver" / "build" / "fluid-only" / "lbdem"
 BYTES_PER_UPDATE = 27 * 2 * 8
 RUNS = int(os.environ.get("LBDEM_BENCH_RUNS", "5"))
 ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
@@ -71,11 +75,11 @@ def stream() -> dict[str, dict[str, float]]:
     return {k: spread([r[k] for r in runs]) for k in ("copy_GBps", "triad_GBps")}
 
 
-def fluid_run(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
+def fluid_run(case: dict, ranks: int, workdir: Path, solver: Path = SOLVER) -> dict[str, float]:
     path = workdir / f"{case['name']}.yaml"
     path.write_text(yaml.safe_dump(case))
     output = workdir / f"{case['name']}-{ranks}.h5"
-    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(SOLVER), str(path), "-output", str(output)]
+    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(solver), str(path), "-output", str(output)]
     subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
     with h5py.File(output, "r") as f:
         t = {k: float(v) for k, v in f["timing"].attrs.items() if k != "unit"}
@@ -86,6 +90,15 @@ def fluid_run(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
 def fluid(case: dict, ranks: int, workdir: Path) -> dict[str, dict[str, float]]:
     runs = [fluid_run(case, ranks, workdir) for _ in range(RUNS)]
     return {k: spread([r[k] for r in runs]) for k in runs[0]}
+
+
+def coupling_cost(workdir: Path) -> dict[str, dict[str, float]]:
+    """The periodic case on one rank, by turns with and without the coupling compiled in."""
+    runs: dict[str, list[float]] = {"with_coupling": [], "fluid_only_build": []}
+    for _ in range(RUNS):
+        runs["with_coupling"].append(fluid_run(PERIODIC, 1, workdir)["mlups"])
+        runs["fluid_only_build"].append(fluid_run(PERIODIC, 1, workdir, FLUID_ONLY)["mlups"])
+    return {k: spread(v) for k, v in runs.items()}
 
 
 def peers() -> dict:
@@ -107,6 +120,7 @@ def main() -> int:
             "copy_limit_mlups": {"one_core": copy_limit(1), "two_cores": copy_limit(2)},
             "periodic_96": {"one_rank": fluid(PERIODIC, 1, work), "two_ranks": fluid(PERIODIC, 2, work)},
             "channel_128x128x64": {"one_rank": fluid(CHANNEL, 1, work), "two_ranks": fluid(CHANNEL, 2, work)},
+            "coupling_cost_mlups": coupling_cost(work),
         }
     report["peers"] = peers()
     med = lambda d: d["median"]  # noqa: E731
@@ -119,6 +133,7 @@ def main() -> int:
         "two_ranks_over_one_rank": med(two["mlups"]) / med(one["mlups"]),
         "copy_limit_two_cores_over_one": med(limit2) / med(limit1),
         "channel_two_ranks_over_one_rank": med(report["channel_128x128x64"]["two_ranks"]["mlups"]) / med(report["channel_128x128x64"]["one_rank"]["mlups"]),
+        "with_coupling_over_fluid_only_build": med(report["coupling_cost_mlups"]["with_coupling"]) / med(report["coupling_cost_mlups"]["fluid_only_build"]),
         "copy_limit_GBps_over_stream_triad": med(limit1) * BYTES_PER_UPDATE / 1e3 / med(report["stream_one_core"]["triad_GBps"]),
     }
     for name, peer in report["peers"].items():

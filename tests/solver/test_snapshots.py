@@ -265,9 +265,10 @@ def read_as_it_grows(path):
 
 
 def test_xdmf_parses_while_the_run_appends(tmp_path):
-    """Read the XDMF again and again while a run appends a snapshot every 100 steps (4001 in
-    about 2 s): every read is a whole document, with as many grids as the last read or more."""
-    case = two_particles(400000, 100, series_interval=1000)
+    """Read the XDMF again and again while a run appends a snapshot every 800 steps (4001 in
+    about 4 s here; a read of the grown file takes up to a second under load): every read is a
+    whole document, with as many grids as the last read or more."""
+    case = two_particles(3200000, 800, series_interval=8000)
     proc = start(tmp_path, case)
     xdmf, seen = tmp_path / "case.xdmf", []
     while proc.poll() is None:

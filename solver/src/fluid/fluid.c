@@ -197,6 +197,12 @@ PetscErrorCode FluidStep(Fluid *fl)
   double       *dst;
 
   PetscFunctionBeginUser;
+#if defined(LBDEM_FLUID_ONLY) // the PSM compiled out (solver/Makefile: build/fluid-only)
+  PetscCheck(!fl->solids, fl->comm, PETSC_ERR_SUP, "this build of lbdem (LBDEM_FLUID_ONLY) has no coupling of fluid and particles");
+#define FLUID_SOLIDS(fl) ((const FluidSolids *)NULL)
+#else
+#define FLUID_SOLIDS(fl) ((const FluidSolids *)(fl)->solids)
+#endif
   PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
   for (int d = 1; d < 3; d++)
     for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, d, s));
@@ -208,13 +214,13 @@ PetscErrorCode FluidStep(Fluid *fl)
      populations depend on nothing else this step, so the order is free. */
   src = fl->f[fl->cur];
   dst = fl->f[1 - fl->cur];
-  for (int pass = fl->solids ? 0 : 1; pass < 2; pass++) {
+  for (int pass = FLUID_SOLIDS(fl) ? 0 : 1; pass < 2; pass++) {
     PetscCall(PetscLogEventBegin(pass ? LOG_COLLIDE_STREAM : LOG_PSM_COLLIDE, 0, 0, 0, 0));
     for (PetscInt z = 0; z < fl->lz; z++)
       for (PetscInt y = 0; y < fl->ly; y++) {
         const size_t       n       = FLUID_NODE(fl, 0, y, z);
         const PetscInt     r       = z * fl->ly + y;
-        const FluidSolids *so      = fl->solids;
+        const FluidSolids *so      = FLUID_SOLIDS(fl);
         const PetscBool    covered = (PetscBool)(so && so->row_first[r + 1] > so->row_first[r]);
         if (covered != !pass) continue;
         if (covered) {

@@ -92,6 +92,7 @@ static inline double Dot(const int c[3], double vx, double vy, double vz)
   return s;
 }
 
+#if !defined(LBDEM_FLUID_ONLY)
 static double CollideNodePSM(const double *restrict src, size_t slab, double *restrict dst, size_t stride, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
 {
   /* The 27 directions as arrays of doubles, so that the loops below run in vector registers. */
@@ -147,6 +148,7 @@ static double CollideNodePSM(const double *restrict src, size_t slab, double *re
   }
   return forced ? -0.5 * B * p->force[0] / rho : 0.0; // u_x here less u_x of the plain kernel
 }
+#endif
 
 static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced, const KernelCover *cover)
 {
@@ -156,7 +158,9 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
   ptrdiff_t              in[LATTICE_Q], out[LATTICE_Q];
   double                 sa[LATTICE_Q], sb[LATTICE_Q], sc[LATTICE_Q]; // Guo's source, split into row constants
   double                 srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
-  size_t                 c = 0; // next covered node
+#if !defined(LBDEM_FLUID_ONLY)
+  size_t c = 0; // next covered node
+#endif
   double                 node0[LATTICE_Q];          // the row's first node, for the ghost after its end
 
   for (int i = 0; i < LATTICE_Q; i++) {
@@ -217,11 +221,13 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
       jzs[x] = jz;
       u2[x]  = usq;
     }
+#if !defined(LBDEM_FLUID_ONLY) // (solver/Makefile: build/fluid-only, the clear fluid's baseline)
     if (cover) // the covered nodes of the block again, with (2.9), while their populations are in cache
       for (; c < cover->n && (size_t)cover->x[c] < x0 + nb; c++) {
         const size_t x = (size_t)cover->x[c];
         ux[x] += CollideNodePSM(src + x, slab, row + (x - x0), KERNEL_BLOCK, pull, p, forced, cover->B[c], &cover->solid[cover->first[c]], cover->first[c + 1] - cover->first[c]);
       }
+#endif
     if (x0 == 0)
       for (int i = 0; i < LATTICE_Q; i++) node0[i] = row[out[i]];
     for (int i = 0; i < LATTICE_Q; i++) StreamStore(dst + i * slab + x0, row + i * KERNEL_BLOCK, nb);
