@@ -241,7 +241,7 @@ def timeout_exit_code(code: int | None, state: str, solver_end: str | None) -> i
     report 143 (128 + SIGTERM) whatever its tasks did. The solver's own last line, its end
     event with status "stopped", then says what the attempt's code was.
     """
-    signalled = code is not None and code in (128 + signal.SIGTERM, -signal.SIGTERM)
+    signalled = code in (128 + signal.SIGTERM, -signal.SIGTERM)
     if state == "TIMEOUT" and signalled and solver_end == EXIT_MEANING[EXIT_STOPPED]:
         return EXIT_STOPPED
     return code

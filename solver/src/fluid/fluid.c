@@ -120,7 +120,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
    The planes span the x ghosts and the z planes the y ghosts too, so edges and corners follow.
    x needs no exchange: it is periodic and never split, and the kernel writes each row's x
    ghosts with the row (KernelCollideStreamRow). */
-static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
+static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s) // d = 1 or 2
 {
   double        *f = fl->f[fl->cur], *send = fl->buffer[0], *recv = fl->buffer[1];
   const PetscInt l[3] = {fl->lx, fl->ly, fl->lz};
@@ -136,12 +136,12 @@ static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
   from = dir > 0 ? l[d] - 1 : 0; // owned plane sent
   to   = dir > 0 ? -1 : l[d];    // ghost plane received
   if (fl->neighbour[d][s] == fl->rank) { // periodic onto itself: copy, no message
-    const ptrdiff_t shift = (ptrdiff_t)(to - from) * (d == 0 ? 1 : d == 1 ? fl->gx : fl->gx * fl->gy);
+    const ptrdiff_t shift = (ptrdiff_t)(to - from) * (d == 1 ? fl->gx : fl->gx * fl->gy);
     for (int i = 0; i < LATTICE_Q; i++) {
       if (LATTICE_C[i][d] != dir) continue;
       for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
         for (PetscInt y = (d == 1 ? from : lo[1]); y < (d == 1 ? from + 1 : hi[1]); y++)
-          for (PetscInt x = (d == 0 ? from : lo[0]); x < (d == 0 ? from + 1 : hi[0]); x++) {
+          for (PetscInt x = lo[0]; x < hi[0]; x++) {
             const size_t n = i * fl->slab + FLUID_NODE(fl, x, y, z);
             f[n + shift]   = f[n];
           }
@@ -152,7 +152,7 @@ static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
     if (LATTICE_C[i][d] != dir) continue;
     for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
       for (PetscInt y = (d == 1 ? from : lo[1]); y < (d == 1 ? from + 1 : hi[1]); y++)
-        for (PetscInt x = (d == 0 ? from : lo[0]); x < (d == 0 ? from + 1 : hi[0]); x++) send[k++] = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+        for (PetscInt x = lo[0]; x < hi[0]; x++) send[k++] = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
   }
   PetscCallMPI(MPI_Sendrecv(send, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
   if (fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0);
@@ -161,7 +161,7 @@ static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s)
     if (LATTICE_C[i][d] != dir) continue;
     for (PetscInt z = (d == 2 ? to : lo[2]); z < (d == 2 ? to + 1 : hi[2]); z++)
       for (PetscInt y = (d == 1 ? to : lo[1]); y < (d == 1 ? to + 1 : hi[1]); y++)
-        for (PetscInt x = (d == 0 ? to : lo[0]); x < (d == 0 ? to + 1 : hi[0]); x++) f[i * fl->slab + FLUID_NODE(fl, x, y, z)] = recv[k++];
+        for (PetscInt x = lo[0]; x < hi[0]; x++) f[i * fl->slab + FLUID_NODE(fl, x, y, z)] = recv[k++];
   }
   PetscFunctionReturn(0);
 }
@@ -191,17 +191,22 @@ static void BounceBackWall(Fluid *fl, PetscInt y, int into)
   }
 }
 
+/* The solids FluidStep collides with the PSM: none in the build with the PSM compiled out
+   (solver/Makefile: build/fluid-only, the clear fluid's baseline in bench/fluid.py). */
+#if defined(LBDEM_FLUID_ONLY)
+#define FLUID_SOLIDS(fl) ((const FluidSolids *)NULL)
+#else
+#define FLUID_SOLIDS(fl) ((const FluidSolids *)(fl)->solids)
+#endif
+
 PetscErrorCode FluidStep(Fluid *fl)
 {
   const double *src;
   double       *dst;
 
   PetscFunctionBeginUser;
-#if defined(LBDEM_FLUID_ONLY) // the PSM compiled out (solver/Makefile: build/fluid-only)
+#if defined(LBDEM_FLUID_ONLY)
   PetscCheck(!fl->solids, fl->comm, PETSC_ERR_SUP, "this build of lbdem (LBDEM_FLUID_ONLY) has no coupling of fluid and particles");
-#define FLUID_SOLIDS(fl) ((const FluidSolids *)NULL)
-#else
-#define FLUID_SOLIDS(fl) ((const FluidSolids *)(fl)->solids)
 #endif
   PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
   for (int d = 1; d < 3; d++)
