@@ -515,6 +515,9 @@ static PetscErrorCode ReadCase(Case *c)
   PetscCall(HasSection("particles_", &particles));
   PetscCall(HasSection("dem_", &dem));
   c->has_fluid = fluid;
+#if defined(LBDEM_FLUID_ONLY) // solver/Makefile: build/fluid-only, bench/fluid.py's clear-fluid baseline
+  if (fluid && particles) CaseError(c, "fluid and particles: this build of lbdem (LBDEM_FLUID_ONLY, the benchmark's clear-fluid baseline) has no coupling; run solver/build/lbdem");
+#endif
 
   PetscCall(GetString("name", c->name, sizeof(c->name), &set));
   if (!set || !c->name[0]) DefaultName(c->path, c->name, sizeof(c->name));

@@ -192,7 +192,8 @@ static void BounceBackWall(Fluid *fl, PetscInt y, int into)
 }
 
 /* The solids FluidStep collides with the PSM: none in the build with the PSM compiled out
-   (solver/Makefile: build/fluid-only, the clear fluid's baseline in bench/fluid.py). */
+   (solver/Makefile: build/fluid-only, the clear fluid's baseline in bench/fluid.py), which
+   refuses a case of fluid and particles (case.c). */
 #if defined(LBDEM_FLUID_ONLY)
 #define FLUID_SOLIDS(fl) ((const FluidSolids *)NULL)
 #else
@@ -205,9 +206,6 @@ PetscErrorCode FluidStep(Fluid *fl)
   double       *dst;
 
   PetscFunctionBeginUser;
-#if defined(LBDEM_FLUID_ONLY)
-  PetscCheck(!fl->solids, fl->comm, PETSC_ERR_SUP, "this build of lbdem (LBDEM_FLUID_ONLY) has no coupling of fluid and particles");
-#endif
   PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
   for (int d = 1; d < 3; d++)
     for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, d, s));
