@@ -15,7 +15,7 @@ PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal t
   cp->torque   = torque;
   cp->radius_k = calibrated ? COUPLING_RADIUS_K : 0;
   PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->solids.row_first));
-  PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->count));
+  PetscCall(PetscCalloc1(fl->lx * fl->ly * fl->lz + 1, &cp->count));
   fl->solids = &cp->solids;
   PetscFunctionReturn(0);
 }
@@ -28,25 +28,24 @@ PetscErrorCode CouplingDestroy(Coupling *cp)
   PetscCall(PetscFree3(cp->solids.x, cp->solids.B, cp->solids.solid_first));
   PetscCall(PetscFree(cp->solids.solid));
   PetscCall(PetscFree(cp->count));
-  PetscCall(PetscFree2(cp->ent, cp->sorted));
+  PetscCall(PetscFree(cp->ent));
+  PetscCall(PetscFree(cp->sorted));
   PetscCall(PetscFree2(cp->acc, cp->chunks));
   PetscCall(PetscFree(cp->wall_ent));
-  PetscCall(PetscFree(cp->order));
   PetscFunctionReturn(0);
 }
 
 static PetscErrorCode ReserveEntries(Coupling *cp, PetscInt need)
 {
-  CouplingEntry *e, *s;
+  CouplingEntry *e;
 
   PetscFunctionBeginUser;
   if (need <= cp->capent) PetscFunctionReturn(0);
   need = PetscMax(need, 2 * cp->capent);
-  PetscCall(PetscMalloc2(need, &e, need, &s));
+  PetscCall(PetscMalloc1(need, &e));
   if (cp->nent) PetscCall(PetscArraycpy(e, cp->ent, cp->nent));
-  PetscCall(PetscFree2(cp->ent, cp->sorted));
+  PetscCall(PetscFree(cp->ent));
   cp->ent    = e;
-  cp->sorted = s;
   cp->capent = need;
   PetscFunctionReturn(0);
 }
@@ -101,78 +100,102 @@ static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a,
   PetscFunctionReturn(0);
 }
 
-static inline PetscBool EntryBefore(const CouplingEntry *a, const CouplingEntry *b) { return a->x < b->x || (a->x == b->x && a->key < b->key); }
+/* Particles in increasing id (slot breaks the tie of a sphere seen twice, through a periodic
+   image): their entries are made in key order. */
+typedef struct {
+  PetscInt64 id;
+  PetscInt   slot;
+} IdSlot;
+
+static int CompareIdSlot(const void *a, const void *b)
+{
+  const IdSlot *p = a, *q = b;
+
+  if (p->id != q->id) return p->id < q->id ? -1 : 1;
+  return (p->slot > q->slot) - (p->slot < q->slot);
+}
+
+static int CompareWallKey(const void *a, const void *b)
+{
+  const PetscInt64 p = ((const IdSlot *)a)->id, q = ((const IdSlot *)b)->id;
+
+  return (p > q) - (p < q);
+}
 
 PetscErrorCode CouplingMap(Coupling *cp)
 {
   const Fluid     *fl   = cp->fl;
   const DEM       *dem  = cp->dem;
   const Particles *p    = &dem->p;
-  const PetscInt   rows = fl->ly * fl->lz;
+  const PetscInt   rows = fl->ly * fl->lz, nodes = rows * fl->lx;
   const PetscReal  zero[3] = {0, 0, 0}, th = cp->tau - 0.5;
   FluidSolids     *so = &cp->solids;
+  IdSlot          *by_id;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_PSM_COVERAGE, 0, 0, 0, 0));
-  if (!cp->wall_ent) { // the wall spheres never move: their entries once, kept
+  if (!cp->wall_ent) { // the wall spheres never move: their entries once, in key order, kept
+    PetscCall(PetscMalloc1(dem->nwall + 1, &by_id));
+    for (PetscInt k = 0; k < dem->nwall; k++) by_id[k] = (IdSlot){dem->wall_key[k], k};
+    qsort(by_id, (size_t)dem->nwall, sizeof(*by_id), CompareWallKey);
     cp->nent = 0;
-    for (PetscInt k = 0; k < dem->nwall; k++) {
+    for (PetscInt q = 0; q < dem->nwall; q++) {
+      const PetscInt  k    = by_id[q].slot;
       const PetscReal X[3] = {dem->wall_xb[3 * k], dem->wall_xb[3 * k + 1] + cp->offset, dem->wall_xb[3 * k + 2]};
       PetscCall(AddSphere(cp, X, dem->wall_radius, zero, zero, dem->wall_key[k], -1));
     }
+    PetscCall(PetscFree(by_id));
     cp->nwall_ent = cp->nent;
     PetscCall(PetscMalloc1(cp->nwall_ent + 1, &cp->wall_ent));
     PetscCall(PetscArraycpy(cp->wall_ent, cp->ent, cp->nwall_ent));
   }
-  PetscCall(ReserveEntries(cp, cp->nwall_ent));
-  PetscCall(PetscArraycpy(cp->ent, cp->wall_ent, cp->nwall_ent));
-  cp->nent = cp->nwall_ent;
-  for (PetscInt k = 0; k < p->n; k++) {
+  /* the particles' entries, in id order; wall keys are negative and come first */
+  PetscCall(PetscMalloc1(p->n + 1, &by_id));
+  for (PetscInt k = 0; k < p->n; k++) by_id[k] = (IdSlot){p->id[k], k};
+  qsort(by_id, (size_t)p->n, sizeof(*by_id), CompareIdSlot);
+  cp->nent = 0;
+  for (PetscInt q = 0; q < p->n; q++) {
+    const PetscInt  k    = by_id[q].slot;
     const PetscReal X[3] = {p->xb[3 * k], p->xb[3 * k + 1] + cp->offset, p->xb[3 * k + 2]};
     PetscCall(AddSphere(cp, X, p->radius[k] + cp->radius_k / p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
   }
-  /* by row (counting sort), then by x and key within the row, sorting indices; the entries are
-     copied once, in that order */
-  if (cp->nent > cp->caporder) {
-    cp->caporder = PetscMax(cp->nent, 2 * cp->caporder);
-    PetscCall(PetscFree(cp->order));
-    PetscCall(PetscMalloc1(cp->caporder, &cp->order));
-  }
-  PetscCall(PetscArrayzero(cp->count, rows + 1));
-  for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].row + 1]++;
-  for (PetscInt r = 0; r < rows; r++) cp->count[r + 1] += cp->count[r];
-  for (PetscInt q = 0; q < cp->nent; q++) cp->order[cp->count[cp->ent[q].row]++] = q;
-  for (PetscInt r = rows; r > 0; r--) cp->count[r] = cp->count[r - 1];
-  cp->count[0] = 0;
-  for (PetscInt r = 0; r < rows; r++)
-    for (PetscInt q = cp->count[r] + 1; q < cp->count[r + 1]; q++) { // insertion sort: rows hold few
-      const PetscInt e = cp->order[q];
-      PetscInt       m = q;
-      while (m > cp->count[r] && EntryBefore(&cp->ent[e], &cp->ent[cp->order[m - 1]])) {
-        cp->order[m] = cp->order[m - 1];
-        m--;
-      }
-      cp->order[m] = e;
+  PetscCall(PetscFree(by_id));
+  /* by node (row, then x), a stable counting sort of the walls' entries and then the particles':
+     within a node the solids stay in key order, so every sum over them runs in one order on any
+     rank count */
+  {
+    const PetscInt total = cp->nwall_ent + cp->nent;
+    if (total > cp->capsorted) {
+      cp->capsorted = PetscMax(total, 2 * cp->capsorted);
+      PetscCall(PetscFree(cp->sorted));
+      PetscCall(PetscMalloc1(cp->capsorted, &cp->sorted));
     }
-  for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[q] = cp->ent[cp->order[q]];
+    PetscCall(PetscArrayzero(cp->count, nodes + 1));
+    for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->count[cp->wall_ent[q].row * fl->lx + cp->wall_ent[q].x + 1]++;
+    for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].row * fl->lx + cp->ent[q].x + 1]++;
+    for (PetscInt n = 0; n < nodes; n++) cp->count[n + 1] += cp->count[n];
+    for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->sorted[cp->count[cp->wall_ent[q].row * fl->lx + cp->wall_ent[q].x]++] = cp->wall_ent[q];
+    for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[cp->count[cp->ent[q].row * fl->lx + cp->ent[q].x]++] = cp->ent[q];
+    cp->nsorted = total;
+  }
   /* covered nodes: the summed coverage, B (2.8), each solid's share */
-  if (cp->nent > so->cap_solids) {
-    so->cap_solids = PetscMax(cp->nent, 2 * so->cap_solids);
+  if (cp->nsorted > so->cap_solids) {
+    so->cap_solids = PetscMax(cp->nsorted, 2 * so->cap_solids);
     PetscCall(PetscFree(so->solid));
     PetscCall(PetscMalloc1(so->cap_solids, &so->solid));
   }
-  if (cp->nent + 1 > so->cap_nodes) {
-    so->cap_nodes = PetscMax(cp->nent + 1, 2 * so->cap_nodes);
+  if (cp->nsorted + 1 > so->cap_nodes) {
+    so->cap_nodes = PetscMax(cp->nsorted + 1, 2 * so->cap_nodes);
     PetscCall(PetscFree3(so->x, so->B, so->solid_first));
     PetscCall(PetscMalloc3(so->cap_nodes, &so->x, so->cap_nodes, &so->B, so->cap_nodes + 1, &so->solid_first));
   }
   so->nnodes = so->nsolids = 0;
-  for (PetscInt r = 0; r < rows; r++) {
+  for (PetscInt q = 0, r = 0; r < rows; r++) {
     so->row_first[r] = so->nnodes;
-    for (PetscInt q = cp->count[r]; q < cp->count[r + 1];) {
+    while (q < cp->nsorted && cp->sorted[q].row == r) {
       PetscInt  end = q;
       PetscReal sum = 0, e, B;
-      while (end < cp->count[r + 1] && cp->sorted[end].x == cp->sorted[q].x) sum += cp->sorted[end++].eps;
+      while (end < cp->nsorted && cp->sorted[end].row == r && cp->sorted[end].x == cp->sorted[q].x) sum += cp->sorted[end++].eps;
       e = PetscMin(sum, 1.0);
       B = e * th / ((1.0 - e) + th);
       so->x[so->nnodes]           = cp->sorted[q].x;

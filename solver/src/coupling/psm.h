@@ -38,10 +38,12 @@ typedef struct {
   PetscBool     torque;   // particles.hydrodynamic_torque
   PetscReal     radius_k; // the hydrodynamic radius is a + radius_k / a (0: the contact radius)
   FluidSolids   solids;   // what FluidStep reads
-  PetscInt      nent, capent, *count, *order, caporder;
-  CouplingEntry *ent, *sorted;
+  PetscInt      nent, capent;
+  CouplingEntry *ent;      // the particles' entries, this map, in id order
   PetscInt      nwall_ent;
-  CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map
+  CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map, in key order
+  PetscInt      nsorted, capsorted, *count; // count: the counting sort's, one per owned node
+  CouplingEntry *sorted;   // walls' and particles' entries by node (row, x), then key
   PetscInt      capacc;
   ExactInt     *acc;    // force and torque of each stored particle, this rank's nodes
   PetscReal    *chunks; // the same as exact 42-bit pieces, for the reverse sum

@@ -93,60 +93,110 @@ static inline double Dot(const int c[3], double vx, double vy, double vz)
 }
 
 #if !defined(LBDEM_FLUID_ONLY)
-static double CollideNodePSM(const double *restrict src, size_t slab, double *restrict dst, size_t stride, const ptrdiff_t pull[], const KernelParams *p, bool forced, double B, KernelSolid *solids, int nsolids)
-{
-  /* The 27 directions as arrays of doubles, so that the loops below run in vector registers. */
-  static const double CX[LATTICE_Q] = {0, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, -1, 1};
-  static const double CY[LATTICE_Q] = {0, 0, 0, 1, -1, 0, 0, 1, -1, -1, 1, 0, 0, 0, 0, 1, -1, 1, -1, 1, -1, 1, -1, -1, 1, 1, -1};
-  static const double CZ[LATTICE_Q] = {0, 0, 0, 0, 0, 1, -1, 0, 0, 0, 0, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, -1, 1, 1, -1, 1, -1};
-  const double        omega = p->omega, w = 1.0 - B, wo = w * omega; // the fluid's share of the node and its relaxation
-  const double        F[3] = {forced ? w * p->force[0] : 0.0, forced ? w * p->force[1] : 0.0, forced ? w * p->force[2] : 0.0};
-  const double        source = 1.0 - 0.5 * wo; // Guo's prefactor for the relaxation (1 - B) omega
-  double              f[LATTICE_Q], feq[LATTICE_Q], acc[LATTICE_Q], d = 0, j[3] = {0, 0, 0}, u[3], usq, uF, rho;
+#define PSM_LANES 8 // covered nodes collided side by side, one 512-bit vector of each quantity
 
-#pragma GCC unroll 27
-  for (int i = 0; i < LATTICE_Q; i++) f[i] = src[i * slab + pull[i]];
-#pragma GCC unroll 27
-  for (int i = 0; i < LATTICE_Q; i++) {
-    d += f[i];
-    j[0] += CX[i] * f[i];
-    j[1] += CY[i] * f[i];
-    j[2] += CZ[i] * f[i];
-  }
-  rho = 1.0 + d;
-  for (int e = 0; e < 3; e++) u[e] = (j[e] + 0.5 * F[e]) / rho; // Guo's half-force velocity
-  usq = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
-  uF  = u[0] * F[0] + u[1] * F[1] + u[2] * F[2];
-#pragma GCC unroll 27
-  for (int i = 0; i < LATTICE_Q; i++) {
-    const double cu = CX[i] * u[0] + CY[i] * u[1] + CZ[i] * u[2];
-    feq[i]          = LATTICE_W[i] * (d + rho * (3.0 * cu + 4.5 * cu * cu - 1.5 * usq));
-    acc[i]          = 0;
-  }
-  /* Each solid: B_n f^eq_i(rho, u_s) (2.10); the momentum it takes, -sum_i c_i B_n Omega^s_i,
-     is B_n (2 j - rho u - rho u_s) from the moments of the populations, plus its share B_n F of
-     the body force. */
-  for (int n = 0; n < nsolids; n++) {
-    KernelSolid *s   = &solids[n];
-    const double us2 = s->u[0] * s->u[0] + s->u[1] * s->u[1] + s->u[2] * s->u[2], Bn = s->B;
-#pragma GCC unroll 27
-    for (int i = 0; i < LATTICE_Q; i++) {
-      const double cu = CX[i] * s->u[0] + CY[i] * s->u[1] + CZ[i] * s->u[2];
-      acc[i] += Bn * LATTICE_W[i] * (d + rho * (3.0 * cu + 4.5 * cu * cu - 1.5 * us2));
+/* c^T M c for a lattice direction c, M symmetric with diagonal m and doubled off-diagonal
+   (2 m_xy, 2 m_xz, 2 m_yz) in o: adds and subtracts only, as Dot. */
+static inline double Quad(const int c[3], double mxx, double myy, double mzz, double oxy, double oxz, double oyz)
+{
+  double s = -0.0;
+
+  if (c[0]) s += mxx;
+  if (c[1]) s += myy;
+  if (c[2]) s += mzz;
+  if (c[0] && c[1]) s = c[0] == c[1] ? s + oxy : s - oxy;
+  if (c[0] && c[2]) s = c[0] == c[2] ? s + oxz : s - oxz;
+  if (c[1] && c[2]) s = c[1] == c[2] ? s + oyz : s - oyz;
+  return s;
+}
+
+/* Covered nodes c .. c + m - 1 (m <= PSM_LANES) of the block that starts at x0, collided again
+   with (2.9) into the block buffer, side by side in vector lanes. The moments come from the
+   row pass (they are the same populations), and the solids of a node enter the fluid's update
+   only through their sum
+     sum_n B_n f^eq_i(rho, u_n) = w_i (d sum_n B_n + rho (3 c_i.U + 9/2 c_i.T.c_i - 3/2 tr T)),
+   U = sum_n B_n u_n, T = sum_n B_n u_n u_n, so a node pays the same whatever number of solids
+   cover it. Each solid's momentum is its own, B_n (F + 2 j - rho u - rho u_n), as kernels.h. */
+static inline __attribute__((always_inline)) void CollideCoveredPSM(const double *restrict src, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
+{
+  const double omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
+  double       f[LATTICE_Q][PSM_LANES], g[LATTICE_Q][PSM_LANES];
+  double       d[PSM_LANES], jx[PSM_LANES], jy[PSM_LANES], jz[PSM_LANES], B[PSM_LANES], Bs[PSM_LANES];
+  double       U[3][PSM_LANES], Td[3][PSM_LANES], To[3][PSM_LANES], tr[PSM_LANES], v[3][PSM_LANES];
+
+  for (size_t k = 0; k < PSM_LANES; k++) { // gather; spare lanes repeat node c and are not stored
+    const size_t cc = k < m ? c + k : c, x = (size_t)cover->x[cc];
+    double       b = 0, u[3] = {0, 0, 0}, td[3] = {0, 0, 0}, to[3] = {0, 0, 0}, t = 0;
+    for (int i = 0; i < LATTICE_Q; i++) f[i][k] = src[in[i] + (ptrdiff_t)x];
+    d[k]  = s->rho[x];
+    jx[k] = s->j[0][x];
+    jy[k] = s->j[1][x];
+    jz[k] = s->j[2][x];
+    B[k]  = cover->B[cc];
+    for (int n = cover->first[cc]; n < cover->first[cc + 1]; n++) {
+      const KernelSolid *q = &cover->solid[n];
+      b += q->B;
+      for (int e = 0; e < 3; e++) {
+        u[e] += q->B * q->u[e];
+        td[e] += q->B * q->u[e] * q->u[e];
+      }
+      to[0] += 2.0 * q->B * q->u[0] * q->u[1];
+      to[1] += 2.0 * q->B * q->u[0] * q->u[2];
+      to[2] += 2.0 * q->B * q->u[1] * q->u[2];
+      t += q->B * (q->u[0] * q->u[0] + q->u[1] * q->u[1] + q->u[2] * q->u[2]);
     }
-    for (int e = 0; e < 3; e++) s->dp[e] = Bn * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (u[e] + s->u[e]));
+    Bs[k] = b;
+    tr[k] = t;
+    for (int e = 0; e < 3; e++) {
+      U[e][k]  = u[e];
+      Td[e][k] = td[e];
+      To[e][k] = to[e];
+    }
   }
-  /* The fluid's part, (1 - B) BGK with Guo's source, and B (f_-i - f_i - f^eq_-i(u)) of every
-     solid's operator, with the solids' f^eq_i(u_s) */
-#pragma GCC unroll 27
-  for (int i = 0; i < LATTICE_Q; i++) {
-    const int    o  = LATTICE_OPP[i];
-    const double cu = CX[i] * u[0] + CY[i] * u[1] + CZ[i] * u[2], cF = CX[i] * F[0] + CY[i] * F[1] + CZ[i] * F[2];
-    double       g  = f[i] + wo * (feq[i] - f[i]) + B * (f[o] - f[i] - feq[o]) + acc[i];
-    if (forced) g += source * LATTICE_W[i] * (3.0 * (cF - uF) + 9.0 * cu * cF);
-    dst[i * stride] = g;
+  for (size_t k = 0; k < PSM_LANES; k++) { // in vector lanes
+    const double dd = d[k], a = 1.0 + dd, Bk = B[k], w = 1.0 - Bk, wo = w * omega; // the fluid's share of the node and its relaxation
+    const double Fx = w * fx, Fy = w * fy, Fz = w * fz, source = 1.0 - 0.5 * wo;   // its share of the force; Guo's prefactor for wo
+    const double vx = (jx[k] + 0.5 * Fx) / a, vy = (jy[k] + 0.5 * Fy) / a, vz = (jz[k] + 0.5 * Fz) / a;
+    const double usq = vx * vx + vy * vy + vz * vz, uF = vx * Fx + vy * Fy + vz * Fz, b = -1.5 * usq;
+    const double sd = dd * Bs[k], st = -1.5 * tr[k], Ux = U[0][k], Uy = U[1][k], Uz = U[2][k];
+    const double txx = Td[0][k], tyy = Td[1][k], tzz = Td[2][k], txy = To[0][k], txz = To[1][k], tyz = To[2][k];
+    { // the rest population: its bounce-back is -B f^eq_0
+      const double feq = LATTICE_W[0] * (dd + a * b), acc = LATTICE_W[0] * (sd + a * st);
+      double       g0  = f[0][k] + wo * (feq - f[0][k]) - Bk * feq + acc;
+      if (forced) g0 -= source * LATTICE_W[0] * 3.0 * uF;
+      g[0][k] = g0;
+    }
+#pragma GCC unroll 13
+    for (int i = 1; i < LATTICE_Q; i += 2) { // the pairs (i, -i), as in the row pass
+      const double cu = Dot(LATTICE_C[i], vx, vy, vz), W = LATTICE_W[i];
+      const double sym = W * (dd + a * (4.5 * cu * cu + b)), asym = 3.0 * W * a * cu;
+      const double cU = Dot(LATTICE_C[i], Ux, Uy, Uz), cTc = Quad(LATTICE_C[i], txx, tyy, tzz, txy, txz, tyz);
+      const double ssym = W * (sd + a * (4.5 * cTc + st)), sasym = 3.0 * W * a * cU; // the solids' equilibria, summed
+      const double fp = f[i][k], fm = f[i + 1][k];
+      double       gp = fp + wo * (sym + asym - fp) + Bk * (fm - fp - (sym - asym)) + ssym + sasym;
+      double       gm = fm + wo * (sym - asym - fm) + Bk * (fp - fm - (sym + asym)) + ssym - sasym;
+      if (forced) {
+        const double cF = Dot(LATTICE_C[i], Fx, Fy, Fz), t = source * W * (9.0 * cu * cF - 3.0 * uF), sa = source * W * 3.0 * cF;
+        gp += t + sa;
+        gm += t - sa;
+      }
+      g[i][k]     = gp;
+      g[i + 1][k] = gm;
+    }
+    v[0][k] = vx;
+    v[1][k] = vy;
+    v[2][k] = vz;
   }
-  return forced ? -0.5 * B * p->force[0] / rho : 0.0; // u_x here less u_x of the plain kernel
+  for (size_t k = 0; k < m; k++) { // scatter, and each solid's momentum
+    const size_t x = (size_t)cover->x[c + k];
+    const double rho = 1.0 + d[k], j[3] = {jx[k], jy[k], jz[k]};
+    for (int i = 0; i < LATTICE_Q; i++) row[i * KERNEL_BLOCK + (x - x0)] = g[i][k];
+    for (int n = cover->first[c + k]; n < cover->first[c + k + 1]; n++) {
+      KernelSolid *q = &cover->solid[n];
+      for (int e = 0; e < 3; e++) q->dp[e] = q->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (v[e][k] + q->u[e]));
+    }
+    if (forced) s->ux[x] += -0.5 * B[k] * p->force[0] / rho; // u_x here less u_x of the plain kernel
+  }
 }
 #endif
 
@@ -223,9 +273,11 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
     }
 #if !defined(LBDEM_FLUID_ONLY) // (solver/Makefile: build/fluid-only, the clear fluid's baseline)
     if (cover) // the covered nodes of the block again, with (2.9), while their populations are in cache
-      for (; c < cover->n && (size_t)cover->x[c] < x0 + nb; c++) {
-        const size_t x = (size_t)cover->x[c];
-        ux[x] += CollideNodePSM(src + x, slab, row + (x - x0), KERNEL_BLOCK, pull, p, forced, cover->B[c], &cover->solid[cover->first[c]], cover->first[c + 1] - cover->first[c]);
+      while (c < cover->n && (size_t)cover->x[c] < x0 + nb) {
+        size_t m = 0;
+        while (m < PSM_LANES && c + m < cover->n && (size_t)cover->x[c + m] < x0 + nb) m++;
+        CollideCoveredPSM(src, in, row, x0, p, forced, cover, c, m, s);
+        c += m;
       }
 #endif
     if (x0 == 0)
