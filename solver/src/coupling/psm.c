@@ -50,14 +50,48 @@ static PetscErrorCode ReserveEntries(Coupling *cp, PetscInt need)
   PetscFunctionReturn(0);
 }
 
-/* The owned cells sphere (centre X in the lattice frame, radius a, velocity v, w) covers. */
-static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a, const PetscReal v[3], const PetscReal w[3], PetscInt64 key, PetscInt slot)
+/* A sphere's centre in the lattice frame, and its velocity and spin (wall spheres are at rest). */
+static void SphereState(const Coupling *cp, PetscInt sphere, PetscReal X[3], const PetscReal **v, const PetscReal **w)
+{
+  static const PetscReal zero[3] = {0, 0, 0};
+  const PetscReal       *xb      = sphere >= 0 ? &cp->dem->p.xb[3 * sphere] : &cp->dem->wall_xb[3 * (-1 - sphere)];
+
+  X[0] = xb[0];
+  X[1] = xb[1] + cp->offset;
+  X[2] = xb[2];
+  *v   = sphere >= 0 ? &cp->dem->p.v[3 * sphere] : zero;
+  *w   = sphere >= 0 ? &cp->dem->p.w[3 * sphere] : zero;
+}
+
+/* The arm r from the centre of the entry's sphere to its node's centre, and the sphere's velocity
+   u_s = v + w x r there. */
+static void SolidAt(const Coupling *cp, const CouplingEntry *e, PetscReal r[3], PetscReal u[3])
+{
+  const Fluid     *fl  = cp->fl;
+  const PetscInt   row = e->node / fl->lx, x = e->node % fl->lx, y = row % fl->ly, z = row / fl->ly;
+  PetscReal        X[3];
+  const PetscReal *v, *w;
+
+  SphereState(cp, e->sphere, X, &v, &w);
+  r[0] = x + fl->xs + 0.5 - X[0];
+  r[1] = y + fl->ys + 0.5 - X[1];
+  r[2] = z + fl->zs + 0.5 - X[2];
+  u[0] = v[0] + w[1] * r[2] - w[2] * r[1];
+  u[1] = v[1] + w[2] * r[0] - w[0] * r[2];
+  u[2] = v[2] + w[0] * r[1] - w[1] * r[0];
+}
+
+/* The owned cells a sphere of radius a covers (sphere: as CouplingEntry). */
+static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a)
 {
   const Fluid   *fl = cp->fl;
   const PetscInt lo[3] = {fl->xs, fl->ys, fl->zs}, hi[3] = {fl->xs + fl->lx, fl->ys + fl->ly, fl->zs + fl->lz};
   PetscInt       b[3], t[3];
+  PetscReal      X[3];
+  const PetscReal *v, *w;
 
   PetscFunctionBeginUser;
+  SphereState(cp, sphere, X, &v, &w);
   for (int e = 0; e < 3; e++) {
     b[e] = PetscMax(lo[e], (PetscInt)floor(X[e] - a));
     t[e] = PetscMin(hi[e] - 1, (PetscInt)floor(X[e] + a));
@@ -83,18 +117,10 @@ static PetscErrorCode AddSphere(Coupling *cp, const PetscReal X[3], PetscReal a,
         const PetscReal eps = i >= ilo && i <= ihi ? 1.0 : CoverageCell(X[0] - i, X[1] - j, X[2] - k, a);
         CouplingEntry  *q;
         if (eps <= 0) continue;
-        q       = &cp->ent[cp->nent++];
-        q->row  = (k - fl->zs) * fl->ly + (j - fl->ys);
-        q->x    = i - fl->xs;
-        q->key  = key;
-        q->slot = slot;
-        q->eps  = eps;
-        q->r[0] = i + 0.5 - X[0];
-        q->r[1] = j + 0.5 - X[1];
-        q->r[2] = k + 0.5 - X[2];
-        q->u[0] = v[0] + w[1] * q->r[2] - w[2] * q->r[1]; // u_s = v + w x r
-        q->u[1] = v[1] + w[2] * q->r[0] - w[0] * q->r[2];
-        q->u[2] = v[2] + w[0] * q->r[1] - w[1] * q->r[0];
+        q         = &cp->ent[cp->nent++];
+        q->node   = ((k - fl->zs) * fl->ly + (j - fl->ys)) * fl->lx + (i - fl->xs);
+        q->sphere = sphere;
+        q->eps    = eps;
       }
     }
   PetscFunctionReturn(0);
@@ -128,7 +154,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
   const DEM       *dem  = cp->dem;
   const Particles *p    = &dem->p;
   const PetscInt   rows = fl->ly * fl->lz, nodes = rows * fl->lx;
-  const PetscReal  zero[3] = {0, 0, 0}, th = cp->tau - 0.5;
+  const PetscReal  th = cp->tau - 0.5;
   FluidSolids     *so = &cp->solids;
   IdSlot          *by_id;
 
@@ -139,11 +165,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
     for (PetscInt k = 0; k < dem->nwall; k++) by_id[k] = (IdSlot){dem->wall_key[k], k};
     qsort(by_id, (size_t)dem->nwall, sizeof(*by_id), CompareWallKey);
     cp->nent = 0;
-    for (PetscInt q = 0; q < dem->nwall; q++) {
-      const PetscInt  k    = by_id[q].slot;
-      const PetscReal X[3] = {dem->wall_xb[3 * k], dem->wall_xb[3 * k + 1] + cp->offset, dem->wall_xb[3 * k + 2]};
-      PetscCall(AddSphere(cp, X, dem->wall_radius, zero, zero, dem->wall_key[k], -1));
-    }
+    for (PetscInt q = 0; q < dem->nwall; q++) PetscCall(AddSphere(cp, -1 - by_id[q].slot, dem->wall_radius));
     PetscCall(PetscFree(by_id));
     cp->nwall_ent = cp->nent;
     PetscCall(PetscMalloc1(cp->nwall_ent + 1, &cp->wall_ent));
@@ -155,9 +177,8 @@ PetscErrorCode CouplingMap(Coupling *cp)
   qsort(by_id, (size_t)p->n, sizeof(*by_id), CompareIdSlot);
   cp->nent = 0;
   for (PetscInt q = 0; q < p->n; q++) {
-    const PetscInt  k    = by_id[q].slot;
-    const PetscReal X[3] = {p->xb[3 * k], p->xb[3 * k + 1] + cp->offset, p->xb[3 * k + 2]};
-    PetscCall(AddSphere(cp, X, p->radius[k] + cp->radius_k / p->radius[k], &p->v[3 * k], &p->w[3 * k], p->id[k], k));
+    const PetscInt k = by_id[q].slot;
+    PetscCall(AddSphere(cp, k, p->radius[k] + cp->radius_k / p->radius[k]));
   }
   PetscCall(PetscFree(by_id));
   /* by node (row, then x), a stable counting sort of the walls' entries and then the particles':
@@ -171,11 +192,11 @@ PetscErrorCode CouplingMap(Coupling *cp)
       PetscCall(PetscMalloc1(cp->capsorted, &cp->sorted));
     }
     PetscCall(PetscArrayzero(cp->count, nodes + 1));
-    for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->count[cp->wall_ent[q].row * fl->lx + cp->wall_ent[q].x + 1]++;
-    for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].row * fl->lx + cp->ent[q].x + 1]++;
+    for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->count[cp->wall_ent[q].node + 1]++;
+    for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].node + 1]++;
     for (PetscInt n = 0; n < nodes; n++) cp->count[n + 1] += cp->count[n];
-    for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->sorted[cp->count[cp->wall_ent[q].row * fl->lx + cp->wall_ent[q].x]++] = cp->wall_ent[q];
-    for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[cp->count[cp->ent[q].row * fl->lx + cp->ent[q].x]++] = cp->ent[q];
+    for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->sorted[cp->count[cp->wall_ent[q].node]++] = cp->wall_ent[q];
+    for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[cp->count[cp->ent[q].node]++] = cp->ent[q];
     cp->nsorted = total;
   }
   /* covered nodes: the summed coverage, B (2.8), each solid's share */
@@ -192,19 +213,21 @@ PetscErrorCode CouplingMap(Coupling *cp)
   so->nnodes = so->nsolids = 0;
   for (PetscInt q = 0, r = 0; r < rows; r++) {
     so->row_first[r] = so->nnodes;
-    while (q < cp->nsorted && cp->sorted[q].row == r) {
-      PetscInt  end = q;
-      PetscReal sum = 0, e, B;
-      while (end < cp->nsorted && cp->sorted[end].row == r && cp->sorted[end].x == cp->sorted[q].x) sum += cp->sorted[end++].eps;
+    while (q < cp->nsorted && cp->sorted[q].node < (r + 1) * fl->lx) {
+      const PetscInt node = cp->sorted[q].node;
+      PetscInt       end  = q;
+      PetscReal      sum  = 0, e, B;
+      while (end < cp->nsorted && cp->sorted[end].node == node) sum += cp->sorted[end++].eps;
       e = PetscMin(sum, 1.0);
       B = e * th / ((1.0 - e) + th);
-      so->x[so->nnodes]           = cp->sorted[q].x;
+      so->x[so->nnodes]           = node - r * fl->lx;
       so->B[so->nnodes]           = B;
       so->solid_first[so->nnodes] = so->nsolids;
       for (; q < end; q++) {
         KernelSolid *s = &so->solid[so->nsolids++];
-        s->B           = B * cp->sorted[q].eps / sum;
-        for (int d = 0; d < 3; d++) s->u[d] = cp->sorted[q].u[d];
+        PetscReal    arm[3];
+        s->B = B * cp->sorted[q].eps / sum;
+        SolidAt(cp, &cp->sorted[q], arm, s->u);
       }
       so->nnodes++;
     }
@@ -248,7 +271,7 @@ PetscErrorCode CouplingForces(Coupling *cp)
   for (PetscInt q = 0; q < so->nsolids; q++) { // solids in the order CouplingMap laid them out
     const CouplingEntry *e  = &cp->sorted[q];
     const double        *dp = so->solid[q].dp;
-    if (e->slot < 0) { // a wall sphere: a wall
+    if (e->sphere < 0) { // a wall sphere: a wall
       for (int d = 0; d < 3; d++) {
         fl->wall_impulse[d] -= ExactFromDouble(dp[d]);
         tot[6 + d] += ExactFromDouble(dp[d]);
@@ -256,12 +279,14 @@ PetscErrorCode CouplingForces(Coupling *cp)
       continue;
     }
     {
-      ExactInt *a = &cp->acc[6 * e->slot];
+      ExactInt *a = &cp->acc[6 * e->sphere];
       for (int d = 0; d < 3; d++) a[d] += ExactFromDouble(dp[d]);
       if (cp->torque) { // T = sum r x dp
-        a[3] += ExactFromDouble(e->r[1] * dp[2] - e->r[2] * dp[1]);
-        a[4] += ExactFromDouble(e->r[2] * dp[0] - e->r[0] * dp[2]);
-        a[5] += ExactFromDouble(e->r[0] * dp[1] - e->r[1] * dp[0]);
+        PetscReal r[3], u[3];
+        SolidAt(cp, e, r, u);
+        a[3] += ExactFromDouble(r[1] * dp[2] - r[2] * dp[1]);
+        a[4] += ExactFromDouble(r[2] * dp[0] - r[0] * dp[2]);
+        a[5] += ExactFromDouble(r[0] * dp[1] - r[1] * dp[0]);
       }
     }
   }
@@ -303,7 +328,7 @@ PetscErrorCode CouplingInitialFluid(Coupling *cp)
         double u[3] = {0, 0, 0}, sum = 0;
         for (PetscInt q = so->solid_first[k]; q < so->solid_first[k + 1]; q++) {
           sum += cp->sorted[q].eps;
-          for (int d = 0; d < 3; d++) u[d] += cp->sorted[q].eps * cp->sorted[q].u[d];
+          for (int d = 0; d < 3; d++) u[d] += cp->sorted[q].eps * so->solid[q].u[d];
         }
         if (sum > 1) // covered twice over: the mean of the solids'
           for (int d = 0; d < 3; d++) u[d] /= sum;

@@ -20,13 +20,12 @@
    Frames: the DEM works in the channel frame (y = 0 at the inner edge of the lower wall), the
    lattice in its own; they differ by `offset` in y where the lattice reaches into rough walls. */
 
+/* One sphere's coverage of one owned node. Its velocity at the node and the arm r from its
+   centre follow from the node and the sphere (CouplingSolidAt). */
 typedef struct {
-  PetscInt   row, x;    // owned row (z ly + y) and x of the node
-  PetscInt64 key;       // particle id, or the wall sphere's key (negative)
-  PetscInt   slot;      // stored particle, or -1 for a wall sphere
-  PetscReal  eps;       // coverage
-  PetscReal  u[3];      // the solid's velocity at the node
-  PetscReal  r[3];      // node centre minus the sphere's centre (for the torque)
+  PetscInt  node;   // owned node, (z ly + y) lx + x
+  PetscInt  sphere; // stored particle k >= 0, or wall sphere -1 - k
+  PetscReal eps;    // coverage
 } CouplingEntry;
 
 typedef struct {

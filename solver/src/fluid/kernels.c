@@ -49,7 +49,14 @@ static inline void StreamStore(double *restrict dst, const double *restrict src,
     _mm_stream_pd(dst + x, _mm_loadu_pd(src + x));
 #endif
   }
+#if defined(__AVX512F__) // the tail in one masked store (GCC makes the loop a call to memmove, 5% of a step at lx = 50)
+  if (x < n) {
+    const __mmask8 tail = (__mmask8)((1u << (n - x)) - 1);
+    _mm512_mask_storeu_pd(dst + x, tail, _mm512_maskz_loadu_pd(tail, src + x));
+  }
+#else
   for (; x < n; x++) dst[x] = src[x];
+#endif
 }
 
 /* Write g into the x ghost at slot, a double before the row or just after it. Where slot opens
