@@ -9,7 +9,14 @@
    2^-64 are dropped; magnitudes up to 2^63 are held. */
 typedef __int128 ExactInt;
 
-static inline ExactInt ExactFromDouble(double x) { return (ExactInt)(x * 0x1p64); } // times 2^64: exact, as ldexp(x, 64)
+/* Times 2^64 (exact, as ldexp(x, 64)), truncated: below 2^63 in one instruction through int64,
+   which truncates alike, instead of the library's conversion to 128 bits. */
+static inline ExactInt ExactFromDouble(double x)
+{
+  const double y = x * 0x1p64;
+
+  return fabs(y) < 0x1p63 ? (ExactInt)(int64_t)y : (ExactInt)y;
+}
 static inline double   ExactToDouble(ExactInt v) { return ldexp((double)v, -64); }
 
 PetscErrorCode ExactAllreduce(MPI_Comm, ExactInt[], PetscMPIInt);

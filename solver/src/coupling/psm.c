@@ -63,12 +63,11 @@ static void SphereState(const Coupling *cp, PetscInt sphere, PetscReal X[3], con
   *w   = sphere >= 0 ? &cp->dem->p.w[3 * sphere] : zero;
 }
 
-/* The arm r from the centre of the entry's sphere to its node's centre, and the sphere's velocity
-   u_s = v + w x r there. */
-static void SolidAt(const Coupling *cp, const CouplingEntry *e, PetscReal r[3], PetscReal u[3])
+/* The arm r from the centre of the entry's sphere to its node's centre (owned x, y, z), and the
+   sphere's velocity u_s = v + w x r there. */
+static void SolidAt(const Coupling *cp, const CouplingEntry *e, PetscInt x, PetscInt y, PetscInt z, PetscReal r[3], PetscReal u[3])
 {
-  const Fluid     *fl  = cp->fl;
-  const PetscInt   row = e->node / fl->lx, x = e->node % fl->lx, y = row % fl->ly, z = row / fl->ly;
+  const Fluid     *fl = cp->fl;
   PetscReal        X[3];
   const PetscReal *v, *w;
 
@@ -212,6 +211,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
   }
   so->nnodes = so->nsolids = 0;
   for (PetscInt q = 0, r = 0; r < rows; r++) {
+    const PetscInt y = r % fl->ly, z = r / fl->ly;
     so->row_first[r] = so->nnodes;
     while (q < cp->nsorted && cp->sorted[q].node < (r + 1) * fl->lx) {
       const PetscInt node = cp->sorted[q].node;
@@ -227,7 +227,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
         KernelSolid *s = &so->solid[so->nsolids++];
         PetscReal    arm[3];
         s->B = B * cp->sorted[q].eps / sum;
-        SolidAt(cp, &cp->sorted[q], arm, s->u);
+        SolidAt(cp, &cp->sorted[q], node - r * fl->lx, y, z, arm, s->u);
       }
       so->nnodes++;
     }
@@ -282,8 +282,9 @@ PetscErrorCode CouplingForces(Coupling *cp)
       ExactInt *a = &cp->acc[6 * e->sphere];
       for (int d = 0; d < 3; d++) a[d] += ExactFromDouble(dp[d]);
       if (cp->torque) { // T = sum r x dp
-        PetscReal r[3], u[3];
-        SolidAt(cp, e, r, u);
+        const PetscInt row = e->node / fl->lx;
+        PetscReal      r[3], u[3];
+        SolidAt(cp, e, e->node % fl->lx, row % fl->ly, row / fl->ly, r, u);
         a[3] += ExactFromDouble(r[1] * dp[2] - r[2] * dp[1]);
         a[4] += ExactFromDouble(r[2] * dp[0] - r[0] * dp[2]);
         a[5] += ExactFromDouble(r[0] * dp[1] - r[1] * dp[0]);

@@ -101,7 +101,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->slab = (size_t)fl->gx * fl->gy * fl->gz;
   for (int i = 0; i < LATTICE_Q; i++) fl->pull[i] = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy);
   for (int k = 0; k < 2; k++) PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f[k]));
-  PetscCall(PetscMalloc6(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.j[0], fl->lx, &fl->scratch.j[1], fl->lx, &fl->scratch.j[2], fl->lx, &fl->scratch.usq));
+  PetscCall(PetscMalloc6(fl->lx + KernelLanes(), &fl->scratch.rho, fl->lx + KernelLanes(), &fl->scratch.ux, fl->lx + KernelLanes(), &fl->scratch.j[0], fl->lx + KernelLanes(), &fl->scratch.j[1], fl->lx + KernelLanes(), &fl->scratch.j[2], fl->lx + KernelLanes(), &fl->scratch.usq));
   PetscCall(PetscMalloc1(LATTICE_Q * KernelBlock(), &fl->scratch.row));
   PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
   fl->buffer_len = 9 * (size_t)PetscMax(fl->gy * fl->gz, PetscMax(fl->gx * fl->gz, fl->gx * fl->gy));

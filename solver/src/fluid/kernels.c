@@ -85,6 +85,9 @@ void KernelStreamFence(void) { _mm_sfence(); }
 
 size_t KernelBlock(void) { return KERNEL_BLOCK; }
 
+#define PSM_LANES 8 // covered nodes collided side by side, one 512-bit vector of each quantity
+size_t KernelLanes(void) { return PSM_LANES; }
+
 /* c . v for a lattice direction whose components are -1, 0 or 1, as adds and subtracts only.
    The loops over directions are unrolled, so c is a constant and the zero terms vanish; without
    -ffast-math a multiplication by 0.0 would not (0 x Inf is NaN), and the kernel would spend a
@@ -100,7 +103,6 @@ static inline double Dot(const int c[3], double vx, double vy, double vz)
 }
 
 #if !defined(LBDEM_FLUID_ONLY)
-#define PSM_LANES 8 // covered nodes collided side by side, one 512-bit vector of each quantity
 
 /* c^T M c for a lattice direction c, M symmetric with diagonal m and doubled off-diagonal
    (2 m_xy, 2 m_xz, 2 m_yz) in o: adds and subtracts only, as Dot. */
@@ -117,52 +119,50 @@ static inline double Quad(const int c[3], double mxx, double myy, double mzz, do
   return s;
 }
 
-/* Covered nodes c .. c + m - 1 (m <= PSM_LANES) of the block that starts at x0, collided again
-   with (2.9) into the block buffer, side by side in vector lanes. The moments come from the
-   row pass (they are the same populations), and the solids of a node enter the fluid's update
-   only through their sum
+/* The covered nodes c .. c + m - 1 of the block that starts at x0, all within the window of
+   PSM_LANES nodes from w = x[c], collided again with (2.9) into the block buffer, side by side in
+   vector lanes: lane k is node w + k, whose populations and moments (from the row pass: the same
+   populations) load as vectors; lanes no solid covers are computed and not stored. The solids of
+   a node enter the fluid's update only through their sum
      sum_n B_n f^eq_i(rho, u_n) = w_i (d sum_n B_n + rho (3 c_i.U + 9/2 c_i.T.c_i - 3/2 tr T)),
    U = sum_n B_n u_n, T = sum_n B_n u_n u_n, so a node pays the same whatever number of solids
    cover it. Each solid's momentum is its own, B_n (F + 2 j - rho u - rho u_n), as kernels.h. */
-static inline __attribute__((always_inline)) void CollideCoveredPSM(const double *restrict src, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
+static inline __attribute__((always_inline)) void CollideWindowPSM(const double *restrict src, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
 {
   const double omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
-  double       f[LATTICE_Q][PSM_LANES], g[LATTICE_Q][PSM_LANES];
-  double       d[PSM_LANES], jx[PSM_LANES], jy[PSM_LANES], jz[PSM_LANES], B[PSM_LANES], Bs[PSM_LANES];
-  double       U[3][PSM_LANES], Td[3][PSM_LANES], To[3][PSM_LANES], tr[PSM_LANES], v[3][PSM_LANES];
+  const size_t w = (size_t)cover->x[c];
+  double       f[LATTICE_Q][PSM_LANES], B[PSM_LANES], Bs[PSM_LANES], U[3][PSM_LANES], Td[3][PSM_LANES], To[3][PSM_LANES], tr[PSM_LANES], v[3][PSM_LANES];
+  int64_t      on[PSM_LANES]; // as wide as a double, so the lanes stay PSM_LANES
+  double *restrict out = row + (w - x0); // lane k's place in the block buffer
+  const double *restrict dr = s->rho + w, *restrict jx = s->j[0] + w, *restrict jy = s->j[1] + w, *restrict jz = s->j[2] + w;
 
-  for (size_t k = 0; k < PSM_LANES; k++) { // gather; spare lanes repeat node c and are not stored
-    const size_t cc = k < m ? c + k : c, x = (size_t)cover->x[cc];
-    double       b = 0, u[3] = {0, 0, 0}, td[3] = {0, 0, 0}, to[3] = {0, 0, 0}, t = 0;
-    for (int i = 0; i < LATTICE_Q; i++) f[i][k] = src[in[i] + (ptrdiff_t)x];
-    d[k]  = s->rho[x];
-    jx[k] = s->j[0][x];
-    jy[k] = s->j[1][x];
-    jz[k] = s->j[2][x];
-    B[k]  = cover->B[cc];
-    for (int n = cover->first[cc]; n < cover->first[cc + 1]; n++) {
-      const KernelSolid *q = &cover->solid[n];
-      b += q->B;
+  for (int i = 0; i < LATTICE_Q; i++)
+    for (size_t k = 0; k < PSM_LANES; k++) f[i][k] = src[in[i] + (ptrdiff_t)(w + k)];
+  for (size_t k = 0; k < PSM_LANES; k++) {
+    on[k] = 0;
+    B[k] = Bs[k] = tr[k] = 0;
+    for (int e = 0; e < 3; e++) U[e][k] = Td[e][k] = To[e][k] = 0;
+  }
+  for (size_t q = c; q < c + m; q++) { // each covered node's solids, summed in their order
+    const size_t k = (size_t)cover->x[q] - w;
+    on[k]          = 1;
+    B[k]           = cover->B[q];
+    for (int n = cover->first[q]; n < cover->first[q + 1]; n++) {
+      const KernelSolid *o = &cover->solid[n];
+      Bs[k] += o->B;
       for (int e = 0; e < 3; e++) {
-        u[e] += q->B * q->u[e];
-        td[e] += q->B * q->u[e] * q->u[e];
+        U[e][k] += o->B * o->u[e];
+        Td[e][k] += o->B * o->u[e] * o->u[e];
       }
-      to[0] += 2.0 * q->B * q->u[0] * q->u[1];
-      to[1] += 2.0 * q->B * q->u[0] * q->u[2];
-      to[2] += 2.0 * q->B * q->u[1] * q->u[2];
-      t += q->B * (q->u[0] * q->u[0] + q->u[1] * q->u[1] + q->u[2] * q->u[2]);
-    }
-    Bs[k] = b;
-    tr[k] = t;
-    for (int e = 0; e < 3; e++) {
-      U[e][k]  = u[e];
-      Td[e][k] = td[e];
-      To[e][k] = to[e];
+      To[0][k] += 2.0 * o->B * o->u[0] * o->u[1];
+      To[1][k] += 2.0 * o->B * o->u[0] * o->u[2];
+      To[2][k] += 2.0 * o->B * o->u[1] * o->u[2];
+      tr[k] += o->B * (o->u[0] * o->u[0] + o->u[1] * o->u[1] + o->u[2] * o->u[2]);
     }
   }
   for (size_t k = 0; k < PSM_LANES; k++) { // in vector lanes
-    const double dd = d[k], a = 1.0 + dd, Bk = B[k], w = 1.0 - Bk, wo = w * omega; // the fluid's share of the node and its relaxation
-    const double Fx = w * fx, Fy = w * fy, Fz = w * fz, source = 1.0 - 0.5 * wo;   // its share of the force; Guo's prefactor for wo
+    const double dd = dr[k], a = 1.0 + dd, Bk = B[k], wf = 1.0 - Bk, wo = wf * omega; // the fluid's share of the node and its relaxation
+    const double Fx = wf * fx, Fy = wf * fy, Fz = wf * fz, source = 1.0 - 0.5 * wo;           // its share of the force; Guo's prefactor for wo
     const double vx = (jx[k] + 0.5 * Fx) / a, vy = (jy[k] + 0.5 * Fy) / a, vz = (jz[k] + 0.5 * Fz) / a;
     const double usq = vx * vx + vy * vy + vz * vz, uF = vx * Fx + vy * Fy + vz * Fz, b = -1.5 * usq;
     const double sd = dd * Bs[k], st = -1.5 * tr[k], Ux = U[0][k], Uy = U[1][k], Uz = U[2][k];
@@ -171,7 +171,7 @@ static inline __attribute__((always_inline)) void CollideCoveredPSM(const double
       const double feq = LATTICE_W[0] * (dd + a * b), acc = LATTICE_W[0] * (sd + a * st);
       double       g0  = f[0][k] + wo * (feq - f[0][k]) - Bk * feq + acc;
       if (forced) g0 -= source * LATTICE_W[0] * 3.0 * uF;
-      g[0][k] = g0;
+      if (on[k]) out[k] = g0;
     }
 #pragma GCC unroll 13
     for (int i = 1; i < LATTICE_Q; i += 2) { // the pairs (i, -i), as in the row pass
@@ -187,22 +187,23 @@ static inline __attribute__((always_inline)) void CollideCoveredPSM(const double
         gp += t + sa;
         gm += t - sa;
       }
-      g[i][k]     = gp;
-      g[i + 1][k] = gm;
+      if (on[k]) {
+        out[i * KERNEL_BLOCK + k]       = gp;
+        out[(i + 1) * KERNEL_BLOCK + k] = gm;
+      }
     }
     v[0][k] = vx;
     v[1][k] = vy;
     v[2][k] = vz;
   }
-  for (size_t k = 0; k < m; k++) { // scatter, and each solid's momentum
-    const size_t x = (size_t)cover->x[c + k];
-    const double rho = 1.0 + d[k], j[3] = {jx[k], jy[k], jz[k]};
-    for (int i = 0; i < LATTICE_Q; i++) row[i * KERNEL_BLOCK + (x - x0)] = g[i][k];
-    for (int n = cover->first[c + k]; n < cover->first[c + k + 1]; n++) {
-      KernelSolid *q = &cover->solid[n];
-      for (int e = 0; e < 3; e++) q->dp[e] = q->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (v[e][k] + q->u[e]));
+  for (size_t q = c; q < c + m; q++) { // each solid's momentum
+    const size_t k = (size_t)cover->x[q] - w, x = (size_t)cover->x[q];
+    const double rho = 1.0 + s->rho[x], j[3] = {s->j[0][x], s->j[1][x], s->j[2][x]};
+    for (int n = cover->first[q]; n < cover->first[q + 1]; n++) {
+      KernelSolid *o = &cover->solid[n];
+      for (int e = 0; e < 3; e++) o->dp[e] = o->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (v[e][k] + o->u[e]));
     }
-    if (forced) s->ux[x] += -0.5 * B[k] * p->force[0] / rho; // u_x here less u_x of the plain kernel
+    if (forced) s->ux[x] += -0.5 * cover->B[q] * p->force[0] / rho; // u_x here less u_x of the plain kernel
   }
 }
 #endif
@@ -280,10 +281,11 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
     }
 #if !defined(LBDEM_FLUID_ONLY) // (solver/Makefile: build/fluid-only, the clear fluid's baseline)
     if (cover) // the covered nodes of the block again, with (2.9), while their populations are in cache
-      while (c < cover->n && (size_t)cover->x[c] < x0 + nb) {
-        size_t m = 0;
-        while (m < PSM_LANES && c + m < cover->n && (size_t)cover->x[c + m] < x0 + nb) m++;
-        CollideCoveredPSM(src, in, row, x0, p, forced, cover, c, m, s);
+      while (c < cover->n && (size_t)cover->x[c] < x0 + nb) { // a window of PSM_LANES nodes from the next covered one
+        const size_t x = (size_t)cover->x[c], end = x + PSM_LANES < x0 + nb ? x + PSM_LANES : x0 + nb;
+        size_t       m   = 0;
+        while (c + m < cover->n && (size_t)cover->x[c + m] < end) m++;
+        CollideWindowPSM(src, in, row, x0, p, forced, cover, c, m, s);
         c += m;
       }
 #endif

@@ -21,7 +21,8 @@ typedef struct {
   double umax2;  // largest |u|^2 in the row
 } KernelRowSums;
 
-/* Scratch space for one row of n nodes. */
+/* Scratch space for one row of n nodes: the per-node arrays hold n + KernelLanes() doubles (the
+   PSM's vector lanes read past the row's end, and store nothing there). */
 typedef struct {
   double *rho, *ux, *j[3], *usq;
   double *row; // 27 KernelBlock(): a block's new populations, before they are streamed out
@@ -45,6 +46,8 @@ void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restri
 
 /* Nodes the kernel takes at a time: the scratch row buffer holds 27 of these. */
 size_t KernelBlock(void);
+/* Nodes the PSM collides side by side (its vector lanes). */
+size_t KernelLanes(void);
 
 /* Order the streaming stores of the rows before anything else reads the populations. */
 void KernelStreamFence(void);
