@@ -145,19 +145,27 @@ static inline __attribute__((always_inline)) void CollideWindowPSM(const double 
   }
   for (size_t q = c; q < c + m; q++) { // each covered node's solids, summed in their order
     const size_t k = (size_t)cover->x[q] - w;
-    on[k]          = 1;
-    B[k]           = cover->B[q];
+    double       b = 0, u[3] = {0, 0, 0}, td[3] = {0, 0, 0}, to[3] = {0, 0, 0}, t = 0;
     for (int n = cover->first[q]; n < cover->first[q + 1]; n++) {
       const KernelSolid *o = &cover->solid[n];
-      Bs[k] += o->B;
+      b += o->B;
       for (int e = 0; e < 3; e++) {
-        U[e][k] += o->B * o->u[e];
-        Td[e][k] += o->B * o->u[e] * o->u[e];
+        u[e] += o->B * o->u[e];
+        td[e] += o->B * o->u[e] * o->u[e];
       }
-      To[0][k] += 2.0 * o->B * o->u[0] * o->u[1];
-      To[1][k] += 2.0 * o->B * o->u[0] * o->u[2];
-      To[2][k] += 2.0 * o->B * o->u[1] * o->u[2];
-      tr[k] += o->B * (o->u[0] * o->u[0] + o->u[1] * o->u[1] + o->u[2] * o->u[2]);
+      to[0] += 2.0 * o->B * o->u[0] * o->u[1];
+      to[1] += 2.0 * o->B * o->u[0] * o->u[2];
+      to[2] += 2.0 * o->B * o->u[1] * o->u[2];
+      t += o->B * (o->u[0] * o->u[0] + o->u[1] * o->u[1] + o->u[2] * o->u[2]);
+    }
+    on[k] = 1;
+    B[k]  = cover->B[q];
+    Bs[k] = b;
+    tr[k] = t;
+    for (int e = 0; e < 3; e++) {
+      U[e][k]  = u[e];
+      Td[e][k] = td[e];
+      To[e][k] = to[e];
     }
   }
   for (size_t k = 0; k < PSM_LANES; k++) { // in vector lanes
