@@ -24,7 +24,7 @@ BENCH_PIP := lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps bench-deps build test demo bench fuzz regress verify serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build test demo scaled bench fuzz regress verify serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -51,6 +51,14 @@ demo: build
 	cd out/demo && $(MPIRUN) -n $(RANKS) ../../$(SOLVER) ../../cases/demo.yaml -output demo.h5
 	$(PYTHON) -m lbdem.cli plot out/demo/demo.h5 --out out/demo
 	@echo "demo: result in out/demo/demo.h5, plots in out/demo/"
+
+# The scaled-down cases of cases/scaled/ that show migration and segregation (about half an hour
+# each on 2 cores; cases/scaled/README.md has their plots): SCALED=name runs one of them.
+SCALED ?= p2-phi030-migration b2-phi030-segregation
+scaled: build
+	for c in $(SCALED); do \
+	  mkdir -p out/scaled/$$c && (cd out/scaled/$$c && $(MPIRUN) -n $(RANKS) ../../../$(SOLVER) ../../../cases/scaled/$$c.yaml -output $$c.h5) && \
+	  $(PYTHON) -m lbdem.cli plot out/scaled/$$c/$$c.h5 --out out/scaled/$$c || exit 1; done
 
 bench-deps: .deps-stamp
 	@if ! dpkg -s $(BENCH_PACKAGES) >/dev/null 2>&1; then \

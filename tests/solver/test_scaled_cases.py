@@ -1,0 +1,64 @@
+"""The scaled-down cases of cases/scaled (make scaled): each passes -check at the paper's lattice
+(dx = 0.4 um, tau = 1, section 2.3) and rough walls of a_w = a_min, with the paper's size
+distributions (P2: Weibull lambda = 1, 1.3 um on [1, 3.9] um, table 1; B2: table 2's a_S, a_L,
+N_S from P2's moments), well inside the Mach limit, and at a cost that fits the half hour on two
+cores their README promises: nodes x steps at most 2.5e10 by -check's estimate of the steps (from
+the Krieger-Dougherty viscosity; the runs reached L/W = 40 in 0.6 of it), where the coupled step
+runs at 11 to 14 MLUPS on two ranks of the project's host (bench/README.md)."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+from conftest import MPI_ENV, REPO, SOLVER
+
+CASES = REPO / "cases" / "scaled"
+DX, TAU = 0.4e-6, 1.0
+MAX_UPDATES = 2.5e10
+
+
+def check(path: Path) -> dict:
+    out = subprocess.run(
+        [str(SOLVER), str(path), "-check"],
+        env={**os.environ, **MPI_ENV},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+@pytest.mark.parametrize("name", ["p2-phi030-migration", "b2-phi030-segregation"])
+def test_scaled_case_checks_at_the_papers_lattice(name):
+    case = yaml.safe_load((CASES / f"{name}.yaml").read_text())
+    report = check(CASES / f"{name}.yaml")
+    assert report["ok"] and not report["warnings"], report
+    assert report["lattice"]["dx"] == pytest.approx(DX, rel=1e-12)
+    assert report["lattice"]["tau"] == TAU
+    assert case["walls"]["type"] == "rough"
+    assert report["resolution"] >= 2.5 - 1e-12  # a_min / dx: 1 um (P2), 1.47 um (B2)
+    assert report["mach"] < 0.2 * case.get("stability", {}).get("max_mach", 0.3)  # 0.031 of 0.3
+    nodes = report["lattice"]["nx"] * report["ny_lattice"] * report["lattice"]["nz"]
+    assert nodes * report["steps"] <= MAX_UPDATES
+    assert case["particles"]["volume_fraction"] == 0.3
+
+
+def test_segregation_case_is_the_papers_b2():
+    report = check(CASES / "b2-phi030-segregation.yaml")
+    sp = report["species"]
+    present = [(r, n) for r, n in zip(sp["radius"], sp["number_fraction"], strict=True) if n > 0]
+    assert len(present) == 2
+    (a_s, n_s), (a_l, _) = sorted(present)
+    assert (round(a_s * 1e6, 2), round(a_l * 1e6, 2)) == (1.47, 2.88)  # table 2
+    assert abs(n_s - 0.71) <= 1.0 / report["particle_count"]  # table 2's N_S, to one particle
+
+
+def test_migration_case_is_the_papers_p2():
+    psd = yaml.safe_load((CASES / "p2-phi030-migration.yaml").read_text())["particles"]["psd"]
+    # table 1: lambda_1, lambda_2 of P2
+    assert (psd["type"], psd["shape"], psd["scale"]) == ("weibull", 1.0, 1.3e-6)
+    assert (psd["min_radius"], psd["max_radius"], psd["radius_step"]) == (1.0e-6, 3.9e-6, 0.1e-6)
