@@ -191,16 +191,18 @@ static PetscErrorCode WriteSeriesRow(Scene *s, Result *r, PetscInt step, PetscRe
     if (s->coupled) {
       /* Momentum the particles hold beyond their start, less what walls and gravity gave them,
          less what the solids took from the fluid in this step, which the fluid's moments of this
-         row (before this step's collision) do not show yet (fluid lattice units). */
+         row (before this step's collision) do not show yet, less the fluid inside them, which
+         the fluid counts already (the internal mass, CouplingForces) (fluid lattice units). */
       const PetscReal to_fluid = c->particle_density / c->density;
-      ExactInt        wall[3];
+      ExactInt        wall[3], inside[3];
       for (int e = 0; e < 3; e++) wall[e] = s->dem.wall_impulse[e];
       PetscCall(ExactAllreduce(s->comm, wall, 3));
+      PetscCall(CouplingInternalMomentum(&s->cp, inside));
       s->d.held_scale = 0;
       for (int e = 0; e < 3; e++) {
-        const PetscReal Pp = t->momentum[e] * to_fluid, J = ExactToDouble(wall[e]) * to_fluid, G = step * s->mass * s->dem.gravity[e] * to_fluid, X = ExactToDouble(s->cp.exchanged[e]);
-        s->d.held[e]       = Pp - J - G - X;
-        s->d.held_scale += fabs(Pp) + fabs(J) + fabs(G) + fabs(X);
+        const PetscReal Pp = t->momentum[e] * to_fluid, J = ExactToDouble(wall[e]) * to_fluid, G = step * s->mass * s->dem.gravity[e] * to_fluid, X = ExactToDouble(s->cp.exchanged[e]), Pin = ExactToDouble(inside[e]);
+        s->d.held[e]       = Pp - J - G - X - Pin;
+        s->d.held_scale += fabs(Pp) + fabs(J) + fabs(G) + fabs(X) + fabs(Pin);
         v[PSERIES_HYDRO_FORCE_X + e] = ExactToDouble(s->cp.force_total[e]) * Fsi;
       }
     }

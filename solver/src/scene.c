@@ -175,12 +175,13 @@ PetscErrorCode SceneBuild(Scene *s, char *refusal, size_t len)
         s->fl.wall_impulse[e] = s->rank ? 0 : r->wall_impulse[e];
       }
     } else if (s->coupled) { // the fluid inside the particles moves with them; the balance holds for fluid and particles together
-      ExactInt P[3];
+      ExactInt P[3], inside[3];
       PetscCall(CouplingMap(&s->cp));
       PetscCall(CouplingInitialFluid(&s->cp));
       PetscCall(DiagnosticsStartBalance(&s->d));
       PetscCall(SceneParticleMomentum(s, P));
-      for (int e = 0; e < 3; e++) s->d.momentum0[e] += P[e];
+      PetscCall(CouplingInternalMomentum(&s->cp, inside)); // as the balance counts it (run.c)
+      for (int e = 0; e < 3; e++) s->d.momentum0[e] += P[e] - inside[e];
     }
   }
   PetscFunctionReturn(0);

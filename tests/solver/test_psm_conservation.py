@@ -54,10 +54,10 @@ def test_momentum_in_a_walled_channel_under_a_pressure_gradient(tmp_path, walls)
 
 
 def test_suspension_accelerates_as_one_body(tmp_path):
-    """A neutrally buoyant suspension in a periodic box under G: fluid and particles reach one
-    common acceleration, the pressure gradient over the whole box moving all the mass there is.
-    In the PSM that mass includes the fluid each particle covers (it moves with the particle), so
-    the common acceleration is G V / (rho V + rho_p V_p), not G / rho: see solver/PSM.md."""
+    """A neutrally buoyant suspension in a periodic box under G accelerates as one body at G / rho
+    (DESIGN.md 4), fluid and particles alike. The PSM keeps fluid inside each particle; without
+    the internal mass (CouplingForces) it would count in the mass G moves and the common
+    acceleration would be G V / (rho V + rho_p V_p), 4.5% less here (solver/PSM.md)."""
     G = 1.0e5
     positions = [2.0e-6, 2.0e-6, 2.0e-6, 1.6e-6, 6.0e-6, 6.0e-6, 6.4e-6, 1.6e-6, 2.0e-6, 6.4e-6, 5.6e-6, 1.2e-6]
     case = suspension_case(24, 24, 24, positions, gradient=G, steps=1200, series=50)
@@ -67,13 +67,14 @@ def test_suspension_accelerates_as_one_body(tmp_path):
     V = (24 * DX) ** 3
     Vp = sum(sphere_volume(positions[4 * k + 3]) for k in range(3))
     m = RHO * np.array([sphere_volume(positions[4 * k + 3]) for k in range(3)])
-    a_common = G * V / (RHO * V + RHO * Vp)
+    a_common = G / RHO
+    assert Vp / V > 0.04  # G V / (rho V + rho_p V_p) is 1 / (1 + Vp / V) of it
     t = s["time"]
     late = t > 0.5 * t[-1]
     a_fluid = np.polyfit(t[late], s["mean_velocity"][late], 1)[0]
     a_particles = np.polyfit(t[late], s["momentum_x"][late] / m.sum(), 1)[0]
-    assert a_fluid == pytest.approx(a_common, rel=2e-3)
-    assert a_particles == pytest.approx(a_common, rel=2e-3)
+    assert a_fluid == pytest.approx(a_common, rel=1e-4)  # measured 4e-8 and 2e-6
+    assert a_particles == pytest.approx(a_common, rel=1e-4)
     # the particles took the body force on the fluid they cover, G V_p, through the coupling
-    assert s["hydrodynamic_force_x"][-1] == pytest.approx(m.sum() * a_common, rel=2e-3)
+    assert s["hydrodynamic_force_x"][-1] == pytest.approx(m.sum() * a_common, rel=1e-4)
     assert np.all(s["momentum_error"] < 1e-10)

@@ -81,23 +81,12 @@ def test_clear_fluid_box_accelerates_at_g_over_rho_to_round_off(study):
         assert r["extra"]["clear_fluid_error"] < 1e-12, r
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the PSM counts the fluid inside each particle in the mass G moves (solver/PSM.md): a "
-    "neutrally buoyant suspension at phi = 0.065 accelerates at G / (rho (1 + phi)), measured "
-    "-6.13% against G / rho at a/dx = 3 and 4, an error that does not fall with resolution",
-)
 def test_suspension_accelerates_at_g_over_rho(study):
+    """DESIGN.md 4: a neutrally buoyant suspension under G accelerates at G / rho, fluid and
+    particle alike (the internal mass, solver/PSM.md; without it -6.13% at phi = 0.065)."""
     for r in study[0]["suspension"]["rungs"]:
-        assert abs(r["error"]) < 0.01, r
-
-
-def test_suspension_accelerates_as_one_body_of_fluid_and_covered_fluid(study):
-    """What the PSM gives, to 0.2%: fluid and particle at one acceleration, G / (rho (1 + phi))."""
-    for r in study[0]["suspension"]["rungs"]:
-        phi = 4.0 / 3.0 * math.pi / 64  # one sphere of radius a in a box of 4 a
-        assert r["error"] == pytest.approx(1 / (1 + phi) - 1, abs=2e-3), r
-        assert r["extra"]["particle_error"] == pytest.approx(r["error"], abs=2e-3), r
+        assert abs(r["error"]) < 1e-3, r
+        assert abs(r["extra"]["particle_error"]) < 1e-3, r
 
 
 def test_settling_sphere_between_walls_against_faxen(study):

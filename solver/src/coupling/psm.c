@@ -295,15 +295,20 @@ PetscErrorCode CouplingForces(Coupling *cp)
     for (int d = 0; d < 6; d++) ExactToPieces(cp->acc[6 * k + d], &cp->chunks[18 * k + 3 * d]);
   PetscCall(DEMReverseSum(&dem->dom, p, cp->chunks, 18));
   for (PetscInt i = 0; i < p->nlocal; i++) {
-    ExactInt F[6];
+    const PetscReal Vp = CouplingInternalVolume(cp, p->radius[i]);
+    ExactInt        F[6];
     for (int d = 0; d < 6; d++) F[d] = ExactFromPieces(&cp->chunks[18 * i + 3 * d]);
     for (int d = 0; d < 3; d++) {
-      p->fh[3 * i + d] = dem->fixed ? 0 : ExactToDouble(F[d]) * cp->to_dem;
+      /* the internal mass: the momentum the fluid inside took to follow the particle since the
+         last step, rho_f V_p (v - v_c), which the particle carries and the fluid already counts */
+      const ExactInt K = dem->fixed ? 0 : ExactFromDouble(Vp * (p->v[3 * i + d] - p->vc[3 * i + d]));
+      p->vc[3 * i + d] = p->v[3 * i + d];
+      p->fh[3 * i + d] = dem->fixed ? 0 : ExactToDouble(F[d] + K) * cp->to_dem;
       p->th[3 * i + d] = dem->fixed || !cp->torque ? 0 : ExactToDouble(F[3 + d]) * cp->to_dem;
-      tot[d] += F[d];
+      tot[d] += F[d] + K;
       tot[6 + d] += F[d];
       if (dem->fixed) fl->wall_impulse[d] -= F[d]; // held in place: a wall
-      else tot[3 + d] += F[d];
+      else tot[3 + d] += F[d] + K;
     }
   }
   PetscCall(ExactAllreduce(fl->comm, tot, 9));
@@ -313,6 +318,21 @@ PetscErrorCode CouplingForces(Coupling *cp)
     cp->exchanged[d]   = tot[6 + d];
   }
   PetscCall(PetscLogEventEnd(LOG_PSM_FORCES, 0, 0, 0, 0));
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode CouplingInternalMomentum(Coupling *cp, ExactInt P[3])
+{
+  const Particles *p = &cp->dem->p;
+
+  PetscFunctionBeginUser;
+  for (int d = 0; d < 3; d++) P[d] = 0;
+  if (!cp->dem->fixed)
+    for (PetscInt i = 0; i < p->nlocal; i++) {
+      const PetscReal Vp = CouplingInternalVolume(cp, p->radius[i]);
+      for (int d = 0; d < 3; d++) P[d] += ExactFromDouble(Vp * p->vc[3 * i + d]);
+    }
+  PetscCall(ExactAllreduce(cp->fl->comm, P, 3));
   PetscFunctionReturn(0);
 }
 

@@ -58,9 +58,31 @@ typedef struct {
    and checked at phi = 0.065 and a/dx = 4, 6 (solver/PSM.md); otherwise a. */
 #define COUPLING_RADIUS_K 0.9
 
+/* The volume of the fluid a particle of radius a (lattice spacings) carries inside it, as the
+   internal mass counts it: that of its hydrodynamic radius, which its coverage sums to
+   (coverage.h), for particles at least as dense as the fluid. The correction is explicit (the
+   last step's change of velocity), and the fluid at the nodes a sphere only partly covers
+   follows it only in part, so a full correction would amplify itself by up to rho_f / rho_p each
+   step: for lighter particles it is taken at rho_p / rho_f of the volume, their own mass, which
+   keeps that gain what it is at neutral buoyancy (solver/PSM.md). */
+static inline PetscReal CouplingInternalVolume(const Coupling *cp, PetscReal a)
+{
+  const PetscReal ah = a + cp->radius_k / a, share = cp->to_dem > 1 ? 1 / cp->to_dem : 1; // to_dem = rho_f / rho_p
+
+  return share * 4.0 / 3.0 * PETSC_PI * ah * ah * ah;
+}
+
 PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, PetscBool calibrated, Coupling *);
 PetscErrorCode CouplingMap(Coupling *);
+/* The force and torque of each owned particle from the momentum its solids took this step, plus
+   the internal mass: the fluid inside a particle (the PSM keeps fluid at every node) moves with
+   it, and the momentum it took to follow the particle since the last step, rho_f V_p (v - v_c),
+   is given back, so that a suspension under G accelerates at G / rho as DESIGN.md 4 asks (the
+   paper's section 2.1 leaves it out). In steady motion it is zero. */
 PetscErrorCode CouplingForces(Coupling *);
+/* sum rho_f V_p v_c over the particles that move, all ranks: the momentum of the fluid inside
+   them as the internal mass counts it, which the momentum balance takes off the particles'. */
+PetscErrorCode CouplingInternalMomentum(Coupling *, ExactInt P[3]);
 /* A new run's fluid at the covered nodes: moving with the solids, eps u_s (their mean where they
    cover a node more than once), so that no particle starts by dragging fluid at rest inside it
    (peer notes, pitfall 8). After CouplingMap. */

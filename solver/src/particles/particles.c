@@ -52,6 +52,7 @@ PetscErrorCode ParticlesReserve(Particles *p, PetscInt cap)
   GROW(p->t, PetscReal, 3);
   GROW(p->fh, PetscReal, 3);
   GROW(p->th, PetscReal, 3);
+  GROW(p->vc, PetscReal, 3);
   GROW(p->nhist, PetscInt, 1);
   GROW(p->hkey, PetscInt64, PARTICLES_MAX_CONTACTS);
   GROW(p->hs, PetscReal, 3 * PARTICLES_MAX_CONTACTS);
@@ -77,6 +78,7 @@ PetscErrorCode ParticlesDestroy(Particles *p)
   PetscCall(PetscFree(p->t));
   PetscCall(PetscFree(p->fh));
   PetscCall(PetscFree(p->th));
+  PetscCall(PetscFree(p->vc));
   PetscCall(PetscFree(p->nhist));
   PetscCall(PetscFree(p->hkey));
   PetscCall(PetscFree(p->hs));
@@ -107,6 +109,7 @@ PetscErrorCode ParticlesAddOwned(Particles *p, PetscInt64 id, PetscInt species, 
     p->t[3 * i + d]  = 0;
     p->fh[3 * i + d] = 0;
     p->th[3 * i + d] = 0;
+    p->vc[3 * i + d] = v[d];
   }
   p->nhist[i] = 0;
   p->nlocal++;
@@ -133,6 +136,7 @@ void ParticlesCopy(Particles *p, PetscInt dst, PetscInt src)
     p->t[3 * dst + d]  = p->t[3 * src + d];
     p->fh[3 * dst + d] = p->fh[3 * src + d];
     p->th[3 * dst + d] = p->th[3 * src + d];
+    p->vc[3 * dst + d] = p->vc[3 * src + d];
   }
   p->nhist[dst] = p->nhist[src];
   for (PetscInt k = 0; k < p->nhist[src]; k++) {

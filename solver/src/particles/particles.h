@@ -30,6 +30,7 @@ typedef struct {
   PetscInt   *image_of; // a ghost that is a periodic image of a particle this rank owns: that slot; else -1
   PetscReal  *v, *w, *f, *t; // velocity, angular velocity, contact force and torque
   PetscReal  *fh, *th;       // force and torque from outside the DEM (the fluid), held over a step
+  PetscReal  *vc;            // velocity the coupling last moved the fluid inside with (coupling/psm.c), owned
   /* history of owned particles */
   PetscInt   *nhist;
   PetscInt64 *hkey; // [PARTICLES_MAX_CONTACTS i + k]

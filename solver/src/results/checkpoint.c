@@ -290,7 +290,8 @@ PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *fl)
 }
 
 /* Dry DEM scenes. One record per particle while it travels (gather, broadcast), DEM units. */
-#define DEM_RECORD 21 // the file's columns: the record's first 20 (record.h), then its contacts
+#define DEM_RECORD 24 // the file's columns: the record's first 23 (record.h), then its contacts
+#define DEM_NHIST (DEM_RECORD - 1)
 #define DEM_DOUBLE_N 13
 
 /* What must match for a dry checkpoint to belong to a case. */
@@ -364,7 +365,7 @@ static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const Checkpo
   const long long   step = s->step;
   long long        *ll;
   double           *d;
-  const char *const vec[5] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque"};
+  const char *const vec[6] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque", "particles/coupling_velocity"};
 
   PetscFunctionBeginUser;
   DEMCaseOf(c, &l);
@@ -410,7 +411,7 @@ static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const Checkpo
   }
   PetscCall(PetscMalloc2(N + H + 1, &ll, 3 * (N + H) + 1, &d));
   for (int k = 0; k < 3; k++) { // id, species, contacts
-    const int col = k == 0 ? 0 : k == 1 ? 1 : 20;
+    const int col = k == 0 ? 0 : k == 1 ? 1 : DEM_NHIST;
     for (long long i = 0; i < N; i++) ll[i] = (long long)rec[DEM_RECORD * i + col];
     PetscCall(WriteDataset(file, k == 0 ? "particles/id" : k == 1 ? "particles/species" : "particles/contacts", H5T_NATIVE_LLONG, (hsize_t)N, 0, ll));
   }
@@ -418,7 +419,7 @@ static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const Checkpo
     for (long long i = 0; i < N; i++) d[i] = rec[DEM_RECORD * i + 2 + k];
     PetscCall(WriteDataset(file, k == 0 ? "particles/radius" : k == 1 ? "particles/mass" : "particles/inertia", H5T_NATIVE_DOUBLE, (hsize_t)N, 0, d));
   }
-  for (int k = 0; k < 5; k++) {
+  for (int k = 0; k < 6; k++) {
     for (long long i = 0; i < N; i++)
       for (int e = 0; e < 3; e++) d[3 * i + e] = rec[DEM_RECORD * i + 5 + 3 * k + e];
     PetscCall(WriteDataset(file, vec[k], H5T_NATIVE_DOUBLE, (hsize_t)N, 3, d));
@@ -476,13 +477,13 @@ static PetscErrorCode GatherParticles(MPI_Comm comm, const Particles *p, long lo
       PetscCheck(id >= 0 && id < N && at[id] < 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: particle id %lld out of 0 .. %lld or twice", id, N - 1);
       at[id] = q;
     }
-    /* ordered by id (ids are 0 .. N-1), in the file's columns: the record's first 20, and its contacts */
+    /* ordered by id (ids are 0 .. N-1), in the file's columns: the record's first 23, and its contacts */
     PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
     for (long long i = 0; i < N; i++) {
       const PetscReal *b  = all + at[i];
       const long long  nh = (long long)b[RECORD_NHIST];
       PetscCall(PetscArraycpy(byid + DEM_RECORD * i, b, DEM_RECORD - 1));
-      byid[DEM_RECORD * i + 20] = (PetscReal)nh;
+      byid[DEM_RECORD * i + DEM_NHIST] = (PetscReal)nh;
       PetscCall(PetscArraycpy(histid + 4 * h, b + RECORD_FIXED, 4 * nh));
       h += nh;
     }
@@ -594,7 +595,7 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
     }
     if (!why[0]) {
       const long long n = want.particles;
-      const char *const vec[5] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque"};
+      const char *const vec[6] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque", "particles/coupling_velocity"};
       *rec = malloc((DEM_RECORD * n + 1) * sizeof(PetscReal));
       ll   = malloc((n + 1) * sizeof(long long));
       nh   = malloc((n + 1) * sizeof(long long));
@@ -612,12 +613,17 @@ static void ReadDEMFile(const char *path, const Case *c, CheckpointDEMState *s, 
         err |= ReadDataset(file, k == 0 ? "particles/radius" : k == 1 ? "particles/mass" : "particles/inertia", H5T_NATIVE_DOUBLE, (hsize_t)n, 0, d);
         for (long long i = 0; i < n && err >= 0; i++) (*rec)[DEM_RECORD * i + 2 + k] = d[i];
       }
-      for (int k = 0; k < 5 && err >= 0; k++) {
+      for (int k = 0; k < 6 && err >= 0; k++) {
+        if (k == 5 && H5Lexists(file, vec[k], H5P_DEFAULT) <= 0) { // a checkpoint from before the internal-mass correction: the fluid inside moves with the particle
+          for (long long i = 0; i < n; i++)
+            for (int e = 0; e < 3; e++) (*rec)[DEM_RECORD * i + 5 + 3 * k + e] = (*rec)[DEM_RECORD * i + 8 + e];
+          continue;
+        }
         err |= ReadDataset(file, vec[k], H5T_NATIVE_DOUBLE, (hsize_t)n, 3, d);
         for (long long i = 0; i < n && err >= 0; i++)
           for (int e = 0; e < 3; e++) (*rec)[DEM_RECORD * i + 5 + 3 * k + e] = d[3 * i + e];
       }
-      for (long long i = 0; i < n && err >= 0; i++) (*rec)[DEM_RECORD * i + 20] = (PetscReal)nh[i];
+      for (long long i = 0; i < n && err >= 0; i++) (*rec)[DEM_RECORD * i + DEM_NHIST] = (PetscReal)nh[i];
       if (err >= 0) {
         key = malloc((*H + 1) * sizeof(long long));
         st  = malloc((3 * *H + 1) * sizeof(double));
@@ -690,7 +696,7 @@ PetscErrorCode CheckpointReadDEM(MPI_Comm comm, const Case *c, const DEMDomain *
   PetscCallMPI(MPI_Bcast(hist, (PetscMPIInt)(4 * n[1]), MPIU_REAL, 0, comm));
   for (long long q = 0, h = 0; q < n[0]; q++) {
     const PetscReal *b  = rec + DEM_RECORD * q;
-    const PetscInt   nc = (PetscInt)b[20];
+    const PetscInt   nc = (PetscInt)b[DEM_NHIST];
     PetscBool        mine = PETSC_TRUE;
     for (int d = 0; d < 3; d++)
       if (DEMDomainOwnerIndex(dom, d, b[5 + d]) != dom->coord[d]) mine = PETSC_FALSE;
