@@ -52,8 +52,8 @@ demo: build
 	$(PYTHON) -m lbdem.cli plot out/demo/demo.h5 --out out/demo
 	@echo "demo: result in out/demo/demo.h5, plots in out/demo/"
 
-# The scaled-down cases of cases/scaled/ that show migration and segregation (about half an hour
-# each on 2 cores; cases/scaled/README.md has their plots): SCALED=name runs one of them.
+# The scaled-down cases of cases/scaled/ (migration, segregation; under half an hour each on one
+# core; cases/scaled/README.md has their plots): SCALED=name runs one of them.
 SCALED ?= p2-phi030-migration b2-phi030-segregation
 scaled: build
 	for c in $(SCALED); do \

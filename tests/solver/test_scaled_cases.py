@@ -1,10 +1,10 @@
 """The scaled-down cases of cases/scaled (make scaled): each passes -check at the paper's lattice
 (dx = 0.4 um, tau = 1, section 2.3) and rough walls of a_w = a_min, with the paper's size
 distributions (P2: Weibull lambda = 1, 1.3 um on [1, 3.9] um, table 1; B2: table 2's a_S, a_L,
-N_S from P2's moments), well inside the Mach limit, and at a cost that fits the half hour on two
-cores their README promises: nodes x steps at most 2.5e10 by -check's estimate of the steps (from
-the Krieger-Dougherty viscosity; the runs reached L/W = 40 in 0.6 of it), where the coupled step
-runs at 11 to 14 MLUPS on two ranks of the project's host (bench/README.md)."""
+N_S from P2's moments), well inside the Mach limit, and at a cost that fits the hour of a 2-core
+machine their README promises: nodes x steps at most 2.5e10 by -check's estimate of the steps (from
+the Krieger-Dougherty viscosity; the runs reached L/W = 40 in 0.6 of it); the two cases took 23
+and 29 minutes at once, one core each, on the project's host (cases/scaled/README.md)."""
 
 import json
 import os
