@@ -50,28 +50,26 @@ static PetscErrorCode ReserveEntries(Coupling *cp, PetscInt need)
   PetscFunctionReturn(0);
 }
 
-/* A sphere's centre in the lattice frame, and its velocity and spin (wall spheres are at rest). */
-static void SphereState(const Coupling *cp, PetscInt sphere, PetscReal X[3], const PetscReal **v, const PetscReal **w)
+/* A sphere's centre in the lattice frame (sphere: as CouplingEntry). */
+static void SphereCentre(const Coupling *cp, PetscInt sphere, PetscReal X[3])
 {
-  static const PetscReal zero[3] = {0, 0, 0};
-  const PetscReal       *xb      = sphere >= 0 ? &cp->dem->p.xb[3 * sphere] : &cp->dem->wall_xb[3 * (-1 - sphere)];
+  const PetscReal *xb = sphere >= 0 ? &cp->dem->p.xb[3 * sphere] : &cp->dem->wall_xb[3 * (-1 - sphere)];
 
   X[0] = xb[0];
   X[1] = xb[1] + cp->offset;
   X[2] = xb[2];
-  *v   = sphere >= 0 ? &cp->dem->p.v[3 * sphere] : zero;
-  *w   = sphere >= 0 ? &cp->dem->p.w[3 * sphere] : zero;
 }
 
 /* The arm r from the centre of the entry's sphere to its node's centre (owned x, y, z), and the
    sphere's velocity u_s = v + w x r there. */
 static void SolidAt(const Coupling *cp, const CouplingEntry *e, PetscInt x, PetscInt y, PetscInt z, PetscReal r[3], PetscReal u[3])
 {
-  const Fluid     *fl = cp->fl;
-  PetscReal        X[3];
-  const PetscReal *v, *w;
+  static const PetscReal zero[3] = {0, 0, 0}; // wall spheres are at rest
+  const Fluid           *fl = cp->fl;
+  const PetscReal       *v  = e->sphere >= 0 ? &cp->dem->p.v[3 * e->sphere] : zero, *w = e->sphere >= 0 ? &cp->dem->p.w[3 * e->sphere] : zero;
+  PetscReal              X[3];
 
-  SphereState(cp, e->sphere, X, &v, &w);
+  SphereCentre(cp, e->sphere, X);
   r[0] = x + fl->xs + 0.5 - X[0];
   r[1] = y + fl->ys + 0.5 - X[1];
   r[2] = z + fl->zs + 0.5 - X[2];
@@ -87,10 +85,9 @@ static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a)
   const PetscInt lo[3] = {fl->xs, fl->ys, fl->zs}, hi[3] = {fl->xs + fl->lx, fl->ys + fl->ly, fl->zs + fl->lz};
   PetscInt       b[3], t[3];
   PetscReal      X[3];
-  const PetscReal *v, *w;
 
   PetscFunctionBeginUser;
-  SphereState(cp, sphere, X, &v, &w);
+  SphereCentre(cp, sphere, X);
   for (int e = 0; e < 3; e++) {
     b[e] = PetscMax(lo[e], (PetscInt)floor(X[e] - a));
     t[e] = PetscMin(hi[e] - 1, (PetscInt)floor(X[e] + a));
@@ -177,7 +174,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
   cp->nent = 0;
   for (PetscInt q = 0; q < p->n; q++) {
     const PetscInt k = by_id[q].slot;
-    PetscCall(AddSphere(cp, k, p->radius[k] + cp->radius_k / p->radius[k]));
+    PetscCall(AddSphere(cp, k, CouplingHydrodynamicRadius(cp, p->radius[k])));
   }
   PetscCall(PetscFree(by_id));
   /* by node (row, then x), a stable counting sort of the walls' entries and then the particles':

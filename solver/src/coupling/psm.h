@@ -21,7 +21,7 @@
    lattice in its own; they differ by `offset` in y where the lattice reaches into rough walls. */
 
 /* One sphere's coverage of one owned node. Its velocity at the node and the arm r from its
-   centre follow from the node and the sphere (CouplingSolidAt). */
+   centre follow from the node and the sphere (SolidAt in psm.c). */
 typedef struct {
   PetscInt  node;   // owned node, (z ly + y) lx + x
   PetscInt  sphere; // stored particle k >= 0, or wall sphere -1 - k
@@ -58,6 +58,10 @@ typedef struct {
    and checked at phi = 0.065 and a/dx = 4, 6 (solver/PSM.md); otherwise a. */
 #define COUPLING_RADIUS_K 0.9
 
+/* The radius a particle of radius a (lattice spacings) covers cells with: a, or a + radius_k / a
+   with particles.hydrodynamic_radius calibrated. */
+static inline PetscReal CouplingHydrodynamicRadius(const Coupling *cp, PetscReal a) { return a + cp->radius_k / a; }
+
 /* The volume of the fluid a particle of radius a (lattice spacings) carries inside it, as the
    internal mass counts it: that of its hydrodynamic radius, which its coverage sums to
    (coverage.h), for particles at least as dense as the fluid. The correction is explicit (the
@@ -67,7 +71,7 @@ typedef struct {
    keeps that gain what it is at neutral buoyancy (solver/PSM.md). */
 static inline PetscReal CouplingInternalVolume(const Coupling *cp, PetscReal a)
 {
-  const PetscReal ah = a + cp->radius_k / a, share = cp->to_dem > 1 ? 1 / cp->to_dem : 1; // to_dem = rho_f / rho_p
+  const PetscReal ah = CouplingHydrodynamicRadius(cp, a), share = cp->to_dem > 1 ? 1 / cp->to_dem : 1; // to_dem = rho_f / rho_p
 
   return share * 4.0 / 3.0 * PETSC_PI * ah * ah * ah;
 }
