@@ -85,6 +85,28 @@ def test_restart_continues_bitwise_on_another_rank_count(tmp_path, runs, first, 
         assert np.array_equal(ref[name], got[name]), name
 
 
+def test_restart_reads_a_checkpoint_from_before_the_internal_mass(tmp_path):
+    """A checkpoint without particles/coupling_velocity (solver 0.2) still restarts, with the
+    fluid inside each particle taken as moving with it (v_c = v): the run goes on to the step
+    count asked. The file cannot give the one step of internal mass due at the restart, so the
+    momentum balance carries it from there on: 1.7e-5 of its scale here, against round-off
+    (below 1e-10) up to the checkpoint."""
+    case = crossing_case(checkpoint_interval=300)
+    stopped = run_case(case, tmp_path, args=("-run_steps", "300"))
+    assert stopped.returncode == 0, stopped.stderr
+    checkpoint = tmp_path / "case.h5.checkpoint.h5"
+    with h5py.File(checkpoint, "r+") as f:
+        assert f.attrs["step"] == 300
+        del f["particles/coupling_velocity"]
+    resumed = run_case(case, tmp_path, args=("-restart", str(checkpoint)))
+    assert resumed.returncode == 0, resumed.stderr
+    with h5py.File(resumed.result, "r") as f:
+        step, error = f["series/step"][...], f["series/momentum_error"][...]
+    assert step[-1] == STEPS
+    assert np.all(error[step <= 300] < 1e-10)
+    assert np.all(error[step > 300] < 1e-4)
+
+
 def test_restart_refuses_a_fluid_checkpoint_for_a_suspension(tmp_path, runs):
     from conftest import channel_case
 
