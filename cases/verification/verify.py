@@ -238,13 +238,22 @@ def sangani_acrivos_sc(phi: float) -> float:
     return 1.0 / (1.0 - 1.7601 * c + phi - 1.5593 * phi**2 + 3.9799 * c**8 - 3.0734 * c**10)
 
 
-def drag_array(a_dx: int, folder: Path) -> Rung:
+def drag_array(a_dx: int, folder: Path, radius: str = "contact") -> Rung:
     """One fixed sphere in a periodic box of L = 3.25 a (phi = 0.122) under G: in steady flow the
-    sphere takes F = G L^3; K = F / (6 pi mu a U) against Sangani & Acrivos."""
+    sphere takes F = G L^3; K = F / (6 pi mu a U) against Sangani & Acrivos. radius is
+    particles.hydrodynamic_radius."""
     n = round(3.25 * a_dx)
     a, L, G = a_dx * DX, n * DX, 1.0e4
     steps = max(2500, round(6.7 * n * n))  # the box's slowest viscous mode well decayed
-    case = suspension_case((n, n, n), [L / 2, L / 2, L / 2, a], "none", G, steps, fixed=True)
+    case = suspension_case(
+        (n, n, n),
+        [L / 2, L / 2, L / 2, a],
+        "none",
+        G,
+        steps,
+        fixed=True,
+        hydrodynamic_radius=radius,
+    )
     out = solve(case, folder)
     U = out.series["mean_velocity"]
     phi = 4.0 / 3.0 * math.pi * a**3 / L**3
@@ -291,7 +300,7 @@ def faxen_quarter(ratio: float) -> float:
     return 1.0 / (1.0 - 0.6526 * ratio + 0.1475 * ratio**3 - 0.131 * ratio**4 - 0.0644 * ratio**5)
 
 
-def settling(a_dx: int, folder: Path) -> Rung:
+def settling(a_dx: int, folder: Path, radius: str = "contact") -> Rung:
     """A sphere of density 2 rho settling along x between smooth walls W = 8 a apart, centre at
     y = W / 4 (a / l = 1/2), in a periodic cell of X = Z = 12 a (the paper's figure 3 benchmark).
     Terminal velocity against Faxen's, U = F / (6 pi mu a K_Faxen).
@@ -304,7 +313,8 @@ def settling(a_dx: int, folder: Path) -> Rung:
     cancels. Measured at a/dx = 4 against Faxen: +29.9% and +0.4% at X = Z = 8 a, +16.5% and
     +3.4% at 12 a, +12.9% and +5.5% at 16 a (half-differences 14.7%, 6.6%, 3.7%: as 1 / (X Z));
     the means +15.2%, +10.0%, +9.2%, closing in geometrically (the walls screen the rest), so
-    about 0.9% of the mean at X = 12 a is the cell's and not the lattice's."""
+    about 0.9% of the mean at X = 12 a is the cell's and not the lattice's. radius is
+    particles.hydrodynamic_radius."""
     a = a_dx * DX
     ny, n = 8 * a_dx, 12 * a_dx
     W, L = ny * DX, n * DX
@@ -317,7 +327,13 @@ def settling(a_dx: int, folder: Path) -> Rung:
     for balanced in (False, True):
         gradient = -mp * g / (L * W * L) if balanced else 0.0
         case = suspension_case(
-            (n, ny, n), [L / 2, W / 4, L / 2, a], "smooth", gradient, steps, gravity=[g, 0.0, 0.0]
+            (n, ny, n),
+            [L / 2, W / 4, L / 2, a],
+            "smooth",
+            gradient,
+            steps,
+            gravity=[g, 0.0, 0.0],
+            hydrodynamic_radius=radius,
         )
         case["particles"]["density"] = 2 * RHO
         out = solve(case, folder / ("balanced" if balanced else "free"))
@@ -334,6 +350,11 @@ def settling(a_dx: int, folder: Path) -> Rung:
     })  # fmt: skip
 
 
+def calibrated(rung: Callable[[Any, Path], Rung]) -> Callable[[Any, Path], Rung]:
+    """The rung with particles.hydrodynamic_radius: calibrated (solver/PSM.md)."""
+    return lambda step, folder: rung(step, folder, radius="calibrated")
+
+
 CASES = [
     Case("poiseuille", "Poiseuille, smooth walls", "G y (W - y) / (2 rho nu), L2", "nodes across W",
          {"reduced": [8, 16, 32], "full": [8, 16, 32, 64, 128]}, poiseuille),
@@ -342,11 +363,17 @@ CASES = [
     Case("collision", "binary collision (DEM dt)", "Hertz contact time", "DEM steps per contact",
          {"reduced": [10, 20, 40, 80], "full": [10, 20, 40, 80, 160, 320]}, collision),
     Case("drag_array", "fixed sphere, simple cubic array", "Sangani & Acrivos (1982) K", "a/dx",
-         {"reduced": [4, 8], "full": [4, 8, 12]}, drag_array),
+         {"reduced": [4, 8], "full": [4, 8, 12, 16]}, drag_array),
+    Case("drag_array_calibrated", "the same, calibrated hydrodynamic radius",
+         "Sangani & Acrivos (1982) K", "a/dx",
+         {"reduced": [4, 8], "full": [4, 8, 12, 16]}, calibrated(drag_array)),
     Case("suspension", "suspension under G, periodic", "<u> = G t / rho", "a/dx",
          {"reduced": [3, 4], "full": [3, 4, 6, 8]}, suspension),
     Case("settling", "sphere settling between walls", "Faxen (1923), quarter gap", "a/dx",
-         {"reduced": [4, 5], "full": [4, 5, 6, 7]}, settling),
+         {"reduced": [4, 5, 6], "full": [4, 5, 6, 7]}, settling),
+    Case("settling_calibrated", "the same, calibrated hydrodynamic radius",
+         "Faxen (1923), quarter gap", "a/dx",
+         {"reduced": [4, 5], "full": [4, 5, 6, 7]}, calibrated(settling)),
 ]  # fmt: skip
 
 
@@ -359,9 +386,29 @@ def fit(x: np.ndarray, err: np.ndarray) -> tuple[float, float]:
     return float(s), float(c)
 
 
+def self_convergence(res: np.ndarray, err: np.ndarray) -> dict[str, float] | None:
+    """The order p at which the rungs close on a limit, whatever the reference: the least-squares
+    fit e = e_inf + k h^p, h = 1 / resolution, over p from 0.5 to 6 (exact for three rungs).
+    e_inf is the error the ladder converges to: the reference's own error and whatever the
+    ladder holds fixed (a periodic cell, say), not the lattice's. None below three rungs."""
+    if len(res) < 3:
+        return None
+    h = 1.0 / np.asarray(res, dtype=float)
+    best = None
+    for p in np.arange(0.5, 6.0 + 1e-9, 0.01):
+        A = np.column_stack([np.ones_like(h), h**p])
+        coef = np.linalg.lstsq(A, err, rcond=None)[0]
+        worst = float(np.max(np.abs(err - A @ coef)))
+        if best is None or worst < best[0]:
+            best = (worst, float(p), float(coef[0]))
+    worst, p, limit = best
+    return {"order": p, "limit": limit, "residual": worst}
+
+
 def summarise(case: Case, rungs: list[Rung]) -> dict[str, Any]:
     res = np.array([r.resolution for r in rungs], dtype=float)
-    err = np.array([abs(r.error) for r in rungs])
+    signed = np.array([r.error for r in rungs])
+    err = np.abs(signed)
     seconds = np.array([r.wall_time for r in rungs])
     order, c_res = fit(1.0 / res, err)
     slope_time, c_time = fit(seconds, err)
@@ -392,6 +439,7 @@ def summarise(case: Case, rungs: list[Rung]) -> dict[str, Any]:
         "rungs": [asdict(r) for r in rungs],
         "order": order,
         "pairwise_orders": pairwise,
+        "self_convergence": self_convergence(res, signed),
         "error_vs_time_slope": slope_time,
         "needed": needed,
     }
@@ -455,11 +503,19 @@ def markdown(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     ]
     for s in summaries:
         pairwise = ", ".join(f"{round(p, 2) + 0.0:.2f}" for p in s["pairwise_orders"])
+        sc = s.get("self_convergence")
+        among = (
+            f" Against their own limit (e = e_inf + k h^p) the rungs converge at order "
+            f"{sc['order']:.2f}, to e_inf = {sc['limit']:+.2%} "
+            f"(worst residual {sc['residual']:.1e})."
+            if sc
+            else ""
+        )
         lines += [
             f"### {s['title']} (`{s['name']}`), against {s['reference']}",
             "",
             f"Fitted order {round(s['order'], 2) + 0.0:.2f} (pairwise: {pairwise}); "
-            f"error against wall time slope {s['error_vs_time_slope']:.2f}.",
+            f"error against wall time slope {s['error_vs_time_slope']:.2f}.{among}",
             "",
             f"| {s['resolution']} | error | wall time (s) | more |",
             "|---:|---:|---:|---|",

@@ -163,6 +163,16 @@ def test_hydrodynamic_radius_is_contact_or_calibrated(tmp_path):
     assert "particles.hydrodynamic_radius = bigger" in msg and "contact" in msg and "calibrated" in msg
 
 
+def test_calibrated_hydrodynamic_radius_only_at_tau_one(tmp_path):
+    """The calibration's constant is fitted at tau = 1; the PSM's drag error depends on tau
+    (solver/PSM.md), so at another tau it would correct by the wrong amount."""
+    case = suspension_case(hydrodynamic_radius="calibrated")
+    case["lattice"]["tau"] = 0.8
+    msg = refused(tmp_path, case)
+    assert "particles.hydrodynamic_radius = calibrated: its constant is fitted at lattice.tau = 1, and lattice.tau = 0.8" in msg
+    assert "hydrodynamic_radius: contact" in msg
+
+
 def test_rough_walls_of_any_radius_move_the_lattice_edge_behind_the_sphere_centres(tmp_path):
     """W + 2 a_w = 6.4 + 2.2 um = 21.5 dx: the lattice's edges move out to the next half spacing
     behind the wall spheres' centre planes, ceil(2 a_w / dx) / 2 = 3 dx below y = 0 (the

@@ -4,11 +4,12 @@ Zick & Homsy (1982) confirm: K = F / (6 pi mu a U), U the superficial velocity, 
 force per sphere that balances the pressure gradient in steady flow.
 
 Measured with the paper's method (NT weighting (2.8), NEBB operator (2.10), tau = 1): the PSM
-underestimates the drag, by 18% at a/dx = 4, 9% at 6, 5.5% at 8 and 2.4% at 12 (phi = 0.12), an
-error that falls at second order; see solver/PSM.md for the table. The issue asked for 2% at
-a/dx = 8: the paper's method does not reach it. particles.hydrodynamic_radius: calibrated covers
-the cells of a + 0.9 dx^2 / a instead, the constant fitted at phi = 0.12 from a/dx = 8 and 12;
-it is checked here at a/dx = 4, 6 and 8 and at phi = 0.065, which took no part in the fit."""
+underestimates the drag, by 18% at a/dx = 4, 9% at 6, 5.5% at 8, 2.4% at 12 and 1.4% at 16
+(phi = 0.12), an error that falls at second order; see solver/PSM.md for the table. The issue
+asked for 2% at a/dx = 8: the paper's method does not reach it. particles.hydrodynamic_radius:
+calibrated covers the cells of a + 1.07 dx^2 / a instead, the constant fitted at phi = 0.12 from
+a/dx = 12 and 16; it is checked here at a/dx = 4 and 8 and at a/dx = 6, phi = 0.065, which took
+no part in the fit (+1.93%, +0.05%, +0.81%)."""
 
 from __future__ import annotations
 

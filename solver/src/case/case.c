@@ -434,6 +434,9 @@ static void ValidateParticles(Case *c)
   if (!(c->restitution > 0 && c->restitution <= 1)) CaseError(c, "particles.contact.restitution = %g: must lie in (0, 1]", (double)c->restitution);
   if (c->friction < 0) CaseError(c, "particles.contact.friction = %g: must not be negative", (double)c->friction);
   if (!c->has_fluid) RequirePositive(c, "dem.dt", c->dem_dt);
+  /* The drag error the calibration removes grows with tau (solver/PSM.md: -1.3% at tau = 0.7, -20% at 2, a/dx = 8). */
+  if (c->hydrodynamic_radius_calibrated && PetscAbsReal(c->tau - 1) > 1e-12)
+    CaseError(c, "particles.hydrodynamic_radius = calibrated: its constant is fitted at lattice.tau = 1, and lattice.tau = %g; use tau = 1 or hydrodynamic_radius: contact", (double)c->tau);
   if (!c->dem_substeps_auto && c->dem_substeps < 1) CaseError(c, "dem.substeps = %" PetscInt_FMT ": must be at least 1, or auto", c->dem_substeps);
   RequirePositive(c, "stability.max_overlap", c->max_overlap);
   if (c->packing_iterations < 1) CaseError(c, "particles.packing_iterations = %" PetscInt_FMT ": must be at least 1", c->packing_iterations);

@@ -69,7 +69,7 @@ typedef struct {
   PetscReal *positions, *velocities; // x, y, z, radius (m) and vx, vy, vz (m/s) per particle
   PetscBool  fixed;
   PetscBool  hydrodynamic_torque; // suspensions: the fluid's torque turns the particles
-  PetscBool  hydrodynamic_radius_calibrated; // suspensions: the coverage of a + 0.9 dx^2 / a (PSM.md)
+  PetscBool  hydrodynamic_radius_calibrated; // suspensions: the coverage of a + 1.07 dx^2 / a (PSM.md)
   PetscReal  gravity[3];  // m/s^2
   PetscReal  wall_radius; // a_w of rough walls (m)
   PetscInt   dem_substeps;

@@ -54,9 +54,10 @@ typedef struct {
 } Coupling;
 
 /* The hydrodynamic radius of a particle of radius a (lattice spacings) with calibrated: a +
-   COUPLING_RADIUS_K / a, fitted to the drag of simple cubic arrays at phi = 0.12 (a/dx = 8, 12)
-   and checked at phi = 0.065 and a/dx = 4, 6 (solver/PSM.md); otherwise a. */
-#define COUPLING_RADIUS_K 0.9
+   COUPLING_RADIUS_K / a, fitted to the drag of simple cubic arrays at phi = 0.12 (a/dx = 12, 16,
+   tau = 1) and checked at a/dx = 4, 6, 8, at phi = 0.065 and on the sphere settling between
+   walls (solver/PSM.md); otherwise a. */
+#define COUPLING_RADIUS_K 1.07
 
 /* The radius a particle of radius a (lattice spacings) covers cells with: a, or a + radius_k / a
    with particles.hydrodynamic_radius calibrated. */
