@@ -24,7 +24,7 @@ BENCH_PIP := lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps bench-deps build test demo scaled bench fuzz regress verify serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build test demo scaled segregation-seeds bench fuzz regress verify serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -60,6 +60,16 @@ scaled: build
 	  mkdir -p out/scaled/$$c && (cd out/scaled/$$c && $(MPIRUN) -n $(RANKS) ../../../$(SOLVER) ../../../cases/scaled/$$c.yaml -output $$c.h5) && \
 	  $(PYTHON) -m lbdem.cli plot out/scaled/$$c/$$c.h5 --out out/scaled/$$c || exit 1; done
 
+# B2's segregation over packing seeds (cases/scaled/README.md): one run of b2-phi030-segregation
+# per seed in SEEDS, each on RANKS ranks, then their mean and standard error by
+# cases/scaled/ensemble.py into out/scaled/b2-seeds/ (about half an hour a seed on two cores).
+SEEDS ?= 1 2 3 4
+segregation-seeds: build
+	for s in $(SEEDS); do d=out/scaled/b2-seeds/seed$$s; mkdir -p $$d && \
+	  (cd $$d && $(MPIRUN) -n $(RANKS) ../../../../$(SOLVER) ../../../../cases/scaled/b2-phi030-segregation.yaml \
+	    -particles_seed $$s -output b2-phi030-segregation.h5) || exit 1; done
+	$(PYTHON) cases/scaled/ensemble.py out/scaled/b2-seeds $(foreach s,$(SEEDS),out/scaled/b2-seeds/seed$(s)/b2-phi030-segregation.h5)
+
 bench-deps: .deps-stamp
 	@if ! dpkg -s $(BENCH_PACKAGES) >/dev/null 2>&1; then \
 	  apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $(BENCH_PACKAGES); fi
@@ -79,7 +89,7 @@ regress: build
 
 # Error against run time over a ladder of resolutions for each verification case (issue 9):
 # out/verify/$(LADDER)/report.md with the plot, the orders and the needed-resolution table.
-# LADDER=full (about 20 minutes on one core) or reduced (about 2; tests/solver/test_verify.py).
+# LADDER=full (about 35 minutes on one core) or reduced (about 7; tests/solver/test_verify.py).
 LADDER ?= full
 verify: build
 	$(PYTHON) cases/verification/verify.py --ladder $(LADDER)
