@@ -184,7 +184,9 @@ def test_submit_progress_result_bitwise_the_local_launchers(
     assert info["WorkDir"] == str(folder_of(slurm_id))
     # run.max_wall_time (the service's 120 s here) plus the 10 s slack, in whole minutes.
     assert info["TimeLimit"] == "00:03:00"
-    job = wait_job(slurm_api, slurm_id, timeout=60)
+    # With three niced processes on the two cores this took 60.2 s, against 8.7 s for the local
+    # launcher's mpirun (whose oversubscribed ranks yield). The service's 120 s limit bounds it.
+    job = wait_job(slurm_api, slurm_id, timeout=150)
     slurm_latency = time.monotonic() - t0
     assert job["status"] == "completed", job
     assert job["exit_code"] == 0 and job["progress"]["step"] == 60_000
