@@ -126,7 +126,7 @@ def plot(runs: list[dict[str, np.ndarray]], names: list[str], path: Path) -> Non
     ax.axhline(0.0, color="grey", lw=0.5)
     ax.set_xlabel("L / W")
     ax.set_ylabel("S = 2 (C_small - C_large)")
-    ax.set_title("Size segregation over packing seeds (> 0: large particles nearer the centre)")
+    ax.set_title("Size segregation over packing seeds (S > 0: large nearer the centre)", fontsize=10)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
