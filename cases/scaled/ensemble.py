@@ -23,8 +23,9 @@ import json
 import math
 from pathlib import Path
 
-import h5py
 import numpy as np
+
+from lbdem.results import read_series, read_species
 
 EARLY = (0.0, 5.0)  # L/W window of the start
 LATE_SPAN = 10.0  # L/W: the late window is the last LATE_SPAN every run reached
@@ -33,24 +34,23 @@ GRID = 0.25  # L/W spacing of the common grid
 
 def read_run(path: Path) -> dict[str, np.ndarray]:
     """The series of one bidisperse result file, species ordered small then large."""
-    with h5py.File(path, "r") as f:
-        radius = f["species/radius"][()]
-        if radius.size != 2:
-            raise ValueError(
-                f"{path}: species/radius has {radius.size} species; "
-                "the ensemble needs a bidisperse run (2)"
-            )
-        order = np.argsort(radius)
-        s = f["series"]
-        C_j = s["C_j"][()][:, order]
-        return {
-            "L_over_W": s["L_over_W"][()],
-            "C": s["C"][()],
-            "C_sigma": s["C_sigma"][()],
-            "C_small": C_j[:, 0],
-            "C_large": C_j[:, 1],
-            "S": 2.0 * (C_j[:, 0] - C_j[:, 1]),
-        }
+    species = read_species(path)
+    radius = np.asarray(species["radius"]) if species else np.zeros(0)
+    if radius.size != 2:
+        raise ValueError(
+            f"{path}: species/radius has {radius.size} species; "
+            "the ensemble needs a bidisperse run (2)"
+        )
+    s, _ = read_series(path, ["L_over_W", "C", "C_sigma", "C_j"])
+    C_j = s["C_j"][:, np.argsort(radius)]
+    return {
+        "L_over_W": s["L_over_W"],
+        "C": s["C"],
+        "C_sigma": s["C_sigma"],
+        "C_small": C_j[:, 0],
+        "C_large": C_j[:, 1],
+        "S": 2.0 * (C_j[:, 0] - C_j[:, 1]),
+    }
 
 
 def window_means(run: dict[str, np.ndarray], lo: float, hi: float) -> dict[str, float]:
@@ -126,7 +126,8 @@ def plot(runs: list[dict[str, np.ndarray]], names: list[str], path: Path) -> Non
     ax.axhline(0.0, color="grey", lw=0.5)
     ax.set_xlabel("L / W")
     ax.set_ylabel("S = 2 (C_small - C_large)")
-    ax.set_title("Size segregation over packing seeds (S > 0: large nearer the centre)", fontsize=10)
+    title = "Size segregation over packing seeds (S > 0: large nearer the centre)"
+    ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
