@@ -62,7 +62,7 @@ scaled: build
 
 # B2's segregation over packing seeds (cases/scaled/README.md): one run of b2-phi030-segregation
 # per seed in SEEDS, each on RANKS ranks, then their mean and standard error by
-# cases/scaled/ensemble.py into out/scaled/b2-seeds/ (about half an hour a seed on two cores).
+# cases/scaled/ensemble.py into out/scaled/b2-seeds/ (a seed took 29 minutes on one rank).
 SEEDS ?= 1 2 3 4
 segregation-seeds: build
 	for s in $(SEEDS); do d=out/scaled/b2-seeds/seed$$s; mkdir -p $$d && \

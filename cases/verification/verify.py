@@ -388,7 +388,8 @@ def fit(x: np.ndarray, err: np.ndarray) -> tuple[float, float]:
 
 def self_convergence(res: np.ndarray, err: np.ndarray) -> dict[str, float] | None:
     """The order p at which the rungs close on a limit, whatever the reference: the least-squares
-    fit e = e_inf + k h^p, h = 1 / resolution, over p from 0.5 to 6 (exact for three rungs).
+    fit e = e_inf + k h^p, h = 1 / resolution, over p from 0.5 to 6 in steps of 0.01 (for three
+    rungs, the p that passes through them, to that step).
     e_inf is the error the ladder converges to: the reference's own error and whatever the
     ladder holds fixed (a periodic cell, say), not the lattice's. None below three rungs."""
     if len(res) < 3:
@@ -504,7 +505,7 @@ def markdown(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     for s in summaries:
         pairwise = ", ".join(f"{round(p, 2) + 0.0:.2f}" for p in s["pairwise_orders"])
         sc = s.get("self_convergence")
-        among = (
+        own_limit = (
             f" Against their own limit (e = e_inf + k h^p) the rungs converge at order "
             f"{sc['order']:.2f}, to e_inf = {sc['limit']:+.2%} "
             f"(worst residual {sc['residual']:.1e})."
@@ -515,7 +516,7 @@ def markdown(summaries: list[dict[str, Any]], meta: dict[str, Any]) -> str:
             f"### {s['title']} (`{s['name']}`), against {s['reference']}",
             "",
             f"Fitted order {round(s['order'], 2) + 0.0:.2f} (pairwise: {pairwise}); "
-            f"error against wall time slope {s['error_vs_time_slope']:.2f}.{among}",
+            f"error against wall time slope {s['error_vs_time_slope']:.2f}.{own_limit}",
             "",
             f"| {s['resolution']} | error | wall time (s) | more |",
             "|---:|---:|---:|---|",
