@@ -106,10 +106,11 @@ solver/build/stream: bench/stream.c
 	mkdir -p solver/build
 	gcc -O3 -march=native -fno-tree-loop-distribute-patterns -o $@ $<
 
-# The fluid kernel's memory pattern without its arithmetic: the copy limit of bench/fluid.py.
+# The fluid kernel's memory pattern without its arithmetic: the copy limits of bench/fluid.py
+# (in 512-bit vectors where the CPU has them, as the kernel).
 solver/build/pattern: bench/pattern.c solver/src/fluid/lattice.h
 	mkdir -p solver/build
-	gcc -O3 -march=native -o $@ $<
+	gcc -O3 -march=native -mprefer-vector-width=512 -o $@ $<
 
 serve: build
 	PORT=$(PORT) bash service/scripts/serve.sh

@@ -4,10 +4,12 @@ machine and the peers a user would pick, every figure measured in this run, RUNS
 
 - The case: 96^3 nodes, fully periodic, tau = 1, forced (Guo), one rank and two; and a 128 x 128 x
   64 channel between smooth walls (bounce-back in the halo), one rank and two.
-- The copy limit: bench/pattern.c, the kernel's memory pattern without its arithmetic (27 pulled
-  rows into a block buffer, streamed out into 27 others, on the solver's padded layout), one core
-  and two at once. STREAM copy and triad (bench/stream.c) are reported beside it: they understate
-  what 54 concurrent streams reach.
+- The copy limit: bench/pattern.c, the kernel's memory pattern without its arithmetic (the AA
+  pattern: 27 rows read and written back in place, on the solver's padded layout), one core and
+  two at once; and beside it the pattern the solver had before issue 13 (27 rows pulled into a
+  block buffer and streamed out into 27 others), the reference the issue measured against.
+  STREAM copy and triad (bench/stream.c) are reported too: they understate what 27 or 54
+  concurrent streams reach.
 - The peers: lbmpy and Palabos on the same periodic case (bench/peers/peers.py).
 - What the coupling costs a clear fluid: the periodic case on one rank, run by turns with the
   solver and with solver/build/fluid-only/lbdem, the same sources with the PSM's pass and covered
@@ -61,11 +63,11 @@ def spread(values: list[float]) -> dict[str, float]:
     return {"min": min(values), "median": statistics.median(values), "max": max(values)}
 
 
-def copy_limit(cores: int) -> dict[str, float]:
-    """MLUPS of the memory pattern alone: one process per core, pinned, their rates summed."""
+def copy_limit(cores: int, pattern: str = "aa") -> dict[str, float]:
+    """MLUPS of a memory pattern alone: one process per core, pinned, their rates summed."""
     rates = []
     for _ in range(RUNS):
-        procs = [subprocess.Popen(["taskset", "-c", str(c), str(PATTERN), "96"], stdout=subprocess.PIPE, text=True) for c in range(cores)]
+        procs = [subprocess.Popen(["taskset", "-c", str(c), str(PATTERN), "96", pattern], stdout=subprocess.PIPE, text=True) for c in range(cores)]
         rates.append(sum(json.loads(p.communicate()[0])["mlups"] for p in procs))
     return spread(rates)
 
@@ -117,7 +119,7 @@ def main() -> int:
             "runs": RUNS,
             "machine": subprocess.run(["sh", "-c", "lscpu | sed -n 's/^Model name: *//p'"], capture_output=True, text=True).stdout.strip(),
             "stream_one_core": stream(),
-            "copy_limit_mlups": {"one_core": copy_limit(1), "two_cores": copy_limit(2)},
+            "copy_limit_mlups": {"one_core": copy_limit(1), "two_cores": copy_limit(2), "pull_one_core": copy_limit(1, "pull"), "pull_two_cores": copy_limit(2, "pull")},
             "periodic_96": {"one_rank": fluid(PERIODIC, 1, work), "two_ranks": fluid(PERIODIC, 2, work)},
             "channel_128x128x64": {"one_rank": fluid(CHANNEL, 1, work), "two_ranks": fluid(CHANNEL, 2, work)},
             "coupling_cost_mlups": coupling_cost(work),
@@ -129,6 +131,8 @@ def main() -> int:
     report["ratios"] = {
         "one_rank_over_copy_limit": med(one["mlups"]) / med(limit1),
         "one_rank_kernel_over_copy_limit": med(one["kernel_mlups"]) / med(limit1),
+        "one_rank_over_pull_copy_limit": med(one["mlups"]) / med(report["copy_limit_mlups"]["pull_one_core"]),
+        "aa_copy_limit_over_pull_copy_limit": med(limit1) / med(report["copy_limit_mlups"]["pull_one_core"]),
         "two_ranks_over_copy_limit_two_cores": med(two["mlups"]) / med(limit2),
         "two_ranks_over_one_rank": med(two["mlups"]) / med(one["mlups"]),
         "copy_limit_two_cores_over_one": med(limit2) / med(limit1),

@@ -254,7 +254,8 @@ def test_check_reports_the_paper_lattice(tmp_path):
     assert report["mach"] == pytest.approx(u * 3**0.5, rel=1e-12)
     assert report["steps"] == 1000
     assert report["modules"] == ["fluid", "forcing", "smooth_walls"]
-    assert report["memory_bytes"] >= 432 * 160 * 250 * 95
+    nodes = 160 * 250 * 95  # one array of 27 doubles a node (updated in place), not two
+    assert 216 * nodes <= report["memory_bytes"] < 432 * nodes
     assert not run.result.exists()
 
 

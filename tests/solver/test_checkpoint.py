@@ -41,16 +41,18 @@ def reference(tmp_path_factory):
     return read_result(run.result)
 
 
-@pytest.mark.parametrize(("first", "second"), [(1, 1), (2, 3), (4, 1)])
-def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first, second):
+@pytest.mark.parametrize(("first", "second", "interval"), [(1, 1, 500), (2, 3, 500), (4, 1, 500), (2, 1, 333)])
+def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first, second, interval):
     """Stop at 1700 with checkpoints every 500, continue from the one at 1500 on another rank
-    count: the same series as the run that never stopped (rows after 1500 are dropped)."""
-    case = case_for(checkpoint_interval=500)
+    count: the same series as the run that never stopped (rows after 1500 are dropped). With
+    checkpoints every 333 the last is at 1665, after an odd step, where the fluid's populations
+    lie where the other half of its AA pattern left them (solver/src/fluid/fluid.c)."""
+    case = case_for(checkpoint_interval=interval)
     stopped = run_case(case, tmp_path, ranks=first, args=("-run_steps", "1700"), mpirun=True)
     assert stopped.returncode == 0, stopped.stderr
     checkpoint = tmp_path / "case.h5.checkpoint.h5"
     with h5py.File(checkpoint, "r") as f:
-        assert f.attrs["step"] == 1500 and f.attrs["format"] == "lbdem-checkpoint/1"
+        assert f.attrs["step"] == 1700 // interval * interval and f.attrs["format"] == "lbdem-checkpoint/1"
     resumed = run_case(case, tmp_path, ranks=second, args=("-restart", str(checkpoint)), mpirun=True)
     assert resumed.returncode == 0, resumed.stderr
     result = read_result(resumed.result)

@@ -5,50 +5,39 @@
 #include "lattice.h"
 #include "../log.h"
 
-/* The state at t = 0 with velocity u0: rest, or a shear wave u_x = U sin(2 pi k y / W). Stored
-   post-collision, as the pull kernel expects: the equilibrium of the raw momentum u0 - F/2 (so
-   that the physical velocity is u0), collided once in place, without streaming. Then step n
-   sees exactly n force impulses. */
-static PetscErrorCode CollideInitial(Fluid *);
-
-static PetscErrorCode FluidInitialState(Fluid *fl, const Case *c)
+/* The state at t = 0 of row (y, z): each node at rest density with its initial velocity, the
+   row's u0 (rest, or a shear wave) or what FluidSetInitialVelocity gave it. Stored post-collision,
+   as the first step expects: the equilibrium of the raw momentum u - F/2 (so that the physical
+   velocity is u), collided once in place, without streaming (the node-local half of the AA
+   pattern, FluidStep). Then step n sees exactly n force impulses, and the row sums hold the
+   initial moments. */
+static void CollideInitialRow(Fluid *fl, PetscInt y, PetscInt z)
 {
-  const double U = c->initial_amplitude * c->dt / c->dx;
+  const size_t n = FLUID_NODE(fl, 0, y, z);
   double       feq[LATTICE_Q];
-  double      *pre = fl->f[1];
 
-  PetscFunctionBeginUser;
-  for (PetscInt z = 0; z < fl->lz; z++)
-    for (PetscInt y = 0; y < fl->ly; y++) {
-      const double u0 = c->initial == INITIAL_SHEAR_WAVE ? U * sin(2.0 * PETSC_PI * c->initial_wavenumber * (fl->ys + y + 0.5) / c->ny) : 0.0;
-      const double u[3] = {u0 - 0.5 * fl->kp.force[0], -0.5 * fl->kp.force[1], -0.5 * fl->kp.force[2]};
-      KernelEquilibrium(0.0, u, feq);
-      for (PetscInt x = 0; x < fl->lx; x++)
-        for (int i = 0; i < LATTICE_Q; i++) pre[i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
-    }
-  PetscCall(CollideInitial(fl));
-  PetscFunctionReturn(0);
+  for (PetscInt x = 0; x < fl->lx; x++) {
+    const double *set = fl->initial ? &fl->initial[4 * ((z * fl->ly + y) * fl->lx + x)] : NULL;
+    const double  u[3] = {set && set[3] ? set[0] : fl->u0[y], set && set[3] ? set[1] : 0.0, set && set[3] ? set[2] : 0.0};
+    const double  v[3] = {u[0] - 0.5 * fl->kp.force[0], u[1] - 0.5 * fl->kp.force[1], u[2] - 0.5 * fl->kp.force[2]};
+    KernelEquilibrium(0.0, v, feq);
+    for (int i = 0; i < LATTICE_Q; i++) fl->f[i * fl->slab + n + x] = feq[i];
+  }
+  if (fl->forced) KernelCollideStreamRow_BGKForced(fl->f + n, fl->read[1], fl->write[1], fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
+  else KernelCollideStreamRow_BGK(fl->f + n, fl->read[1], fl->write[1], fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
 }
 
-/* The initial collision, in place, of the equilibria in f[1] (see FluidInitialState). */
-static PetscErrorCode CollideInitial(Fluid *fl)
+static PetscErrorCode FluidInitialState(Fluid *fl)
 {
-  ptrdiff_t none[LATTICE_Q] = {0};
-  double   *pre = fl->f[1];
-
   PetscFunctionBeginUser;
   for (PetscInt z = 0; z < fl->lz; z++)
-    for (PetscInt y = 0; y < fl->ly; y++) {
-      const size_t n = FLUID_NODE(fl, 0, y, z);
-      if (fl->forced) KernelCollideStreamRow_BGKForced(pre + n, fl->f[0] + n, fl->slab, none, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
-      else KernelCollideStreamRow_BGK(pre + n, fl->f[0] + n, fl->slab, none, fl->lx, &fl->kp, &fl->scratch, &fl->rows[z * fl->ly + y]);
-    }
+    for (PetscInt y = 0; y < fl->ly; y++) CollideInitialRow(fl, y, z);
   KernelStreamFence();
-  fl->cur = 0;
+  fl->phase = 0;
   PetscFunctionReturn(0);
 }
 
-/* The populations are 54 streams through memory at once; on 4 KiB pages the TLB misses cost
+/* The populations are 27 streams through memory at once; on 4 KiB pages the TLB misses cost
    about a fifth of the step here, so ask for transparent huge pages (2 MiB aligned). */
 static PetscErrorCode AllocatePopulations(size_t count, double **f)
 {
@@ -99,8 +88,14 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->gy   = fl->ly + 2;
   fl->gz   = fl->lz + 2;
   fl->slab = (size_t)fl->gx * fl->gy * fl->gz;
-  for (int i = 0; i < LATTICE_Q; i++) fl->pull[i] = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy);
-  for (int k = 0; k < 2; k++) PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f[k]));
+  for (int i = 0; i < LATTICE_Q; i++) { // the two halves of the AA pattern (FluidStep)
+    const ptrdiff_t c = (ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy;
+    fl->read[0][i]    = (ptrdiff_t)(LATTICE_OPP[i] * fl->slab) - c;
+    fl->write[0][i]   = (ptrdiff_t)(i * fl->slab) + c;
+    fl->read[1][i]    = (ptrdiff_t)(i * fl->slab);
+    fl->write[1][i]   = (ptrdiff_t)(LATTICE_OPP[i] * fl->slab);
+  }
+  PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f));
   PetscCall(PetscMalloc6(fl->lx + KernelLanes(), &fl->scratch.rho, fl->lx + KernelLanes(), &fl->scratch.ux, fl->lx + KernelLanes(), &fl->scratch.j[0], fl->lx + KernelLanes(), &fl->scratch.j[1], fl->lx + KernelLanes(), &fl->scratch.j[2], fl->lx + KernelLanes(), &fl->scratch.usq));
   PetscCall(PetscMalloc1(LATTICE_Q * KernelBlock(), &fl->scratch.row));
   PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
@@ -111,18 +106,30 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->kp.omega    = 1.0 / c->tau;
   fl->kp.force[0] = c->force;
 
-  PetscCall(FluidInitialState(fl, c));
+  PetscCall(PetscMalloc1(fl->ly, &fl->u0));
+  for (PetscInt y = 0; y < fl->ly; y++) fl->u0[y] = c->initial == INITIAL_SHEAR_WAVE ? c->initial_amplitude * c->dt / c->dx * sin(2.0 * PETSC_PI * c->initial_wavenumber * (fl->ys + y + 0.5) / c->ny) : 0.0;
+  PetscCall(FluidInitialState(fl));
   PetscFunctionReturn(0);
 }
 
-/* Send the owned plane next to face s of dimension d (y or z) to that neighbour, for the
-   populations that cross it, and receive the neighbour's into the ghost plane on the other side.
-   The planes span the x ghosts and the z planes the y ghosts too, so edges and corners follow.
-   x needs no exchange: it is periodic and never split, and the kernel writes each row's x
-   ghosts with the row (KernelCollideStreamRow). */
-static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s) // d = 1 or 2
+/* The halo of the AA pattern. Before a step of half 0, which reads population i of the nodes next
+   to a face from across it (at x - c_i), each face's ghost plane is filled with the neighbour's
+   owned plane (Fill). That step stores the nodes' new populations across the face too (at
+   x + c_i), into the ghost plane, so before the step of half 1 these are sent back to the
+   neighbour that owns them (Fold). Either way one plane of the 9 populations crossing the face
+   goes each way, as for a two-array pull. */
+typedef enum { HALO_FILL, HALO_FOLD } HaloKind;
+
+/* One face exchange across face s of dimension d (y or z): the populations i with c_i[d] pointing
+   out through the face, from the plane `from` of this rank to the plane `to` of the neighbour
+   beyond (Fill: the owned plane next to the face into the ghost plane on the neighbour's far
+   side; Fold: the ghost plane beyond the face into the neighbour's owned plane). A Fill's planes
+   span the x ghosts, and z's the y ghosts too, so edges and corners follow from y then z; a
+   Fold's go z first, spanning the y ghosts but not a wall's (which the wall turns back, Walls),
+   then y. x needs no exchange: it is periodic and never split, and the kernel wraps each row. */
+static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d = 1 or 2
 {
-  double        *f = fl->f[fl->cur], *send = fl->buffer[0], *recv = fl->buffer[1];
+  double        *f = fl->f, *send = fl->buffer[0], *recv = fl->buffer[1];
   const PetscInt l[3] = {fl->lx, fl->ly, fl->lz};
   const int      dir = 2 * s - 1; // +1: towards the upper neighbour
   PetscInt       lo[3], hi[3], from, to;
@@ -130,60 +137,82 @@ static PetscErrorCode ExchangeFace(Fluid *fl, int d, int s) // d = 1 or 2
 
   PetscFunctionBeginUser;
   for (int e = 0; e < 3; e++) {
-    lo[e] = e < d ? -1 : 0;
-    hi[e] = e < d ? l[e] + 1 : l[e];
+    const PetscBool spans = (PetscBool)(kind == HALO_FILL ? e < d : e == 1 && d == 2);
+    lo[e]                 = spans ? -1 : 0;
+    hi[e]                 = spans ? l[e] + 1 : l[e];
   }
-  from = dir > 0 ? l[d] - 1 : 0; // owned plane sent
-  to   = dir > 0 ? -1 : l[d];    // ghost plane received
+  if (kind == HALO_FOLD && d == 2) { // a wall's ghost rows stay with the wall
+    if (fl->wall_lower) lo[1] = 0;
+    if (fl->wall_upper) hi[1] = l[1];
+  }
+  if (kind == HALO_FILL) {
+    from = dir > 0 ? l[d] - 1 : 0;
+    to   = dir > 0 ? -1 : l[d];
+  } else {
+    from = dir > 0 ? l[d] : -1;
+    to   = dir > 0 ? 0 : l[d] - 1;
+  }
+#define FOR_PLANE(p) /* the nodes (x, y, z) of plane p of dimension d */ \
+  for (PetscInt z = (d == 2 ? (p) : lo[2]); z < (d == 2 ? (p) + 1 : hi[2]); z++) \
+    for (PetscInt y = (d == 1 ? (p) : lo[1]); y < (d == 1 ? (p) + 1 : hi[1]); y++) \
+      for (PetscInt x = lo[0]; x < hi[0]; x++)
   if (fl->neighbour[d][s] == fl->rank) { // periodic onto itself: copy, no message
     const ptrdiff_t shift = (ptrdiff_t)(to - from) * (d == 1 ? fl->gx : fl->gx * fl->gy);
     for (int i = 0; i < LATTICE_Q; i++) {
       if (LATTICE_C[i][d] != dir) continue;
-      for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
-        for (PetscInt y = (d == 1 ? from : lo[1]); y < (d == 1 ? from + 1 : hi[1]); y++)
-          for (PetscInt x = lo[0]; x < hi[0]; x++) {
-            const size_t n = i * fl->slab + FLUID_NODE(fl, x, y, z);
-            f[n + shift]   = f[n];
-          }
+      const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab; // where population i is (FluidPost)
+      FOR_PLANE(from)
+      {
+        const size_t n = slot + FLUID_NODE(fl, x, y, z);
+        f[n + shift]   = f[n];
+      }
     }
     PetscFunctionReturn(0);
   }
   for (int i = 0; i < LATTICE_Q; i++) {
     if (LATTICE_C[i][d] != dir) continue;
-    for (PetscInt z = (d == 2 ? from : lo[2]); z < (d == 2 ? from + 1 : hi[2]); z++)
-      for (PetscInt y = (d == 1 ? from : lo[1]); y < (d == 1 ? from + 1 : hi[1]); y++)
-        for (PetscInt x = lo[0]; x < hi[0]; x++) send[k++] = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+    const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab;
+    FOR_PLANE(from) send[k++] = f[slot + FLUID_NODE(fl, x, y, z)];
   }
   PetscCallMPI(MPI_Sendrecv(send, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
   if (fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0);
   k = 0;
   for (int i = 0; i < LATTICE_Q; i++) {
     if (LATTICE_C[i][d] != dir) continue;
-    for (PetscInt z = (d == 2 ? to : lo[2]); z < (d == 2 ? to + 1 : hi[2]); z++)
-      for (PetscInt y = (d == 1 ? to : lo[1]); y < (d == 1 ? to + 1 : hi[1]); y++)
-        for (PetscInt x = lo[0]; x < hi[0]; x++) f[i * fl->slab + FLUID_NODE(fl, x, y, z)] = recv[k++];
+    const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab;
+    FOR_PLANE(to) f[slot + FLUID_NODE(fl, x, y, z)] = recv[k++];
   }
+#undef FOR_PLANE
   PetscFunctionReturn(0);
 }
 
-/* Halfway bounce-back at a smooth wall: the population that node x would pull from beyond the
-   wall is its own opposite, post-collision, turned round (f_i = f_-i; the rest-state parts
-   w_i = w_-i cancel, and so does their push on the two walls). Written into the ghost
-   row so the kernel stays branch-free. The momentum 2 c_i f_-i given to the fluid is summed
-   row by row in fixed x order, then exactly. */
-static void BounceBackWall(Fluid *fl, PetscInt y, int into)
+/* Halfway bounce-back at a smooth wall, for the nodes of row y next to it: the population i that
+   node x would receive from beyond the wall (c_i[1] = into) is its own opposite, post-collision,
+   turned round (f_i = f_-i; the rest-state parts w_i = w_-i cancel, and so does their push on the
+   two walls). Before a step of half 0 it is written where that step reads it, at x - c_i in the
+   slot of -i (Fill); before a step of half 1, the last step stored f_-i at x - c_i in its own slot
+   and it is written into slot i of the node (Fold). So the kernel stays branch-free. The momentum
+   2 c_i f_-i given to the fluid is summed row by row in fixed x order, then exactly. */
+static void Wall(Fluid *fl, HaloKind kind, PetscInt y, int into)
 {
-  double *f = fl->f[fl->cur];
+  double *f = fl->f;
 
   for (PetscInt z = 0; z < fl->lz; z++) {
     double row[3] = {0, 0, 0};
     for (int i = 0; i < LATTICE_Q; i++) {
       if (LATTICE_C[i][1] != into) continue;
-      const int    o = LATTICE_OPP[i];
-      const size_t n = FLUID_NODE(fl, 0, y, z);
+      const int       o      = LATTICE_OPP[i];
+      const size_t    n      = FLUID_NODE(fl, 0, y, z);
+      const ptrdiff_t beyond = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy); // x - c_i
       for (PetscInt x = 0; x < fl->lx; x++) {
-        const double g = f[o * fl->slab + n + x];
-        f[i * fl->slab + n + x + fl->pull[i]] = g;
+        double g;
+        if (kind == HALO_FILL) {
+          g                                          = f[i * fl->slab + n + x];
+          f[o * fl->slab + n + x + beyond] = g;
+        } else {
+          g                          = f[o * fl->slab + n + x + beyond];
+          f[i * fl->slab + n + x] = g;
+        }
         for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * g;
       }
     }
@@ -200,28 +229,35 @@ static void BounceBackWall(Fluid *fl, PetscInt y, int into)
 #define FLUID_SOLIDS(fl) ((const FluidSolids *)(fl)->solids)
 #endif
 
+/* One step of the AA pattern (Bailey et al. 2009), in one array. Half 0: node x reads population
+   i from x - c_i, where the last step left it in the slot of -i, and stores the new one at
+   x + c_i in slot i, where it has streamed to. Half 1: node x reads its populations from its own
+   slots and stores each new one at x in the slot of its opposite, as half 0 expects. Each node
+   stores into the 27 places it read, so the lattice is read and written once a step (27 streams,
+   where a pull from one array into another is 54). The steps alternate halves; FluidPost says
+   where a population is between them. */
 PetscErrorCode FluidStep(Fluid *fl)
 {
-  const double *src;
-  double       *dst;
+  const HaloKind kind = fl->phase == 0 ? HALO_FILL : HALO_FOLD;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
-  for (int d = 1; d < 3; d++)
-    for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, d, s));
-  if (fl->wall_lower) BounceBackWall(fl, 0, +1);
-  if (fl->wall_upper) BounceBackWall(fl, fl->ly - 1, -1);
+  for (int k = 1; k < 3; k++) {
+    const int d = kind == HALO_FILL ? k : 3 - k; // Fill y then z, Fold z then y
+    for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, kind, d, s));
+  }
+  if (fl->wall_lower) Wall(fl, kind, 0, +1);
+  if (fl->wall_upper) Wall(fl, kind, fl->ly - 1, -1);
   PetscCall(PetscLogEventEnd(LOG_HALO, 0, 0, 0, 0));
 
   /* The rows solids cover with the PSM (2.9), then the others with today's kernel; a row's new
      populations depend on nothing else this step, so the order is free. */
-  src = fl->f[fl->cur];
-  dst = fl->f[1 - fl->cur];
   for (int pass = FLUID_SOLIDS(fl) ? 0 : 1; pass < 2; pass++) {
+    const ptrdiff_t *read = fl->read[fl->phase], *write = fl->write[fl->phase];
     PetscCall(PetscLogEventBegin(pass ? LOG_COLLIDE_STREAM : LOG_PSM_COLLIDE, 0, 0, 0, 0));
     for (PetscInt z = 0; z < fl->lz; z++)
       for (PetscInt y = 0; y < fl->ly; y++) {
-        const size_t       n       = FLUID_NODE(fl, 0, y, z);
+        double            *row     = fl->f + FLUID_NODE(fl, 0, y, z);
         const PetscInt     r       = z * fl->ly + y;
         const FluidSolids *so      = FLUID_SOLIDS(fl);
         const PetscBool    covered = (PetscBool)(so && so->row_first[r + 1] > so->row_first[r]);
@@ -229,10 +265,10 @@ PetscErrorCode FluidStep(Fluid *fl)
         if (covered) {
           const PetscInt    k0    = so->row_first[r];
           const KernelCover cover = {(size_t)(so->row_first[r + 1] - k0), so->x + k0, so->B + k0, so->solid_first + k0, so->solid};
-          if (fl->forced) KernelCollideStreamRow_PSMForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r], &cover);
-          else KernelCollideStreamRow_PSM(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r], &cover);
-        } else if (fl->forced) KernelCollideStreamRow_BGKForced(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r]);
-        else KernelCollideStreamRow_BGK(src + n, dst + n, fl->slab, fl->pull, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r]);
+          if (fl->forced) KernelCollideStreamRow_PSMForced(row, read, write, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r], &cover);
+          else KernelCollideStreamRow_PSM(row, read, write, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r], &cover);
+        } else if (fl->forced) KernelCollideStreamRow_BGKForced(row, read, write, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r]);
+        else KernelCollideStreamRow_BGK(row, read, write, fl->lx, &fl->kp, &fl->scratch, &fl->rows[r]);
       }
     if (pass) {
       KernelStreamFence();
@@ -240,37 +276,37 @@ PetscErrorCode FluidStep(Fluid *fl)
     }
     PetscCall(PetscLogEventEnd(pass ? LOG_COLLIDE_STREAM : LOG_PSM_COLLIDE, 0, 0, 0, 0));
   }
-  fl->cur = 1 - fl->cur;
+  fl->phase = 1 - fl->phase;
   PetscFunctionReturn(0);
 }
 
 PetscErrorCode FluidSetInitialVelocity(Fluid *fl, PetscInt x, PetscInt y, PetscInt z, const double u[3])
 {
-  const double v[3] = {u[0] - 0.5 * fl->kp.force[0], u[1] - 0.5 * fl->kp.force[1], u[2] - 0.5 * fl->kp.force[2]};
-  double       feq[LATTICE_Q];
-  double      *pre = fl->f[1]; // the equilibria the initial state was collided from
+  double *set;
 
   PetscFunctionBeginUser;
-  KernelEquilibrium(0.0, v, feq);
-  for (int i = 0; i < LATTICE_Q; i++) pre[i * fl->slab + FLUID_NODE(fl, x, y, z)] = feq[i];
+  PetscCheck(fl->phase == 0, fl->comm, PETSC_ERR_ORDER, "the initial velocity is set before the first step");
+  if (!fl->initial) PetscCall(PetscCalloc1(4 * (size_t)fl->lx * fl->ly * fl->lz, &fl->initial));
+  set = &fl->initial[4 * ((z * fl->ly + y) * fl->lx + x)];
+  for (int e = 0; e < 3; e++) set[e] = u[e];
+  set[3] = 1; // set
   PetscFunctionReturn(0);
 }
 
 PetscErrorCode FluidFinishInitialState(Fluid *fl)
 {
   PetscFunctionBeginUser;
-  PetscCall(CollideInitial(fl));
+  PetscCall(FluidInitialState(fl));
+  PetscCall(PetscFree(fl->initial));
   PetscFunctionReturn(0);
 }
 
 void FluidFillGhostsX(Fluid *fl)
 {
-  double *f = fl->f[fl->cur];
-
   for (PetscInt z = 0; z < fl->lz; z++)
     for (PetscInt y = 0; y < fl->ly; y++)
-      for (int i = 0; i < LATTICE_Q; i++) {
-        double *row = f + i * fl->slab + FLUID_NODE(fl, 0, y, z);
+      for (int i = 0; i < LATTICE_Q; i++) { // population i is in the slot of -i (FluidPost, phase 0)
+        double *row = fl->f + FluidPost(fl, i, 0, y, z);
         if (LATTICE_C[i][0] > 0) row[-1] = row[fl->lx - 1];
         if (LATTICE_C[i][0] < 0) row[fl->lx] = row[0];
       }
@@ -280,7 +316,7 @@ void FluidFillGhostsX(Fluid *fl)
    populations, summed exactly. */
 PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3])
 {
-  const double *f = fl->f[fl->cur];
+  const double *f = fl->f;
 
   PetscFunctionBeginUser;
   *mass = momentum[0] = momentum[1] = momentum[2] = 0;
@@ -289,7 +325,7 @@ PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3]
       double m = 0, j[3] = {0, 0, 0};
       for (PetscInt x = 0; x < fl->lx; x++)
         for (int i = 0; i < LATTICE_Q; i++) {
-          const double g = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+          const double g = f[FluidPost(fl, i, x, y, z)];
           m += g;
           for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
         }
@@ -301,7 +337,7 @@ PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3]
 
 PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscReal **density)
 {
-  const double *f = fl->f[fl->cur];
+  const double *f = fl->f;
   const size_t  n = (size_t)fl->lx * fl->ly * fl->lz;
   double       *mine;
   PetscInt      box[4] = {fl->ys, fl->ly, fl->zs, fl->lz}, *boxes = NULL;
@@ -317,7 +353,7 @@ PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscRea
       for (PetscInt x = 0; x < fl->lx; x++, k++) {
         double d = 0, j[3] = {0, 0, 0};
         for (int i = 0; i < LATTICE_Q; i++) {
-          const double g = f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+          const double g = f[FluidPost(fl, i, x, y, z)];
           d += g;
           for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
         }
@@ -355,10 +391,10 @@ PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscRea
 PetscErrorCode FluidDestroy(Fluid *fl)
 {
   PetscFunctionBeginUser;
-  for (int k = 0; k < 2; k++) {
-    free(fl->f[k]);
-    PetscCall(PetscFree(fl->buffer[k]));
-  }
+  free(fl->f);
+  for (int k = 0; k < 2; k++) PetscCall(PetscFree(fl->buffer[k]));
+  PetscCall(PetscFree(fl->u0));
+  PetscCall(PetscFree(fl->initial));
   PetscCall(PetscFree6(fl->scratch.rho, fl->scratch.ux, fl->scratch.j[0], fl->scratch.j[1], fl->scratch.j[2], fl->scratch.usq));
   PetscCall(PetscFree(fl->scratch.row));
   PetscCall(PetscFree(fl->rows));

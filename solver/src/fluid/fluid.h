@@ -3,12 +3,14 @@
 
 #include <petscdmda.h>
 #include "kernels.h"
+#include "lattice.h"
 #include "../case/case.h"
 #include "../exactsum.h"
 
 /* The lattice Boltzmann fluid on a DMDA. The DMDA owns the decomposition; the populations are
    stored here as structure of arrays (one contiguous block per population, each with a ghost
-   layer), pulled by the kernel (STYLE.md rule 5). */
+   layer), in one array that each step updates in place (the AA pattern, fluid.c; STYLE.md
+   rule 5). */
 
 /* Storage index of node (x, y, z) of the owned box, ghosts at -1 and l. Each row along x starts
    FLUID_XPAD doubles into its stride gx (a multiple of FLUID_XPAD), so the owned part of every
@@ -40,9 +42,9 @@ typedef struct {
   PetscInt      lx, ly, lz;     // owned nodes
   PetscInt      gx, gy, gz;     // strides: owned nodes plus the ghost layer (gx padded, see FLUID_NODE)
   size_t        slab;           // gx gy gz: doubles per population
-  double       *f[2];           // post-collision populations, current and next
-  PetscInt      cur;
-  ptrdiff_t     pull[27];
+  double       *f;              // the populations, updated in place
+  PetscInt      phase;          // the next step's half of the AA pattern: 0 or 1 (FluidPost)
+  ptrdiff_t     read[2][LATTICE_Q], write[2][LATTICE_Q]; // each half's places of population i, from a row's node 0
   PetscMPIInt   neighbour[3][2]; // [dimension][lower, upper], MPI_PROC_NULL at a wall
   PetscBool     wall_lower, wall_upper;
   PetscBool     forced;
@@ -53,17 +55,30 @@ typedef struct {
   double       *buffer[2];
   size_t        buffer_len;
   FluidSolids  *solids; // NULL: no solids (no PSM pass at all)
+  double       *u0;      // the initial u_x of each row y (FluidCreate)
+  double       *initial; // until FluidFinishInitialState: per owned node, a velocity and 1 where one was set; else NULL
 } Fluid;
 
 PetscErrorCode FluidCreate(MPI_Comm, const Case *, Fluid *);
 PetscErrorCode FluidStep(Fluid *);
+
+/* Where the post-collision population i of owned node (x, y, z) of the last step is stored:
+   after a step of half 1 (phase 0), at the node in the slot of -i; after a step of half 0, at
+   the node x + c_i it streams to, in its own slot (a ghost, for the nodes next to the box's
+   faces). */
+static inline size_t FluidPost(const Fluid *fl, int i, PetscInt x, PetscInt y, PetscInt z)
+{
+  if (fl->phase == 0) return LATTICE_OPP[i] * fl->slab + FLUID_NODE(fl, x, y, z);
+  return i * fl->slab + FLUID_NODE(fl, x + LATTICE_C[i][0], y + LATTICE_C[i][1], z + LATTICE_C[i][2]);
+}
+
 PetscErrorCode FluidTotals(const Fluid *, ExactInt *mass, ExactInt momentum[3]);
 /* Before the first step only: the owned node (x, y, z) starts at rest density with velocity u
    (lattice units) instead; FluidFinishInitialState then makes the initial state anew. */
 PetscErrorCode FluidSetInitialVelocity(Fluid *, PetscInt x, PetscInt y, PetscInt z, const double u[3]);
 PetscErrorCode FluidFinishInitialState(Fluid *);
-/* After the owned populations were written from outside (a checkpoint): each row's x ghosts
-   anew, as the kernel leaves them (KernelCollideStreamRow). */
+/* Before the first step, after the owned populations were written from outside (FluidPost; a
+   checkpoint): each row's x ghosts anew, as the kernel leaves them (KernelCollideStreamRow). */
 void FluidFillGhostsX(Fluid *);
 /* The velocity (3 per node) and density of every node, in lattice units and natural order
    (z, y, x), gathered on rank 0 (NULL elsewhere); the caller frees them with PetscFree2. */

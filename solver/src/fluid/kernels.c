@@ -20,37 +20,20 @@ void KernelEquilibrium(double drho, const double u[3], double feq[])
    rho - 1, so that round-off does not swamp the small velocity terms (mass and momentum hold
    to about 1e-15 per step instead of 1e-12).
 
-   One pass over the row: each node pulls its 27 populations (stream), takes the moments (2.3),
-   and relaxes them with BGK (2.2). The 27-loops are unrolled so the populations stay in
-   registers, and the compiler vectorises across x; the row sums for the diagnostics are
-   taken afterwards in a short scalar loop (a vector reduction would reorder the additions). */
-/* Copy n doubles to memory with non-temporal (streaming) stores: the 27 output rows are not
-   read again this step, so writing them past the caches saves the read-for-ownership of every
-   line (a third of the traffic; 39 against 28 MLUPS for a plain copy of the 54 streams here).
-   Unaligned ends are stored normally. */
-static inline void StreamStore(double *restrict dst, const double *restrict src, size_t n)
+   One pass over the row: each node reads its 27 populations where the step's pattern puts them
+   (kernels.h), takes the moments (2.3), relaxes them with BGK (2.2) and stores them back; the
+   row sums for the diagnostics are taken afterwards in a short scalar loop (a vector reduction
+   would reorder the additions). */
+/* Copy n doubles from the block buffer back into the lattice with plain stores: in place, the
+   lines were just read and are in cache, so a store costs no read for ownership, and a line
+   goes back to memory once, when the cache evicts it. */
+static inline void StoreRow(double *dst, const double *restrict src, size_t n)
 {
   size_t x = 0;
 
 #if defined(__AVX512F__)
-  const size_t lane = 8;
-#elif defined(__AVX__)
-  const size_t lane = 4;
-#else
-  const size_t lane = 2;
-#endif
-  for (; x < n && ((uintptr_t)(dst + x) % (lane * sizeof(double))); x++) dst[x] = src[x];
-  for (; x + lane <= n; x += lane) {
-#if defined(__AVX512F__)
-    _mm512_stream_pd(dst + x, _mm512_loadu_pd(src + x));
-#elif defined(__AVX__)
-    _mm256_stream_pd(dst + x, _mm256_loadu_pd(src + x));
-#else
-    _mm_stream_pd(dst + x, _mm_loadu_pd(src + x));
-#endif
-  }
-#if defined(__AVX512F__) // the tail in one masked store (GCC makes the loop a call to memmove, 5% of a step at lx = 50)
-  if (x < n) {
+  for (; x + 8 <= n; x += 8) _mm512_storeu_pd(dst + x, _mm512_loadu_pd(src + x));
+  if (x < n) { // the tail in one masked store (GCC makes a scalar loop a call to memmove, 5% of a step at lx = 50)
     const __mmask8 tail = (__mmask8)((1u << (n - x)) - 1);
     _mm512_mask_storeu_pd(dst + x, tail, _mm512_maskz_loadu_pd(tail, src + x));
   }
@@ -127,7 +110,7 @@ static inline double Quad(const int c[3], double mxx, double myy, double mzz, do
      sum_n B_n f^eq_i(rho, u_n) = w_i (d sum_n B_n + rho (3 c_i.U + 9/2 c_i.T.c_i - 3/2 tr T)),
    U = sum_n B_n u_n, T = sum_n B_n u_n u_n, so a node pays the same whatever number of solids
    cover it. Each solid's momentum is its own, B_n (F + 2 j - rho u - rho u_n), as kernels.h. */
-static inline __attribute__((always_inline)) void CollideWindowPSM(const double *restrict src, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
+static inline __attribute__((always_inline)) void CollideWindowPSM(const double *lattice, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
 {
   const double omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
   const size_t w = (size_t)cover->x[c];
@@ -137,7 +120,7 @@ static inline __attribute__((always_inline)) void CollideWindowPSM(const double 
   const double *restrict dr = s->rho + w, *restrict jx = s->j[0] + w, *restrict jy = s->j[1] + w, *restrict jz = s->j[2] + w;
 
   for (int i = 0; i < LATTICE_Q; i++)
-    for (size_t k = 0; k < PSM_LANES; k++) f[i][k] = src[in[i] + (ptrdiff_t)(w + k)];
+    for (size_t k = 0; k < PSM_LANES; k++) f[i][k] = lattice[in[i] + (ptrdiff_t)(w + k)];
   for (size_t k = 0; k < PSM_LANES; k++) {
     on[k] = 0;
     B[k] = Bs[k] = tr[k] = 0;
@@ -216,98 +199,110 @@ static inline __attribute__((always_inline)) void CollideWindowPSM(const double 
 }
 #endif
 
-static inline void CollideStreamRow(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced, const KernelCover *cover)
+/* Collide nodes x0 .. x1 - 1 of the row: node x's population i is read at f[in[i] + x] and its
+   new value stored at out[out_at[i] + x + shift] (the lattice itself, or the block buffer). The
+   moments go to the scratch arrays. The 27-loops are unrolled so the populations stay in
+   registers, and the compiler vectorises across x: no node stores where another node reads (the
+   AA pattern, kernels.h), whence ivdep. */
+static inline __attribute__((always_inline)) void CollideNodes(const double *f, const ptrdiff_t in[], double *out, const ptrdiff_t out_at[], ptrdiff_t shift, size_t x0, size_t x1, const KernelParams *p, KernelScratch *s, const double sa[], const double sb[], const double sc[], const bool forced)
 {
-  double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq, *restrict row = s->row;
+  double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq;
   const double     omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
-  const double     source = 1.0 - 0.5 * omega; // Guo's prefactor (1 - 1/(2 tau))
-  ptrdiff_t              in[LATTICE_Q], out[LATTICE_Q];
+
+#pragma GCC ivdep
+  for (size_t x = x0; x < x1; x++) {
+    const ptrdiff_t k = (ptrdiff_t)x + shift; // place in out
+    double f_[LATTICE_Q], d = 0, jx = -0.0, jy = -0.0, jz = -0.0;
+#pragma GCC unroll 27
+    for (int i = 0; i < LATTICE_Q; i++) {
+      f_[i] = f[in[i] + (ptrdiff_t)x];
+      d += f_[i];
+      if (LATTICE_C[i][0]) jx = LATTICE_C[i][0] > 0 ? jx + f_[i] : jx - f_[i];
+      if (LATTICE_C[i][1]) jy = LATTICE_C[i][1] > 0 ? jy + f_[i] : jy - f_[i];
+      if (LATTICE_C[i][2]) jz = LATTICE_C[i][2] > 0 ? jz + f_[i] : jz - f_[i];
+    }
+    const double inv = 1.0 / (1.0 + d), a = 1.0 + d;
+    const double vx = (jx + 0.5 * fx) * inv, vy = (jy + 0.5 * fy) * inv, vz = (jz + 0.5 * fz) * inv; // Guo's half-force velocity
+    const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz, b = -1.5 * usq;
+    /* The rest population, then the 13 pairs (i, -i) (LATTICE_OPP[i] = i + 1 for odd i): with
+       c_-i = -c_i, the equilibria are a symmetric part plus or minus an antisymmetric one,
+       w (rho - 1 + rho (9/2 (c.u)^2 - 3/2 u^2)) +- 3 w rho (c.u), and so is Guo's source,
+       (sb (c.u) - sc (u.F)) +- sa; each pair costs about one population and a half. */
+    {
+      const double feq = LATTICE_W[0] * (d + a * b);
+      double       g   = f_[0] + omega * (feq - f_[0]);
+      if (forced) g -= sc[0] * uf;
+      out[out_at[0] + k] = g;
+    }
+#pragma GCC unroll 13
+    for (int i = 1; i < LATTICE_Q; i += 2) {
+      const double cu   = Dot(LATTICE_C[i], vx, vy, vz);
+      const double sym  = LATTICE_W[i] * (d + a * (4.5 * cu * cu + b));
+      const double asym = 3.0 * LATTICE_W[i] * a * cu;
+      double       gp   = f_[i] + omega * (sym + asym - f_[i]);
+      double       gm   = f_[i + 1] + omega * (sym - asym - f_[i + 1]);
+      if (forced) {
+        const double t = sb[i] * cu - sc[i] * uf;
+        gp += t + sa[i];
+        gm += t - sa[i];
+      }
+      out[out_at[i] + k]     = gp;
+      out[out_at[i + 1] + k] = gm;
+    }
+    rho[x] = d;
+    ux[x]  = vx;
+    jxs[x] = jx;
+    jys[x] = jy;
+    jzs[x] = jz;
+    u2[x]  = usq;
+  }
+}
+
+/* One row (kernels.h). A row no solid covers is collided straight into the lattice. A covered
+   row goes through the block buffer: the covered nodes of each block are collided again from the
+   same populations (which the lattice still holds) before the block is stored back. */
+static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const bool forced, const KernelCover *cover)
+{
+  const double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq;
+  const double           fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
+  const double           source = 1.0 - 0.5 * p->omega; // Guo's prefactor (1 - 1/(2 tau))
   double                 sa[LATTICE_Q], sb[LATTICE_Q], sc[LATTICE_Q]; // Guo's source, split into row constants
   double                 srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
-#if !defined(LBDEM_FLUID_ONLY)
-  size_t c = 0; // next covered node
-#endif
-  double                 node0[LATTICE_Q];          // the row's first node, for the ghost after its end
 
   for (int i = 0; i < LATTICE_Q; i++) {
     const double cf = LATTICE_C[i][0] * fx + LATTICE_C[i][1] * fy + LATTICE_C[i][2] * fz;
-    in[i]           = (ptrdiff_t)(i * slab) + pull[i];
-    out[i]          = (ptrdiff_t)(i * KERNEL_BLOCK); // into the block buffer, streamed out below
     /* S_i = (1 - 1/(2 tau)) w_i [3 (c_i - u).F + 9 (c_i.u)(c_i.F)] = sa_i + sb_i (c_i.u) - sc_i (u.F) */
     sa[i] = source * LATTICE_W[i] * 3.0 * cf;
     sb[i] = source * LATTICE_W[i] * 9.0 * cf;
     sc[i] = source * LATTICE_W[i] * 3.0;
   }
-  for (size_t x0 = 0; x0 < n; x0 += KERNEL_BLOCK) {
-    const size_t nb = n - x0 < KERNEL_BLOCK ? n - x0 : KERNEL_BLOCK;
-#pragma GCC ivdep
-    for (size_t x = x0; x < x0 + nb; x++) { // the 27 rows in and out never overlap
-      const ptrdiff_t k = (ptrdiff_t)(x - x0); // place in the block buffer
-      double f[LATTICE_Q], d = 0, jx = -0.0, jy = -0.0, jz = -0.0;
-#pragma GCC unroll 27
-      for (int i = 0; i < LATTICE_Q; i++) {
-        f[i] = src[in[i] + (ptrdiff_t)x];
-        d += f[i];
-        if (LATTICE_C[i][0]) jx = LATTICE_C[i][0] > 0 ? jx + f[i] : jx - f[i];
-        if (LATTICE_C[i][1]) jy = LATTICE_C[i][1] > 0 ? jy + f[i] : jy - f[i];
-        if (LATTICE_C[i][2]) jz = LATTICE_C[i][2] > 0 ? jz + f[i] : jz - f[i];
-      }
-      const double inv = 1.0 / (1.0 + d), a = 1.0 + d;
-      const double vx = (jx + 0.5 * fx) * inv, vy = (jy + 0.5 * fy) * inv, vz = (jz + 0.5 * fz) * inv; // Guo's half-force velocity
-      const double usq = vx * vx + vy * vy + vz * vz, uf = vx * fx + vy * fy + vz * fz, b = -1.5 * usq;
-      /* The rest population, then the 13 pairs (i, -i) (LATTICE_OPP[i] = i + 1 for odd i): with
-         c_-i = -c_i, the equilibria are a symmetric part plus or minus an antisymmetric one,
-         w (rho - 1 + rho (9/2 (c.u)^2 - 3/2 u^2)) +- 3 w rho (c.u), and so is Guo's source,
-         (sb (c.u) - sc (u.F)) +- sa; each pair costs about one population and a half. */
-      {
-        const double feq = LATTICE_W[0] * (d + a * b);
-        double       g   = f[0] + omega * (feq - f[0]);
-        if (forced) g -= sc[0] * uf;
-        row[out[0] + k] = g;
-      }
-#pragma GCC unroll 13
-      for (int i = 1; i < LATTICE_Q; i += 2) {
-        const double cu   = Dot(LATTICE_C[i], vx, vy, vz);
-        const double sym  = LATTICE_W[i] * (d + a * (4.5 * cu * cu + b));
-        const double asym = 3.0 * LATTICE_W[i] * a * cu;
-        double       gp   = f[i] + omega * (sym + asym - f[i]);
-        double       gm   = f[i + 1] + omega * (sym - asym - f[i + 1]);
-        if (forced) {
-          const double t = sb[i] * cu - sc[i] * uf;
-          gp += t + sa[i];
-          gm += t - sa[i];
-        }
-        row[out[i] + k]     = gp;
-        row[out[i + 1] + k] = gm;
-      }
-      rho[x] = d;
-      ux[x]  = vx;
-      jxs[x] = jx;
-      jys[x] = jy;
-      jzs[x] = jz;
-      u2[x]  = usq;
-    }
 #if !defined(LBDEM_FLUID_ONLY) // (solver/Makefile: build/fluid-only, the clear fluid's baseline)
-    if (cover) // the covered nodes of the block again, with (2.9), while their populations are in cache
+  if (cover) {
+    double *restrict row = s->row;
+    ptrdiff_t        block[LATTICE_Q];
+    size_t           c = 0; // next covered node
+    for (int i = 0; i < LATTICE_Q; i++) block[i] = (ptrdiff_t)(i * KERNEL_BLOCK);
+    for (size_t x0 = 0; x0 < n; x0 += KERNEL_BLOCK) {
+      const size_t nb = n - x0 < KERNEL_BLOCK ? n - x0 : KERNEL_BLOCK;
+      CollideNodes(f, read, row, block, -(ptrdiff_t)x0, x0, x0 + nb, p, s, sa, sb, sc, forced);
       while (c < cover->n && (size_t)cover->x[c] < x0 + nb) { // a window of PSM_LANES nodes from the next covered one
         const size_t x = (size_t)cover->x[c], end = x + PSM_LANES < x0 + nb ? x + PSM_LANES : x0 + nb;
         size_t       m   = 0;
         while (c + m < cover->n && (size_t)cover->x[c + m] < end) m++;
-        CollideWindowPSM(src, in, row, x0, p, forced, cover, c, m, s);
+        CollideWindowPSM(f, read, row, x0, p, forced, cover, c, m, s);
         c += m;
       }
+      for (int i = 0; i < LATTICE_Q; i++) StoreRow(f + write[i] + x0, row + i * KERNEL_BLOCK, nb);
+    }
+  } else
 #endif
-    if (x0 == 0)
-      for (int i = 0; i < LATTICE_Q; i++) node0[i] = row[out[i]];
-    for (int i = 0; i < LATTICE_Q; i++) StreamStore(dst + i * slab + x0, row + i * KERNEL_BLOCK, nb);
-    /* x is periodic within the row: the ghost before node 0 is node n - 1 and the ghost after
-       node n - 1 is node 0, for the populations that pull across them (c_x = +1 and -1). */
-    if (x0 + nb == n)
-      for (int i = 0; i < LATTICE_Q; i++) {
-        double *r = dst + i * slab;
-        if (LATTICE_C[i][0] > 0) StreamStoreGhost(r - 1, row[out[i] + (ptrdiff_t)(nb - 1)], (uintptr_t)r % 64 == 0);
-        if (LATTICE_C[i][0] < 0) StreamStoreGhost(r + n, node0[i], (uintptr_t)(r + n) % 64 == 0);
-      }
+    CollideNodes(f, read, f, write, 0, 0, n, p, s, sa, sb, sc, forced);
+  /* x is periodic within the row: the ghost before node 0 is node n - 1 and the ghost after
+     node n - 1 is node 0, for the populations that cross them (c_x = +1 and -1). */
+  for (int i = 0; i < LATTICE_Q; i++) {
+    double *r = f + write[i];
+    if (LATTICE_C[i][0] > 0) StreamStoreGhost(r - 1, r[n - 1], (uintptr_t)r % 64 == 0);
+    if (LATTICE_C[i][0] < 0) StreamStoreGhost(r + n, r[0], (uintptr_t)r % 64 == 0 && (uintptr_t)(r + n) % 64 == 0);
   }
   for (size_t x = 0; x < n; x++) {
     srho += rho[x];
@@ -327,23 +322,22 @@ static inline void CollideStreamRow(const double *restrict src, double *restrict
   sums->umax2 = umax2;
 }
 
-void KernelCollideStreamRow_BGK(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
+void KernelCollideStreamRow_BGK(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
 {
-  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, false, NULL);
+  CollideStreamRow(f, read, write, n, p, s, sums, false, NULL);
 }
 
-void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
+void KernelCollideStreamRow_BGKForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
 {
-  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true, NULL);
+  CollideStreamRow(f, read, write, n, p, s, sums, true, NULL);
 }
 
-void KernelCollideStreamRow_PSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover)
+void KernelCollideStreamRow_PSM(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover)
 {
-  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, false, cover);
+  CollideStreamRow(f, read, write, n, p, s, sums, false, cover);
 }
 
-void KernelCollideStreamRow_PSMForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover)
+void KernelCollideStreamRow_PSMForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover)
 {
-  CollideStreamRow(src, dst, slab, pull, n, p, s, sums, true, cover);
+  CollideStreamRow(f, read, write, n, p, s, sums, true, cover);
 }
-

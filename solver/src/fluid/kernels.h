@@ -30,26 +30,29 @@ typedef struct {
 
 /* Populations are stored as deviations f_i - w_i from the fluid at rest (see kernels.c).
 
-   Pull-stream and BGK-collide one row of n nodes (2.2), with Guo's second-order forcing when
-   forced is true. src and dst point at population 0 of the row's first node; population i
-   lives `slab` doubles further on, and is pulled from offset pull[i] (which is -c_i in
-   storage units). Fills *sums.
+   Stream and BGK-collide one row of n nodes (2.2), in place, with Guo's second-order forcing
+   when forced is true: node x's population i is read at f[read[i] + x] and its new value stored
+   at f[write[i] + x], where f points at the row's node 0 in population 0's slab. The caller's
+   offsets make the step one of the two of the AA pattern (fluid.c), in which every node stores
+   only into the 27 places it read itself; so nodes and rows may go in any order, and the lattice
+   is one array. Fills *sums.
 
-   x is periodic and each row holds all of it: the kernel also writes the row's x ghosts, the
-   slot before node 0 (a copy of node n - 1, for the populations with c_x = +1) and the slot
-   after node n - 1 (a copy of node 0, for c_x = -1), so that the next step pulls across the
-   row's ends with no exchange. Where such a slot begins a 64-byte line (node 0 and node n on
-   line boundaries), the caller keeps the rest of that line as padding, which the kernel writes
-   whole. */
-void KernelCollideStreamRow_BGK(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
-void KernelCollideStreamRow_BGKForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
+   x is periodic and each row holds all of it: after the row, the kernel copies the place that
+   node n - 1 stored to, for the populations with c_x = +1, into the place just before node 0's,
+   and node 0's, for c_x = -1, into the place just after node n - 1's: the x ghosts of the row
+   (written at the nodes themselves), or the wrap of a row written one node shifted (written at
+   x + c_x). Where the first of those places begins a 64-byte line (a row that starts and, for
+   c_x = -1, ends on line boundaries), the caller keeps the rest of that line as padding, which
+   the kernel writes whole. */
+void KernelCollideStreamRow_BGK(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
+void KernelCollideStreamRow_BGKForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 
 /* Nodes the kernel takes at a time: the scratch row buffer holds 27 of these. */
 size_t KernelBlock(void);
 /* Nodes the PSM collides side by side (its vector lanes). */
 size_t KernelLanes(void);
 
-/* Order the streaming stores of the rows before anything else reads the populations. */
+/* Order the streaming stores of the x ghosts before anything else reads the populations. */
 void KernelStreamFence(void);
 
 /* One solid at one node of the partially saturated method (DESIGN.md 4; the paper's 2.8-2.11):
@@ -71,8 +74,8 @@ typedef struct {
   KernelSolid *solid;
 } KernelCover;
 
-/* A row with covered nodes (2.9): the row as above, and each covered node collided again, while
-   its populations are in cache, with the BGK relaxation weighted by 1 - B plus each solid's
+/* A row with covered nodes (2.9): the row as above, and each covered node collided again from
+   the same populations, with the BGK relaxation weighted by 1 - B plus each solid's
    non-equilibrium bounce-back operator (2.10)
      Omega^s_i = f_-i - f_i + f^eq_i(rho, u_s) - f^eq_-i(rho, u)
    weighted by its share B_n, so that each keeps its own operator. The body force is split the
@@ -82,8 +85,8 @@ typedef struct {
    whole force F every step, and the fluid inside a particle feels none. Each solid's dp gets the
    momentum it took, -sum_i c_i B_n Omega^s_i = B_n (2 j - rho u - rho u_s) from the moments,
    plus B_n F; the row's u_x sum takes the covered nodes' (j_x + (1 - B) F_x / 2) / rho. */
-void KernelCollideStreamRow_PSM(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
-void KernelCollideStreamRow_PSMForced(const double *restrict src, double *restrict dst, size_t slab, const ptrdiff_t pull[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
+void KernelCollideStreamRow_PSM(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
+void KernelCollideStreamRow_PSMForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
 
 /* Equilibrium populations, as deviations f_i - w_i, for density 1 + drho and velocity u. */
 void KernelEquilibrium(double drho, const double u[3], double feq[]);

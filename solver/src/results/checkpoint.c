@@ -39,7 +39,7 @@ static PetscErrorCode PopulationVector(const Fluid *fl, DM *da27, Vec *v)
 static PetscErrorCode CopyPopulations(const Fluid *fl, DM da27, Vec v, PetscBool to_vector)
 {
   PetscScalar ****a;
-  double         *f = fl->f[fl->cur];
+  double         *f = fl->f;
 
   PetscFunctionBeginUser;
   PetscCall(DMDAVecGetArrayDOF(da27, v, &a));
@@ -48,7 +48,7 @@ static PetscErrorCode CopyPopulations(const Fluid *fl, DM da27, Vec v, PetscBool
       for (PetscInt x = 0; x < fl->lx; x++)
         for (int i = 0; i < LATTICE_Q; i++) {
           PetscScalar *p = &a[fl->zs + z][fl->ys + y][fl->xs + x][i];
-          double      *q = &f[i * fl->slab + FLUID_NODE(fl, x, y, z)];
+          double      *q = &f[FluidPost(fl, i, x, y, z)];
           if (to_vector) *p = *q;
           else *q = *p;
         }
