@@ -248,7 +248,9 @@ def test_cancel_ends_the_slurm_job_and_leaves_no_process(slurm_api: Any) -> None
 def test_killed_worker_attempt_is_ended_by_its_slurm_id_and_resumed(
     slurm_api: Any, slurm_worker: Any
 ) -> None:
-    case = tiny_case(steps=120_000, name="killme", output={"series_interval": 500})
+    # About 10 s of stepping here: the first attempt must still run when the restarted worker
+    # looks for it (the worker takes 2 to 5 s to start under load).
+    case = tiny_case(steps=250_000, name="killme", output={"series_interval": 500})
     case["output"]["checkpoint_interval"] = 10_000
     job_id = slurm_api.post("/jobs", json={"case": case}).json()["id"]
     folder = folder_of(job_id)
@@ -347,7 +349,7 @@ def test_cancelled_in_slurm_by_someone_else_is_stopped(slurm_api: Any) -> None:
 
 
 def test_node_failure_runs_the_attempt_again_from_its_checkpoint(slurm_api: Any) -> None:
-    case = tiny_case(steps=120_000, name="nodefail", output={"series_interval": 500})
+    case = tiny_case(steps=250_000, name="nodefail", output={"series_interval": 500})
     case["output"]["checkpoint_interval"] = 10_000
     job_id = slurm_api.post("/jobs", json={"case": case}).json()["id"]
     folder = folder_of(job_id)

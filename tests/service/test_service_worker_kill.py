@@ -30,8 +30,8 @@ from service_helpers import (
 
 pytestmark = needs_solver
 
-#: About 7 s of solver time: long enough to be killed and still be running when the lease ends.
-CASE = tiny_case(steps=120_000, name="killme", output={"series_interval": 500})
+#: About 10 s of solver time: long enough to be killed and still be running when the lease ends.
+CASE = tiny_case(steps=250_000, name="killme", output={"series_interval": 500})
 
 
 @pytest.fixture(scope="module")

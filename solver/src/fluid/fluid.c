@@ -17,8 +17,9 @@ static void CollideInitialRow(Fluid *fl, PetscInt y, PetscInt z)
   double       feq[LATTICE_Q];
 
   for (PetscInt x = 0; x < fl->lx; x++) {
-    const double *set = fl->initial ? &fl->initial[4 * ((z * fl->ly + y) * fl->lx + x)] : NULL;
-    const double  u[3] = {set && set[3] ? set[0] : fl->u0[y], set && set[3] ? set[1] : 0.0, set && set[3] ? set[2] : 0.0};
+    const double *node = fl->initial ? &fl->initial[4 * ((z * fl->ly + y) * fl->lx + x)] : NULL;
+    const double *own  = node && node[3] ? node : NULL; // a velocity FluidSetInitialVelocity gave
+    const double  u[3] = {own ? own[0] : fl->u0[y], own ? own[1] : 0.0, own ? own[2] : 0.0};
     const double  v[3] = {u[0] - 0.5 * fl->kp.force[0], u[1] - 0.5 * fl->kp.force[1], u[2] - 0.5 * fl->kp.force[2]};
     KernelEquilibrium(0.0, v, feq);
     for (int i = 0; i < LATTICE_Q; i++) fl->f[i * fl->slab + n + x] = feq[i];
