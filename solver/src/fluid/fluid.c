@@ -170,12 +170,14 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
     }
     PetscFunctionReturn(0);
   }
+  if (fl->neighbour[d][s] == MPI_PROC_NULL && fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0); // walls on both sides
   for (int i = 0; i < LATTICE_Q; i++) {
     if (LATTICE_C[i][d] != dir) continue;
     const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab;
-    FOR_PLANE(from) send[k++] = f[slot + FLUID_NODE(fl, x, y, z)];
+    if (fl->neighbour[d][s] == MPI_PROC_NULL) k += (size_t)(hi[0] - lo[0]) * (size_t)(d == 1 ? hi[2] - lo[2] : hi[1] - lo[1]); // a wall: nothing to pack
+    else FOR_PLANE(from) send[k++] = f[slot + FLUID_NODE(fl, x, y, z)];
   }
-  PetscCallMPI(MPI_Sendrecv(send, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
+  PetscCallMPI(MPI_Sendrecv(send, fl->neighbour[d][s] == MPI_PROC_NULL ? 0 : (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
   if (fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0);
   k = 0;
   for (int i = 0; i < LATTICE_Q; i++) {
