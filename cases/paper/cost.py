@@ -1,12 +1,12 @@
 """The cost of the paper's cases, from the solver's -check: the table of cases/README.md.
 
-    .venv/bin/python cases/paper/cost.py [--solver solver/build/lbdem] [--mlups 4.67]
+    .venv/bin/python cases/paper/cost.py [--solver solver/build/lbdem] [--mlups 12.43]
 
 For each case under cases/paper: the lattice the solver steps (with rough walls it reaches the
 wall spheres' centre planes, ny_lattice rows across), its particles, the steps -check expects
 for run.length_over_width, lattice updates = nodes x steps, -check's memory estimate on one
 rank, core-hours at MLUPS million lattice updates per second per core (default: the coupled
-step's one-rank figure of bench/README.md, run 1), the largest rank count the solver's
+step's one-rank figure of bench/README.md, the median of three runs), the largest rank count the solver's
 decomposition takes (y and z only, each subdomain at least 2 a_max + dx thick: cases/README.md)
 and the wall-clock hours on that many cores if the speed per core held.
 
@@ -25,7 +25,7 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
 SOLVER = REPO / "solver" / "build" / "lbdem"
-MLUPS = 4.67  # bench/README.md: suspension, one rank, run 1 (median of 3), 2026-12-15
+MLUPS = 12.43  # bench/README.md: suspension, one rank, solver 0.4.0, the median of three bench/psm.py runs, 2026-12-16
 
 
 def cases() -> list[Path]:

@@ -5,7 +5,7 @@
 #include "../log.h"
 #include "xdmf.h"
 
-#define SOLVER_VERSION "0.3.1" // 0.3: the internal mass (solver/PSM.md), particles/coupling_velocity in checkpoints; 0.3.1: the calibrated radius a + 1.07 dx^2 / a, tau = 1 only
+#define SOLVER_VERSION "0.4.0" // 0.3: the internal mass (solver/PSM.md), particles/coupling_velocity in checkpoints; 0.3.1: the calibrated radius a + 1.07 dx^2 / a, tau = 1 only; 0.4.0: the fluid in place (AA pattern), the same results in half the memory
 #define HCALL(call) PetscCheck((call) >= 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "HDF5 call failed: %s", #call)
 
 static const char *const SERIES_NAME[SERIES_N] = {"time", "L_over_W", "mean_velocity", "Re_c", "eta_s", "mass_error", "momentum_error", "max_mach", "wall_time"};
