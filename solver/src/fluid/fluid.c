@@ -195,30 +195,28 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
    two walls). Before a step of half 0 it is written where that step reads it, at x - c_i in the
    slot of -i (Fill); before a step of half 1, the last step stored f_-i at x - c_i in its own slot
    and it is written into slot i of the node (Fold). So the kernel stays branch-free. The momentum
-   2 c_i f_-i given to the fluid is summed row by row in fixed x order, then exactly. */
+   2 c_i f_-i given to the fluid is summed row by row in fixed x order, then exactly: after the
+   moves, so that their cache misses overlap instead of waiting on the sum one by one. */
 static void Wall(Fluid *fl, HaloKind kind, PetscInt y, int into)
 {
   double *f = fl->f;
 
   for (PetscInt z = 0; z < fl->lz; z++) {
-    double row[3] = {0, 0, 0};
-    for (int i = 0; i < LATTICE_Q; i++) {
+    const size_t n = FLUID_NODE(fl, 0, y, z);
+    double      *turned[LATTICE_Q] = {NULL}; // where population i went, for c_i[1] = into
+    double       row[3] = {0, 0, 0};
+    for (int i = 0; i < LATTICE_Q; i++) { // the moves first, a row at a time (the rows are disjoint)
       if (LATTICE_C[i][1] != into) continue;
       const int       o      = LATTICE_OPP[i];
-      const size_t    n      = FLUID_NODE(fl, 0, y, z);
       const ptrdiff_t beyond = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy); // x - c_i
-      for (PetscInt x = 0; x < fl->lx; x++) {
-        double g;
-        if (kind == HALO_FILL) {
-          g                                          = f[i * fl->slab + n + x];
-          f[o * fl->slab + n + x + beyond] = g;
-        } else {
-          g                          = f[o * fl->slab + n + x + beyond];
-          f[i * fl->slab + n + x] = g;
-        }
-        for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * g;
-      }
+      double         *at     = f + i * fl->slab + n, *across = f + o * fl->slab + n + beyond;
+      turned[i]              = kind == HALO_FILL ? across : at;
+      memcpy(turned[i], kind == HALO_FILL ? at : across, (size_t)fl->lx * sizeof(double));
     }
+    for (int i = 0; i < LATTICE_Q; i++) // then the impulse, in the same order, from the cache
+      if (turned[i])
+        for (PetscInt x = 0; x < fl->lx; x++)
+          for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * turned[i][x];
     for (int e = 0; e < 3; e++) fl->wall_impulse[e] += ExactFromDouble(row[e]);
   }
 }
