@@ -15,7 +15,9 @@ machine and the peers a user would pick, every figure measured in this run, RUNS
   solver and with solver/build/fluid-only/lbdem, the same sources with the PSM's pass and covered
   nodes compiled out of the fluid's step (issue 9).
 
-Ratios are medians over medians. Writes bench/results/fluid.json.
+Ratios are medians over medians, and the one-rank ratio to the copy limit also the median of
+RUNS back-to-back pairs (the host's other tenants move a figure by up to a quarter between
+minutes). Writes bench/results/fluid.json.
 """
 
 from __future__ import annotations
@@ -72,6 +74,21 @@ def copy_limit(cores: int, pattern: str = "aa") -> dict[str, float]:
     return spread(rates)
 
 
+def paired_one_rank(workdir: Path) -> dict[str, dict[str, float]]:
+    """The one-rank ratio over the same minutes: RUNS pairs, each the AA copy limit on one core
+    and the periodic case on one rank back to back, so that the host's other tenants weigh on
+    both alike; min / median / max of the pairs' ratios."""
+    pairs: dict[str, list[float]] = {"copy_limit": [], "one_rank": [], "ratio": []}
+    for _ in range(RUNS):
+        out = subprocess.run(["taskset", "-c", "0", str(PATTERN), "96", "aa"], capture_output=True, text=True, check=True)
+        limit = json.loads(out.stdout)["mlups"]
+        mlups = fluid_run(PERIODIC, 1, workdir)["mlups"]
+        pairs["copy_limit"].append(limit)
+        pairs["one_rank"].append(mlups)
+        pairs["ratio"].append(mlups / limit)
+    return {k: spread(v) for k, v in pairs.items()}
+
+
 def stream() -> dict[str, dict[str, float]]:
     runs = [json.loads(subprocess.run(["taskset", "-c", "0", str(STREAM)], capture_output=True, text=True, check=True).stdout) for _ in range(3)]
     return {k: spread([r[k] for r in runs]) for k in ("copy_GBps", "triad_GBps")}
@@ -123,6 +140,7 @@ def main() -> int:
             "periodic_96": {"one_rank": fluid(PERIODIC, 1, work), "two_ranks": fluid(PERIODIC, 2, work)},
             "channel_128x128x64": {"one_rank": fluid(CHANNEL, 1, work), "two_ranks": fluid(CHANNEL, 2, work)},
             "coupling_cost_mlups": coupling_cost(work),
+            "paired_one_rank": paired_one_rank(work),
         }
     report["peers"] = peers()
     med = lambda d: d["median"]  # noqa: E731
@@ -130,6 +148,7 @@ def main() -> int:
     limit1, limit2 = report["copy_limit_mlups"]["one_core"], report["copy_limit_mlups"]["two_cores"]
     report["ratios"] = {
         "one_rank_over_copy_limit": med(one["mlups"]) / med(limit1),
+        "one_rank_over_copy_limit_paired": med(report["paired_one_rank"]["ratio"]),
         "one_rank_kernel_over_copy_limit": med(one["kernel_mlups"]) / med(limit1),
         "one_rank_over_pull_copy_limit": med(one["mlups"]) / med(report["copy_limit_mlups"]["pull_one_core"]),
         "aa_copy_limit_over_pull_copy_limit": med(limit1) / med(report["copy_limit_mlups"]["pull_one_core"]),
