@@ -226,8 +226,8 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the %" PetscInt_FMT " particles and the decomposition of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes they share need %.3g GB, more than the %.3g GB of this machine", c->psd.N, c->nx, c->ny, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
     PetscFunctionReturn(0);
   }
-  /* One array of 27 populations with a ghost layer (updated in place), plus one row of scratch and row sums; a
-     snapshot gathers 4 values per node on rank 0 and sorts them into 4 more. */
+  /* One array of 27 populations with a ghost layer (updated in place), plus one row of scratch
+     and row sums; a snapshot gathers 4 values per node on rank 0 and sorts them into 4 more. */
   c->memory_bytes = LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny_lattice + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
   c->memory_bytes += DMDA_BYTES_PER_NODE * c->nx * c->ny_lattice * c->nz;
   if (c->snapshot_interval > 0) c->memory_bytes += 8.0 * sizeof(double) * c->nx * c->ny_lattice * c->nz;

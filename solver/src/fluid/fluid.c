@@ -126,7 +126,7 @@ typedef enum { HALO_FILL, HALO_FOLD } HaloKind;
    beyond (Fill: the owned plane next to the face into the ghost plane on the neighbour's far
    side; Fold: the ghost plane beyond the face into the neighbour's owned plane). A Fill's planes
    span the x ghosts, and z's the y ghosts too, so edges and corners follow from y then z; a
-   Fold's go z first, spanning the y ghosts but not a wall's (which the wall turns back, Walls),
+   Fold's go z first, spanning the y ghosts but not a wall's (which the wall turns back, Wall),
    then y. x needs no exchange: it is periodic and never split, and the kernel wraps each row. */
 static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d = 1 or 2
 {
@@ -171,13 +171,14 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
     PetscFunctionReturn(0);
   }
   if (fl->neighbour[d][s] == MPI_PROC_NULL && fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0); // walls on both sides
-  for (int i = 0; i < LATTICE_Q; i++) {
-    if (LATTICE_C[i][d] != dir) continue;
-    const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab;
-    if (fl->neighbour[d][s] == MPI_PROC_NULL) k += (size_t)(hi[0] - lo[0]) * (size_t)(d == 1 ? hi[2] - lo[2] : hi[1] - lo[1]); // a wall: nothing to pack
-    else FOR_PLANE(from) send[k++] = f[slot + FLUID_NODE(fl, x, y, z)];
-  }
-  PetscCallMPI(MPI_Sendrecv(send, fl->neighbour[d][s] == MPI_PROC_NULL ? 0 : (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
+  const size_t count = 9 * (size_t)(hi[0] - lo[0]) * (size_t)(d == 1 ? hi[2] - lo[2] : hi[1] - lo[1]); // the 9 populations crossing a face
+  if (fl->neighbour[d][s] != MPI_PROC_NULL) // a wall gets nothing packed
+    for (int i = 0; i < LATTICE_Q; i++) {
+      if (LATTICE_C[i][d] != dir) continue;
+      const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab;
+      FOR_PLANE(from) send[k++] = f[slot + FLUID_NODE(fl, x, y, z)];
+    }
+  PetscCallMPI(MPI_Sendrecv(send, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)count, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
   if (fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0);
   k = 0;
   for (int i = 0; i < LATTICE_Q; i++) {
@@ -192,31 +193,24 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
 /* Halfway bounce-back at a smooth wall, for the nodes of row y next to it: the population i that
    node x would receive from beyond the wall (c_i[1] = into) is its own opposite, post-collision,
    turned round (f_i = f_-i; the rest-state parts w_i = w_-i cancel, and so does their push on the
-   two walls). Before a step of half 0 it is written where that step reads it, at x - c_i in the
-   slot of -i (Fill); before a step of half 1, the last step stored f_-i at x - c_i in its own slot
-   and it is written into slot i of the node (Fold). So the kernel stays branch-free. The momentum
-   2 c_i f_-i given to the fluid is summed row by row in fixed x order, then exactly: after the
-   moves, so that their cache misses overlap instead of waiting on the sum one by one. */
-static void Wall(Fluid *fl, HaloKind kind, PetscInt y, int into)
+   two walls). So before each step, population i goes where the coming half reads it (read) from
+   where the last half stored -i (write): before half 0 into the wall's ghost row, before half 1
+   out of it; the kernel stays branch-free. The momentum 2 c_i f_-i given to the fluid is summed
+   row by row in fixed x order, then exactly: after the moves, so that their cache misses overlap
+   instead of waiting on the sum one by one. */
+static void Wall(Fluid *fl, PetscInt y, int into)
 {
-  double *f = fl->f;
+  const ptrdiff_t *read = fl->read[fl->phase], *wrote = fl->write[1 - fl->phase];
 
   for (PetscInt z = 0; z < fl->lz; z++) {
-    const size_t n = FLUID_NODE(fl, 0, y, z);
-    double      *turned[LATTICE_Q] = {NULL}; // where population i went, for c_i[1] = into
-    double       row[3] = {0, 0, 0};
-    for (int i = 0; i < LATTICE_Q; i++) { // the moves first, a row at a time (the rows are disjoint)
-      if (LATTICE_C[i][1] != into) continue;
-      const int       o      = LATTICE_OPP[i];
-      const ptrdiff_t beyond = -((ptrdiff_t)LATTICE_C[i][0] + (ptrdiff_t)LATTICE_C[i][1] * fl->gx + (ptrdiff_t)LATTICE_C[i][2] * fl->gx * fl->gy); // x - c_i
-      double         *at     = f + i * fl->slab + n, *across = f + o * fl->slab + n + beyond;
-      turned[i]              = kind == HALO_FILL ? across : at;
-      memcpy(turned[i], kind == HALO_FILL ? at : across, (size_t)fl->lx * sizeof(double));
-    }
+    double *node0 = fl->f + FLUID_NODE(fl, 0, y, z);
+    double  row[3] = {0, 0, 0};
+    for (int i = 0; i < LATTICE_Q; i++) // the moves first, a row at a time (the rows are disjoint)
+      if (LATTICE_C[i][1] == into) memcpy(node0 + read[i], node0 + wrote[LATTICE_OPP[i]], (size_t)fl->lx * sizeof(double));
     for (int i = 0; i < LATTICE_Q; i++) // then the impulse, in the same order, from the cache
-      if (turned[i])
+      if (LATTICE_C[i][1] == into)
         for (PetscInt x = 0; x < fl->lx; x++)
-          for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * turned[i][x];
+          for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * node0[read[i] + x];
     for (int e = 0; e < 3; e++) fl->wall_impulse[e] += ExactFromDouble(row[e]);
   }
 }
@@ -247,8 +241,8 @@ PetscErrorCode FluidStep(Fluid *fl)
     const int d = kind == HALO_FILL ? k : 3 - k; // Fill y then z, Fold z then y
     for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, kind, d, s));
   }
-  if (fl->wall_lower) Wall(fl, kind, 0, +1);
-  if (fl->wall_upper) Wall(fl, kind, fl->ly - 1, -1);
+  if (fl->wall_lower) Wall(fl, 0, +1);
+  if (fl->wall_upper) Wall(fl, fl->ly - 1, -1);
   PetscCall(PetscLogEventEnd(LOG_HALO, 0, 0, 0, 0));
 
   /* The rows solids cover with the PSM (2.9), then the others with today's kernel; a row's new
@@ -336,9 +330,21 @@ PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3]
   PetscFunctionReturn(0);
 }
 
+void FluidNodeMoments(const Fluid *fl, PetscInt x, PetscInt y, PetscInt z, double *rho, double m[3])
+{
+  double d = 0, j[3] = {0, 0, 0};
+
+  for (int i = 0; i < LATTICE_Q; i++) {
+    const double g = fl->f[FluidPost(fl, i, x, y, z)];
+    d += g;
+    for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
+  }
+  *rho = 1.0 + d;
+  for (int e = 0; e < 3; e++) m[e] = j[e] - 0.5 * fl->kp.force[e]; // post-collision, less half the force
+}
+
 PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscReal **density)
 {
-  const double *f = fl->f;
   const size_t  n = (size_t)fl->lx * fl->ly * fl->lz;
   double       *mine;
   PetscInt      box[4] = {fl->ys, fl->ly, fl->zs, fl->lz}, *boxes = NULL;
@@ -352,14 +358,10 @@ PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscRea
   for (PetscInt z = 0, k = 0; z < fl->lz; z++)
     for (PetscInt y = 0; y < fl->ly; y++)
       for (PetscInt x = 0; x < fl->lx; x++, k++) {
-        double d = 0, j[3] = {0, 0, 0};
-        for (int i = 0; i < LATTICE_Q; i++) {
-          const double g = f[FluidPost(fl, i, x, y, z)];
-          d += g;
-          for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
-        }
-        for (int e = 0; e < 3; e++) mine[4 * k + e] = (j[e] - 0.5 * fl->kp.force[e]) / (1.0 + d); // post-collision, less half the force
-        mine[4 * k + 3] = 1.0 + d;
+        double rho, m[3];
+        FluidNodeMoments(fl, x, y, z, &rho, m);
+        for (int e = 0; e < 3; e++) mine[4 * k + e] = m[e] / rho;
+        mine[4 * k + 3] = rho;
       }
   if (!rank) PetscCall(PetscMalloc4(4 * size, &boxes, size, &counts, size, &displs, 4 * (size_t)fl->nx * fl->ny * fl->nz, &all));
   PetscCallMPI(MPI_Gather(box, 4, MPIU_INT, boxes, 4, MPIU_INT, 0, fl->comm));

@@ -80,6 +80,9 @@ PetscErrorCode FluidFinishInitialState(Fluid *);
 /* Before the first step, after the owned populations were written from outside (FluidPost; a
    checkpoint): each row's x ghosts anew, as the kernel leaves them (KernelCollideStreamRow). */
 void FluidFillGhostsX(Fluid *);
+/* The density rho and the momentum less half the force, m = j - F/2, of owned node (x, y, z), from
+   the populations the last step left (FluidPost): m / rho is the node's velocity. */
+void FluidNodeMoments(const Fluid *, PetscInt x, PetscInt y, PetscInt z, double *rho, double m[3]);
 /* The velocity (3 per node) and density of every node, in lattice units and natural order
    (z, y, x), gathered on rank 0 (NULL elsewhere); the caller frees them with PetscFree2. */
 PetscErrorCode FluidGatherFields(const Fluid *, PetscReal **velocity, PetscReal **density);

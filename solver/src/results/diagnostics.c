@@ -132,8 +132,8 @@ PetscErrorCode DiagnosticsProfile(Diagnostics *d, PetscReal velocity[])
 }
 
 /* The first node (global x, y, z) whose velocity is not finite or above the speed of sound,
-   recomputed from the populations the last step left: its post-collision momentum less half the
-   force, as FluidGatherFields (the step updates in place, so the populations it read are gone). */
+   recomputed from the populations the last step left (FluidNodeMoments, as the snapshots' fields:
+   the step updates in place, so the populations it read are gone). */
 PetscErrorCode DiagnosticsLocateFault(Diagnostics *d, PetscInt node[3])
 {
   const Fluid *fl   = d->fl;
@@ -143,14 +143,9 @@ PetscErrorCode DiagnosticsLocateFault(Diagnostics *d, PetscInt node[3])
   for (PetscInt z = 0; z < fl->lz && mine == PETSC_MAX_INT; z++)
     for (PetscInt y = 0; y < fl->ly && mine == PETSC_MAX_INT; y++)
       for (PetscInt x = 0; x < fl->lx; x++) {
-        double rho = 1, j[3] = {0, 0, 0};
-        for (int i = 0; i < LATTICE_Q; i++) {
-          const double g = fl->f[FluidPost(fl, i, x, y, z)];
-          rho += g;
-          for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
-        }
-        for (int e = 0; e < 3; e++) j[e] -= 0.5 * fl->kp.force[e];
-        const double u2 = (j[0] * j[0] + j[1] * j[1] + j[2] * j[2]) / (rho * rho);
+        double rho, m[3];
+        FluidNodeMoments(fl, x, y, z, &rho, m);
+        const double u2 = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]) / (rho * rho);
         if (!isfinite(u2) || !isfinite(rho) || u2 > LATTICE_CS2) {
           mine = ((fl->zs + z) * fl->ny + fl->ys + y) * fl->nx + fl->xs + x;
           break;
