@@ -7,8 +7,11 @@ wall spheres' centre planes, ny_lattice rows across), its particles, the steps -
 for run.length_over_width, lattice updates = nodes x steps, -check's memory estimate on one
 rank, core-hours at MLUPS million lattice updates per second per core (default: the coupled
 step's one-rank figure of bench/README.md, the median of three runs), the largest rank count the solver's
-decomposition takes (y and z only, each subdomain at least 2 a_max + dx thick: cases/README.md)
-and the wall-clock hours on that many cores if the speed per core held.
+decomposition takes (-check's max_ranks: y and z split, a node per subdomain at least, ghosts
+over several subdomains where they are thinner than the halo; cases/README.md), and the
+wall-clock hours on 512 ranks if the speed per core held there (an upper bound on the speed:
+the halo's share grows as subdomains thin; the most ranks, subdomains of a node or two, are a
+limit of the decomposition, not a useful run).
 
 """
 
@@ -47,16 +50,7 @@ def check(path: Path, *args: str, solver: Path = SOLVER) -> dict[str, Any]:
     return {**json.loads(line), "rc": proc.returncode}
 
 
-def max_ranks(report: dict[str, Any]) -> int:
-    """The most ranks the decomposition takes: py x pz across y and z, a subdomain at least
-    2 a_max + dx thick where there is more than one rank across (cases/README.md)."""
-    lat = report["lattice"]
-    ny, nz, dx = report["ny_lattice"], lat["nz"], lat["dx"]
-    reach = max(report["species"]["radius"])
-    halo = (2 * reach + dx) / dx
-    py = max(p for p in range(1, ny + 1) if p == 1 or ny // p >= halo)
-    pz = max(p for p in range(1, nz + 1) if p == 1 or nz // p >= halo)
-    return py * pz
+PAPER_RANKS = 512  # a cluster allocation the cost table names
 
 
 def costed(path: Path, report: dict[str, Any]) -> dict[str, Any]:
@@ -71,7 +65,7 @@ def row(path: Path, report: dict[str, Any], mlups: float) -> dict[str, Any]:
     nodes = lat["nx"] * report["ny_lattice"] * lat["nz"]
     updates = nodes * report["steps"]
     core_hours = updates / (mlups * 1e6) / 3600
-    ranks = max_ranks(report)
+    ranks = report["max_ranks"]
     return {
         "case": path.relative_to(HERE).as_posix(),
         "lattice": f"{lat['nx']} x {report['ny_lattice']} x {lat['nz']}",
@@ -82,14 +76,14 @@ def row(path: Path, report: dict[str, Any], mlups: float) -> dict[str, Any]:
         "memory": report["memory_bytes"],
         "core_hours": core_hours,
         "ranks": ranks,
-        "hours": core_hours / ranks,
+        "hours_512": core_hours / PAPER_RANKS if ranks >= PAPER_RANKS else None,
     }
 
 
 def table(rows: list[dict[str, Any]], mlups: float) -> str:
     head = (
         "| case | lattice | nodes | particles | steps | lattice updates | memory (GB) "
-        f"| core-hours at {mlups:g} MLUPS | most ranks | hours on them |\n"
+        f"| core-hours at {mlups:g} MLUPS | hours on {PAPER_RANKS} ranks | most ranks |\n"
         "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"
     )
     lines = []
@@ -97,10 +91,11 @@ def table(rows: list[dict[str, Any]], mlups: float) -> str:
         lines.append(
             f"| `{r['case']}` | {r['lattice']} | {r['nodes'] / 1e6:.2f} M | {r['particles']} "
             f"| {r['steps'] / 1e6:.2f} M | {r['updates']:.2e} | {r['memory'] / 1e9:.2f} "
-            f"| {r['core_hours']:,.0f} | {r['ranks']} | {r['hours']:.0f} |"
+            f"| {r['core_hours']:,.0f} | {'-' if r['hours_512'] is None else format(r['hours_512'], '.1f')} "
+            f"| {r['ranks']} |"
         )
     updates, hours = sum(r["updates"] for r in rows), sum(r["core_hours"] for r in rows)
-    lines.append(f"| all {len(rows)} | | | | | {updates:.2e} | | {hours:,.0f} | | |")
+    lines.append(f"| all {len(rows)} | | | | | {updates:.2e} | | {hours:,.0f} | {hours / PAPER_RANKS:.0f} | |")
     return head + "\n".join(lines) + "\n"
 
 

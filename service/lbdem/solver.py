@@ -42,11 +42,9 @@ def solver_path(settings: Settings) -> Path:
 
 
 def check_command(settings: Settings, case_path: Path, ranks: int = 1) -> list[str]:
-    """``lbdem CASE -check``: one process, or under mpirun to check a decomposition too."""
-    cmd = [str(solver_path(settings)), str(case_path), "-check"]
-    if ranks > 1:
-        cmd = [settings.mpirun, *settings.mpirun_extra_args, "-n", str(ranks), *cmd]
-    return cmd
+    """``lbdem CASE -check -check_ranks R``: one process checks the case and its process grid
+    for R ranks, without starting them (a job of 512 ranks is checked on the API's host)."""
+    return [str(solver_path(settings)), str(case_path), "-check", "-check_ranks", str(ranks)]
 
 
 def run_command(

@@ -351,8 +351,8 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
     PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
   }
   if (s.has_particles)
-    LogPrintEvent(s.rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, s.size, list, c->nx, c->ny_lattice, c->nz, s.N, s.dem.substeps, (double)s.packing.seconds, s.packing.iterations, (double)s.packing.max_overlap);
-  else LogPrintEvent(s.rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, s.size, list, c->nx, c->ny, c->nz);
+    LogPrintEvent(s.rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"process_grid\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, s.size, c->split[0], c->split[1], c->split[2], list, c->nx, c->ny_lattice, c->nz, s.N, s.dem.substeps, (double)s.packing.seconds, s.packing.iterations, (double)s.packing.max_overlap);
+  else LogPrintEvent(s.rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"process_grid\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, s.size, c->split[0], c->split[1], c->split[2], list, c->nx, c->ny, c->nz);
   if (!s.restarted && s.has_particles) { // the particles' state at the start
     PetscCall(WriteSeriesRow(&s, &result, 0, 0, &t));
     last_series = 0;

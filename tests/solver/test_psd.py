@@ -217,21 +217,3 @@ def test_unknown_particle_key_and_dry_scene_keys(tmp_path):
     assert "particles.hydrodynamic_torque = true: a dry scene has no fluid" in refusal(
         tmp_path, case
     )
-
-
-def test_subdomains_thinner_than_the_halo_are_refused(tmp_path):
-    # a = 1 um, dx = 0.4 um: halo 2 a / dx + 1 = 6 nodes; 20 x 11 nodes across y, z hold 3 x 1 ranks, not 4
-    case = dry_case(
-        8e-6,
-        8e-6,
-        4.4e-6,
-        walls="smooth",
-        volume_fraction=0.1,
-        psd={"type": "monodisperse", "radius": 1e-6},
-    )
-    msg = refusal(tmp_path, case, ranks=4)
-    assert (
-        "ranks = 4" in msg
-        and "thinner than the DEM halo of 6 nodes" in msg
-        and "the largest workable rank count is 3" in msg
-    )

@@ -566,6 +566,10 @@ static PetscErrorCode ReadCase(Case *c)
   PetscCall(GetReal(c, "stability.max_dem_dt_ratio", 0.5, &c->max_dem_dt_ratio, NULL));
 
   PetscCall(PetscOptionsHasName(NULL, NULL, "-check", &c->check));
+  /* -check -check_ranks N: the checks and the process grid for N ranks, from one process */
+  PetscCall(GetInt(c, "check_ranks", 0, &c->check_ranks, &set));
+  if (set && c->check_ranks < 1) CaseError(c, "-check_ranks = %" PetscInt_FMT ": the ranks to check for must be at least 1", c->check_ranks);
+  if (set && !c->check) CaseError(c, "-check_ranks = %" PetscInt_FMT ": goes with -check (a run takes the ranks it is started on)", c->check_ranks);
   PetscCall(PetscOptionsHasName(NULL, NULL, "-progress_interval", &set)); // read by the step loop
   PetscCall(PetscOptionsGetString(NULL, NULL, "-restart", c->restart, sizeof(c->restart), &set));
   if (set && !c->restart[0]) CaseError(c, "-restart: give the checkpoint file to continue from");
@@ -724,7 +728,7 @@ PetscErrorCode CaseLoad(MPI_Comm comm, int argc, char **argv, Case *c)
   if (c->errors.n) PetscFunctionReturn(0);
   LimitsCheckLattice(c);
   if (c->errors.n) PetscFunctionReturn(0); // the criteria below need a sane lattice
-  PetscCall(StabilityCheck(c, size));
+  PetscCall(StabilityCheck(c, c->check_ranks > 0 ? (PetscMPIInt)PetscMin(c->check_ranks, PETSC_MPI_INT_MAX) : size));
   LimitsCheckReport(c);
   PetscFunctionReturn(0);
 }
@@ -849,6 +853,7 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
   if (c->steps >= 0) JSONInt(fp, "steps", c->steps);
   else fputs(", \"steps\": null", fp);
   fprintf(fp, ", \"ranks\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]", c->split[0], c->split[1], c->split[2]);
+  fprintf(fp, ", \"process_grid\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"max_ranks\": %" PetscInt64_FMT, c->split[0], c->split[1], c->split[2], c->max_ranks);
   JSONReal(fp, "memory_bytes", round(c->memory_bytes));
   fputs(", \"output\": ", fp);
   JSONString(fp, c->output_file);

@@ -56,7 +56,9 @@ typedef struct {
   PetscReal force;      // body-force density along x in lattice units
   PetscReal mach;       // expected Mach number (DESIGN.md 5)
   PetscInt  steps;      // steps the stop rule implies (-1: not known beforehand)
-  PetscInt  split[3];   // ranks along x, y, z
+  PetscInt  split[3];   // the process grid: ranks along x, y, z (decomposition.h)
+  PetscInt64 max_ranks; // the most ranks the case takes
+  PetscInt   check_ranks; // -check_ranks N: check for N ranks (0: the ranks started)
   PetscReal memory_bytes;
 
   /* Particles and DEM (a dry scene: particles without fluid; DESIGN.md 4a), SI */

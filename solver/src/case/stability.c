@@ -2,6 +2,7 @@
 #include <unistd.h>
 #include "stability.h"
 #include "limits.h"
+#include "../decomposition.h"
 #include "../fluid/lattice.h"
 
 #define TAU_WARN 0.55 // BGK grows fragile as tau approaches 1/2
@@ -9,23 +10,35 @@
    node for a dry scene of 4e6 and 1.6e7 nodes on one rank (max RSS). */
 #define DMDA_BYTES_PER_NODE 24.0
 
-PetscBool StabilitySplitRanks(PetscInt ny, PetscInt nz, PetscInt size, PetscInt split[3])
+/* The particles' reach beyond a subdomain, in nodes: contact (the two largest radii, a rough
+   wall's sphere among them) and coverage (one node); the runtime adds the Verlet skin only where
+   it still fits (particles/dem.c). */
+static PetscReal StabilityHalo(const Case *c)
 {
-  PetscReal best = PETSC_MAX_REAL;
+  const PetscReal amax = c->walls == WALLS_ROUGH ? PetscMax(c->max_radius, c->wall_radius) : c->max_radius;
 
-  split[0] = 1;
-  split[1] = split[2] = 0;
-  for (PetscInt py = 1; py <= size; py++) {
-    const PetscInt pz = size / py;
-    if (py * pz != size || py > ny || pz > nz) continue;
-    const PetscReal halo = (PetscReal)ny / py + (PetscReal)nz / pz; // halo area per rank over nx
-    if (halo < best) {
-      best     = halo;
-      split[1] = py;
-      split[2] = pz;
-    }
+  return (2 * amax + c->dx) / c->dx;
+}
+
+/* The process grid for `size` ranks (decomposition.h), and the most ranks the case takes; halo:
+   the particles' reach in nodes (0 without particles). Refused where no grid is workable, with the
+   largest rank count below that is. */
+static void StabilityGrid(Case *c, PetscMPIInt size, PetscReal halo)
+{
+  const PetscBool periodic_y = (PetscBool)(c->walls == WALLS_NONE);
+  const PetscInt  ny = c->ny_lattice, nz = c->nz;
+
+  c->max_ranks = DecompositionMaxRanks(ny, nz, periodic_y, halo);
+  if (!DecompositionGrid(ny, nz, periodic_y, halo, size, c->split)) {
+    PetscInt best = 1, grid[3];
+    for (PetscInt r = PetscMin(size - 1, (PetscInt)PetscMin(c->max_ranks, PETSC_MAX_INT)); r > 1; r--)
+      if (DecompositionGrid(ny, nz, periodic_y, halo, r, grid)) {
+        best = r;
+        break;
+      }
+    if (halo > 0) CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node each, where a periodic length split in two or more keeps the DEM halo of %.4g nodes (2 a_max + dx) beyond its thickest subdomain; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt64_FMT " in all)", size, ny, nz, size, (double)halo, best, c->max_ranks);
+    else CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt64_FMT " in all)", size, ny, nz, size, best, c->max_ranks);
   }
-  return split[1] ? PETSC_TRUE : PETSC_FALSE;
 }
 
 /* The suspension's relative viscosity eta_s / eta_f at the bulk volume fraction: Krieger &
@@ -102,8 +115,7 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
   const PetscReal mmin  = c->particle_density * 4.0 / 3.0 * PETSC_PI * amin * amin * amin;
   const PetscReal Estar = c->young_modulus / (2.0 * (1.0 - c->poisson_ratio * c->poisson_ratio));
   const PetscReal le = log(c->restitution), beta = c->restitution >= 1 ? 0.0 : le / sqrt(le * le + PETSC_PI * PETSC_PI);
-  PetscReal       d = c->max_overlap * amin, vmax = 0, kn, gn, w, z, ratio1, need, halo, amaxall = apart;
-  PetscInt        best = 0;
+  PetscReal       d = c->max_overlap * amin, vmax = 0, kn, gn, w, z, ratio1, need, amaxall = apart;
 
   if (!(amin > 0) || !(mmin > 0) || !(Estar > 0)) return;
   for (PetscInt i = 0; i < 3 * c->npositions && c->velocities; i += 3) vmax = PetscMax(vmax, sqrt(c->velocities[i] * c->velocities[i] + c->velocities[i + 1] * c->velocities[i + 1] + c->velocities[i + 2] * c->velocities[i + 2]));
@@ -130,10 +142,9 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
               (double)c->dem_dt, (double)c->dem_dt_ratio, c->dem_substeps, (double)c->max_dem_dt_ratio, (double)c->dem_dt_max, (double)d, (PetscInt)need, (double)(ratio1 / need));
   }
 
-  /* Periodic lengths hold a contact once (minimum image), and subdomains hold the halo. A lone
-     particle has no partner: its length need only keep it clear of its own image (and of the
-     cells its image covers), 2 a_max + 2 dx. */
-  halo = (2 * amaxall + c->dx) / c->dx;
+  /* Periodic lengths hold a contact once (minimum image). A lone particle has no partner: its
+     length need only keep it clear of its own image (and of the cells its image covers),
+     2 a_max + 2 dx. */
   {
     const PetscReal L[3] = {c->length, c->width, c->depth};
     const char     *key[3] = {"domain.length", "domain.width", "domain.depth"};
@@ -144,25 +155,6 @@ static void StabilityDEM(Case *c, PetscMPIInt size)
       else if (!lone && L[e] <= 4 * amaxall) CaseError(c, "%s = %g: a periodic length must exceed twice the contact reach, 4 a_max = %g m", key[e], (double)L[e], (double)(4 * amaxall));
     }
   }
-  for (PetscInt r = 1; r <= size; r++) {
-    PetscInt  split[3] = {1, 0, 0};
-    PetscReal bestarea = PETSC_MAX_REAL;
-    for (PetscInt py = 1; py <= r; py++) {
-      const PetscInt pz = r / py;
-      if (py * pz != r || (py > 1 && c->ny_lattice / py < halo) || (pz > 1 && c->nz / pz < halo)) continue; // one rank across: no neighbour to reach
-      if ((PetscReal)c->ny_lattice / py + (PetscReal)c->nz / pz < bestarea) {
-        bestarea = (PetscReal)c->ny_lattice / py + (PetscReal)c->nz / pz;
-        split[1] = py;
-        split[2] = pz;
-      }
-    }
-    if (split[1]) {
-      best = r;
-      if (r == size)
-        for (int e = 0; e < 3; e++) c->split[e] = split[e];
-    }
-  }
-  if (best < size) CaseError(c, "ranks = %d: subdomains of the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z would be thinner than the DEM halo of %.4g nodes (2 a_max + dx); the largest workable rank count is %" PetscInt_FMT, size, c->ny_lattice, c->nz, (double)halo, best);
 }
 
 /* A suspension (DESIGN.md 5): the resolution a_min / dx of the coverage (refused below
@@ -212,12 +204,7 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     else CaseError(c, "fluid.pressure_gradient = %g: expected Mach number %.4g exceeds stability.max_mach = %g", (double)c->pressure_gradient, (double)mach, (double)c->max_mach);
   }
 
-  if (!StabilitySplitRanks(c->ny_lattice, c->nz, size, c->split)) {
-    PetscInt best = 1, split[3];
-    for (PetscInt r = 1; r < size; r++)
-      if (StabilitySplitRanks(c->ny_lattice, c->nz, r, split)) best = r;
-    CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt_FMT " in all)", size, c->ny_lattice, c->nz, size, best, c->ny_lattice * c->nz);
-  }
+  StabilityGrid(c, size, c->has_particles ? StabilityHalo(c) : 0);
   if (c->has_particles && !c->has_fluid) {
     StabilityDEM(c, size);
     /* A dry scene allocates no populations: the particles with their contact history, and the

@@ -2,8 +2,9 @@
 #include "dem.h"
 
 /* Wall spheres (DESIGN.md 4): centres on y = -a_w and y = W + a_w in a square layer whose
-   spacing, close to 2 a_w, fits the periodic lengths. A rank stores those of the layers it
-   borders that lie within its halo, periodic images included (they share their key). */
+   spacing, close to 2 a_w, fits the periodic lengths. A rank stores those that lie within its
+   halo, periodic images included (they share their key): where subdomains are thinner than the
+   halo, ranks beyond the one next to a wall hold some too. */
 static PetscErrorCode DEMWallSpheres(DEM *dem)
 {
   DEMDomain     *dom = &dem->dom;
@@ -16,7 +17,6 @@ static PetscErrorCode DEMWallSpheres(DEM *dem)
   PetscFunctionBeginUser;
   dem->nwall = 0;
   for (int layer = 0; layer < 2; layer++) {
-    if (layer == 0 ? dom->lo[1] > 0 : dom->hi[1] < dom->L[1]) continue;
     for (PetscInt k = -mz; k < nz + mz; k++)
       for (PetscInt i = -mx; i < nx + mx; i++) {
         const PetscReal xb[3] = {(i + 0.5) * sx, layer == 0 ? -a : dom->L[1] + a, (k + 0.5) * sz};
@@ -52,22 +52,28 @@ static PetscErrorCode DEMWallSpheres(DEM *dem)
   PetscFunctionReturn(0);
 }
 
-/* The skin the lists can have: ghosts come one subdomain deep (the halo plus the skin within the
-   thinnest neighbour), and a periodic length must hold a pair's reach twice, so that a pair is
-   met once (minimum image). */
+/* The skin the lists can have. A particle migrates at a rebuild, having moved at most about half
+   the skin since the last: at most one subdomain, where the skin is no thicker than the thinnest.
+   A periodic length must hold a pair's reach twice, so that a pair is met once (minimum image),
+   and, split in two or more, keep a particle from coming back to its own rank as a ghost of
+   another (decomposition.h) with the skin in the halo too. */
 static PetscReal UsableSkin(const DEMDomain *dom, PetscReal halo, PetscReal amax, PetscReal skin)
 {
   for (int d = 0; d < 3; d++) {
+    PetscInt thickest = 0;
+    for (PetscInt k = 0; k < dom->P[d]; k++) thickest = PetscMax(thickest, dom->edge[d][k + 1] - dom->edge[d][k]);
     if (dom->P[d] > 1)
-      for (PetscInt k = 0; k < dom->P[d]; k++) skin = PetscMin(skin, (PetscReal)(dom->edge[d][k + 1] - dom->edge[d][k]) - halo);
+      for (PetscInt k = 0; k < dom->P[d]; k++) skin = PetscMin(skin, (PetscReal)(dom->edge[d][k + 1] - dom->edge[d][k]));
     if (dom->periodic[d]) skin = PetscMin(skin, 0.999 * (0.5 * dom->L[d] - 2 * amax) - 1e-5);
+    if (dom->periodic[d] && dom->P[d] > 1) skin = PetscMin(skin, (PetscReal)(dom->nodes[d] - thickest) - halo);
   }
   return PetscMax(skin, 0);
 }
 
 PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal wall_radius, PetscReal amax, PetscReal skin, PetscBool coverage, DEM *dem)
 {
-  PetscInt M[3];
+  PetscInt  M[3];
+  PetscReal halo;
 
   PetscFunctionBeginUser;
   PetscCall(DMDAGetInfo(da, NULL, &M[0], &M[1], &M[2], NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL, NULL));
@@ -81,10 +87,11 @@ PetscErrorCode DEMCreate(DM da, const PetscReal L[3], DEMWalls walls, PetscReal 
   dem->h           = 1.0;
   /* The halo: contact reach (two largest radii), plus one lattice spacing for the coverage of a
      suspension (DESIGN.md 3), plus the skin, as far as particles may come between rebuilds. */
-  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 2 * dem->amax + (coverage ? 1.0 : 0.0), 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
+  PetscCall(DEMDomainCreate(da, (PetscBool)(walls != DEM_WALLS_NONE), 0.5 * (M[1] - L[1]), &dem->dom)); // the lattice may reach into rough walls
   for (int e = 0; e < 3; e++) PetscCheck(fabs(dem->dom.L[e] - L[e]) < 1e-9 * L[e], dem->comm, PETSC_ERR_PLIB, "DEM box and DMDA disagree");
-  dem->lists.skin = UsableSkin(&dem->dom, dem->dom.halo, dem->amax, skin);
-  dem->dom.halo += dem->lists.skin;
+  halo            = 2 * dem->amax + (coverage ? 1.0 : 0.0);
+  dem->lists.skin = UsableSkin(&dem->dom, halo, dem->amax, skin);
+  PetscCall(DEMDomainSetHalo(&dem->dom, halo + dem->lists.skin));
   PetscCall(ParticlesCreate(&dem->p));
   if (walls == DEM_WALLS_SPHERES) PetscCall(DEMWallSpheres(dem));
   PetscFunctionReturn(0);

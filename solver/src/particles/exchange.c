@@ -1,11 +1,12 @@
 #include <math.h>
 #include "exchange.h"
 #include "record.h"
+#include "../decomposition.h"
 
 #define BORDER_WIDTH  20 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3], shift[3]
 #define FORWARD_WIDTH 12 // x[3], v[3], w[3], and with the frames shift[3]
 
-PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *dom)
+PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal offset, DEMDomain *dom)
 {
   const PetscInt    *own[3];
   const PetscMPIInt *nb;
@@ -19,7 +20,6 @@ PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal
   PetscCall(DMDAGetCorners(da, &s[0], &s[1], &s[2], &l[0], &l[1], &l[2]));
   PetscCall(DMDAGetOwnershipRanges(da, &own[0], &own[1], &own[2]));
   PetscCall(DMDAGetNeighbors(da, &nb));
-  dom->halo   = halo;
   dom->offset = offset;
   for (int d = 0; d < 3; d++) {
     const PetscReal o = d == 1 ? offset : 0;
@@ -46,11 +46,38 @@ PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal halo, PetscReal
   PetscFunctionReturn(0);
 }
 
+PetscErrorCode DEMDomainSetHalo(DEMDomain *dom, PetscReal halo)
+{
+  PetscInt k = 0;
+
+  PetscFunctionBeginUser;
+  for (PetscInt q = 0; q < dom->nswap; q++) PetscCall(PetscFree(dom->swap[q].list));
+  PetscCall(PetscFree(dom->swap));
+  dom->halo  = halo;
+  dom->nswap = 0;
+  for (int d = 0; d < 3; d++) {
+    PetscBool returns;
+    dom->hops[d] = DecompositionHops(dom->edge[d], dom->P[d], dom->periodic[d], halo, &returns);
+    PetscCheck(!returns, dom->comm, PETSC_ERR_SUP, "the %" PetscInt_FMT " subdomains along dimension %d are too thin for a halo of %g nodes across the period: a particle would come back to its own rank as a ghost of another", dom->P[d], d, (double)halo);
+    dom->nswap += 2 * dom->hops[d];
+  }
+  PetscCall(PetscCalloc1(dom->nswap + 1, &dom->swap));
+  for (int d = 0; d < 3; d++)
+    for (PetscInt h = 0; h < dom->hops[d]; h++)
+      for (int side = 0; side < 2; side++, k++) {
+        dom->swap[k].d    = d;
+        dom->swap[k].side = side;
+        dom->swap[k].hop  = (int)h + 1;
+      }
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode DEMDomainDestroy(DEMDomain *dom)
 {
   PetscFunctionBeginUser;
   for (int d = 0; d < 3; d++) PetscCall(PetscFree(dom->edge[d]));
-  for (int k = 0; k < EXCHANGE_SWAPS; k++) PetscCall(PetscFree(dom->list[k]));
+  for (PetscInt k = 0; k < dom->nswap; k++) PetscCall(PetscFree(dom->swap[k].list));
+  PetscCall(PetscFree(dom->swap));
   PetscCall(PetscFree(dom->sendbuf));
   PetscCall(PetscFree(dom->recvbuf));
   PetscCall(PetscFree(dom->need));
@@ -140,7 +167,7 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
           i++;
           continue;
         }
-        PetscCheck(hop == 1 || hop == -1, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " moved more than one subdomain in one step", p->id[i]);
+        PetscCheck(hop == 1 || hop == -1, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " moved more than one subdomain between rebuilds", p->id[i]);
         PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, k + RECORD_FIXED + 4 * (size_t)p->nhist[i]));
         ParticleRecordPack(p, i, dom->sendbuf + k);
         k += (size_t)RecordLength(dom->sendbuf + k);
@@ -161,81 +188,99 @@ PetscErrorCode DEMMigrate(DEMDomain *dom, Particles *p)
   PetscFunctionReturn(0);
 }
 
+/* The period shift of what a swap along d sends across this rank's face on side: +L down
+   through y = 0, -L up through y = L, else none. */
+static inline PetscReal FaceShift(const DEMDomain *dom, int d, int side)
+{
+  return side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
+}
+
+static PetscErrorCode ListAppend(DEMSwap *sw, PetscInt i)
+{
+  PetscFunctionBeginUser;
+  if (sw->nlist >= sw->caplist) {
+    PetscInt *q;
+    sw->caplist = PetscMax(64, 2 * sw->caplist);
+    PetscCall(PetscMalloc1(sw->caplist, &q));
+    if (sw->nlist) PetscCall(PetscArraycpy(q, sw->list, sw->nlist));
+    PetscCall(PetscFree(sw->list));
+    sw->list = q;
+  }
+  sw->list[sw->nlist++] = i;
+  PetscFunctionReturn(0);
+}
+
+/* Swaps go by dimension, then hop, then side. The first hop of either side sends from all that
+   is stored when the dimension begins (owned particles and the ghosts of earlier dimensions);
+   a later hop forwards, of what the same side's last hop received, what still lies within the
+   halo of the face it crosses (LAMMPS Comm::borders with several needs). */
 PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
 {
+  PetscInt last = 0; // the stored particles when the current dimension began
+
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   p->n = p->nlocal;
-  for (int d = 0; d < 3; d++) {
-    const PetscInt last = p->n; // ghosts of earlier dimensions travel on: edges and corners
-    for (int side = 0; side < 2; side++) {
-      const int       swap  = 2 * d + side;
-      const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
-      PetscInt        ns = 0, m;
+  for (PetscInt q = 0; q < dom->nswap; q++) {
+    DEMSwap        *sw = &dom->swap[q];
+    const int       d = sw->d, side = sw->side;
+    const PetscReal shift = FaceShift(dom, d, side);
+    PetscInt        from, to, m;
 
-      if (dom->nb[d][side] != MPI_PROC_NULL) {
-        for (PetscInt i = 0; i < last; i++) {
-          const PetscReal xb = p->xb[3 * i + d];
-          if (side == 0 ? xb < dom->lo[d] + dom->halo : xb >= dom->hi[d] - dom->halo) {
-            if (ns >= dom->caplist[swap]) {
-              PetscInt *q;
-              dom->caplist[swap] = PetscMax(64, 2 * dom->caplist[swap]);
-              PetscCall(PetscMalloc1(dom->caplist[swap], &q));
-              if (ns) PetscCall(PetscArraycpy(q, dom->list[swap], ns));
-              PetscCall(PetscFree(dom->list[swap]));
-              dom->list[swap] = q;
-            }
-            dom->list[swap][ns++] = i;
-          }
-        }
+    if (sw->hop == 1 && side == 0) last = p->n; // a new dimension: ghosts of earlier ones travel on (edges and corners)
+    from      = sw->hop == 1 ? 0 : dom->swap[q - 2].first; // the same side's last hop received these
+    to        = sw->hop == 1 ? last : dom->swap[q - 2].first + dom->swap[q - 2].nrecv;
+    sw->nlist = 0;
+    if (dom->nb[d][side] != MPI_PROC_NULL)
+      for (PetscInt i = from; i < to; i++) {
+        const PetscReal xb = p->xb[3 * i + d];
+        if (side == 0 ? xb < dom->lo[d] + dom->halo : xb >= dom->hi[d] - dom->halo) PetscCall(ListAppend(sw, i));
       }
-      dom->nlist[swap] = ns;
-      PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)ns * BORDER_WIDTH + 1));
-      for (PetscInt k = 0; k < ns; k++) {
-        const PetscInt i = dom->list[swap][k];
-        PetscReal     *b = dom->sendbuf + (size_t)k * BORDER_WIDTH;
-        b[0]             = (PetscReal)p->id[i];
-        b[1]             = p->species[i];
-        b[2]             = p->radius[i];
-        b[3]             = p->mass[i];
-        b[4]             = p->inertia[i];
-        for (int e = 0; e < 3; e++) {
-          b[5 + e]  = p->x[3 * i + e];
-          b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
-          b[11 + e] = p->v[3 * i + e];
-          b[14 + e] = p->w[3 * i + e];
-          b[17 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
-        }
+    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)sw->nlist * BORDER_WIDTH + 1));
+    for (PetscInt k = 0; k < sw->nlist; k++) {
+      const PetscInt i = sw->list[k];
+      PetscReal     *b = dom->sendbuf + (size_t)k * BORDER_WIDTH;
+      b[0]             = (PetscReal)p->id[i];
+      b[1]             = p->species[i];
+      b[2]             = p->radius[i];
+      b[3]             = p->mass[i];
+      b[4]             = p->inertia[i];
+      for (int e = 0; e < 3; e++) {
+        b[5 + e]  = p->x[3 * i + e];
+        b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
+        b[11 + e] = p->v[3 * i + e];
+        b[14 + e] = p->w[3 * i + e];
+        b[17 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
       }
-      PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], ns * BORDER_WIDTH, &m, 200 + 2 * swap));
-      m /= BORDER_WIDTH;
-      PetscCall(ParticlesReserve(p, p->n + m));
-      dom->first[swap] = p->n;
-      dom->nrecv[swap] = m;
-      for (PetscInt k = 0; k < m; k++) {
-        const PetscReal *b = dom->recvbuf + (size_t)k * BORDER_WIDTH;
-        const PetscInt   i = p->n++;
-        if (dom->nb[d][side] == dom->rank) { // sent to itself: an image of an owned particle
-          const PetscInt src = dom->list[swap][k];
-          p->image_of[i]     = src < p->nlocal ? src : p->image_of[src];
-        } else p->image_of[i] = -1;
-        p->id[i]           = (PetscInt64)b[0];
-        p->species[i]      = (PetscInt)b[1];
-        p->radius[i]       = b[2];
-        p->mass[i]         = b[3];
-        p->inertia[i]      = b[4];
-        p->nhist[i]        = 0;
-        for (int e = 0; e < 3; e++) {
-          p->x[3 * i + e]  = b[5 + e];
-          p->xb[3 * i + e] = b[8 + e];
-          p->v[3 * i + e]  = b[11 + e];
-          p->w[3 * i + e]  = b[14 + e];
-          p->shift[3 * i + e] = b[17 + e];
-          p->f[3 * i + e]  = 0;
-          p->t[3 * i + e]  = 0;
-          p->fh[3 * i + e] = 0;
-          p->th[3 * i + e] = 0;
-        }
+    }
+    PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], sw->nlist * BORDER_WIDTH, &m, 200 + 2 * (2 * d + side)));
+    m /= BORDER_WIDTH;
+    PetscCall(ParticlesReserve(p, p->n + m));
+    sw->first = p->n;
+    sw->nrecv = m;
+    for (PetscInt k = 0; k < m; k++) {
+      const PetscReal *b = dom->recvbuf + (size_t)k * BORDER_WIDTH;
+      const PetscInt   i = p->n++;
+      if (dom->nb[d][side] == dom->rank) { // sent to itself: an image of an owned particle
+        const PetscInt src = sw->list[k];
+        p->image_of[i]     = src < p->nlocal ? src : p->image_of[src];
+      } else p->image_of[i] = -1;
+      p->id[i]      = (PetscInt64)b[0];
+      p->species[i] = (PetscInt)b[1];
+      p->radius[i]  = b[2];
+      p->mass[i]    = b[3];
+      p->inertia[i] = b[4];
+      p->nhist[i]   = 0;
+      for (int e = 0; e < 3; e++) {
+        p->x[3 * i + e]     = b[5 + e];
+        p->xb[3 * i + e]    = b[8 + e];
+        p->v[3 * i + e]     = b[11 + e];
+        p->w[3 * i + e]     = b[14 + e];
+        p->shift[3 * i + e] = b[17 + e];
+        p->f[3 * i + e]     = 0;
+        p->t[3 * i + e]     = 0;
+        p->fh[3 * i + e]    = 0;
+        p->th[3 * i + e]    = 0;
       }
     }
   }
@@ -248,10 +293,11 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
     PetscCall(PetscMalloc1(dom->capneed, &dom->need));
   }
   for (PetscInt i = 0; i < p->n; i++) dom->need[i] = (unsigned char)(i >= p->nlocal && p->image_of[i] < 0);
-  for (int swap = EXCHANGE_SWAPS - 1; swap >= 0; swap--) {
-    const PetscBool self = (PetscBool)(dom->nb[swap / 2][swap % 2] == dom->rank);
-    for (PetscInt k = 0; k < dom->nlist[swap]; k++)
-      if (!self || dom->need[dom->first[swap] + k]) dom->need[dom->list[swap][k]] = 1;
+  for (PetscInt q = dom->nswap - 1; q >= 0; q--) {
+    const DEMSwap  *sw   = &dom->swap[q];
+    const PetscBool self = (PetscBool)(dom->nb[sw->d][sw->side] == dom->rank);
+    for (PetscInt k = 0; k < sw->nlist; k++)
+      if (!self || dom->need[sw->first + k]) dom->need[sw->list[k]] = 1;
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
@@ -263,15 +309,16 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
 {
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
-  for (int swap = EXCHANGE_SWAPS - 1; swap >= 0; swap--) {
-    const int d = swap / 2, side = swap % 2;
-    PetscInt  m;
-    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)dom->nrecv[swap] * width + 1));
-    for (PetscInt k = 0; k < dom->nrecv[swap] * width; k++) dom->sendbuf[k] = field[(size_t)dom->first[swap] * width + k];
-    PetscCall(Swap(dom, dom->nb[d][1 - side], dom->nb[d][side], dom->nrecv[swap] * width, &m, 300 + 2 * swap));
-    PetscCheck(m == dom->nlist[swap] * width, PETSC_COMM_SELF, PETSC_ERR_PLIB, "reverse sum: %" PetscInt_FMT " values back for %" PetscInt_FMT " sent", m, dom->nlist[swap] * width);
-    for (PetscInt k = 0; k < dom->nlist[swap]; k++)
-      for (PetscInt e = 0; e < width; e++) field[(size_t)dom->list[swap][k] * width + e] += dom->recvbuf[(size_t)k * width + e];
+  for (PetscInt q = dom->nswap - 1; q >= 0; q--) {
+    const DEMSwap *sw = &dom->swap[q];
+    const int      d = sw->d, side = sw->side;
+    PetscInt       m;
+    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)sw->nrecv * width + 1));
+    for (PetscInt k = 0; k < sw->nrecv * width; k++) dom->sendbuf[k] = field[(size_t)sw->first * width + k];
+    PetscCall(Swap(dom, dom->nb[d][1 - side], dom->nb[d][side], sw->nrecv * width, &m, 300 + 2 * (2 * d + side)));
+    PetscCheck(m == sw->nlist * width, PETSC_COMM_SELF, PETSC_ERR_PLIB, "reverse sum: %" PetscInt_FMT " values back for %" PetscInt_FMT " sent", m, sw->nlist * width);
+    for (PetscInt k = 0; k < sw->nlist; k++)
+      for (PetscInt e = 0; e < width; e++) field[(size_t)sw->list[k] * width + e] += dom->recvbuf[(size_t)k * width + e];
   }
   PetscCall(PetscLogEventEnd(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
@@ -280,27 +327,28 @@ PetscErrorCode DEMReverseSum(DEMDomain *dom, Particles *p, PetscReal *field, Pet
 /* Forward communication (LAMMPS comm->forward_comm) between rebuilds: each ghost gets its
    owner's position x, velocity and angular velocity, and with frames its period shift (xb = x +
    shift, the shift of the swaps added), along the lists of the last DEMBorders, in the same order,
-   so ghosts of ghosts get the new values too. A rank's images of its own particles are copied in place, or
-   left as they are when the caller reads only the particles themselves. */
+   so ghosts of ghosts get the new values too. A rank's images of its own particles are copied in
+   place, or left as they are when the caller reads only the particles themselves. The two sides
+   of one hop go at once: neither sends what the other brings. */
 PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool frames, PetscBool images)
 {
   const PetscInt width = frames ? FORWARD_WIDTH : FORWARD_WIDTH - 3;
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
-  for (int d = 0; d < 3; d++) { // the two sides of a dimension at once: neither sends what the other brings
+  for (PetscInt q0 = 0; q0 < dom->nswap; q0 += 2) { // swaps q0 (side 0) and q0 + 1 (side 1): one hop
     MPI_Request req[4];
     PetscMPIInt nreq = 0;
+    const int   d = dom->swap[q0].d;
+    if (dom->nb[d][0] == MPI_PROC_NULL && dom->nb[d][1] == MPI_PROC_NULL) continue;
     for (int side = 0; side < 2; side++) {
-      const int       swap  = 2 * d + side;
-      const PetscReal shift = side == 0 ? (dom->lo[d] == 0 ? dom->L[d] : 0) : (dom->hi[d] == dom->L[d] ? -dom->L[d] : 0);
-      const PetscInt  first = dom->first[swap];
+      const DEMSwap  *sw    = &dom->swap[q0 + side];
+      const PetscReal shift = FaceShift(dom, d, side);
       PetscReal      *sb, *rb;
 
-      if (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL) continue;
       if (dom->nb[d][side] == dom->rank) {
-        for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
-          const PetscInt i = dom->list[swap][k], g = first + k;
+        for (PetscInt k = 0; k < sw->nrecv; k++) {
+          const PetscInt i = sw->list[k], g = sw->first + k;
           if (!images && !dom->need[g]) continue; // an image the contacts never read: they read the particle itself
           for (int e = 0; e < 3; e++) {
             p->x[3 * g + e] = p->x[3 * i + e];
@@ -316,13 +364,13 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool frames, PetscB
         }
         continue;
       }
-      PetscCall(Reserve(&dom->fsend[side], &dom->fsendcap[side], (size_t)dom->nlist[swap] * width + 1));
-      PetscCall(Reserve(&dom->frecv[side], &dom->frecvcap[side], (size_t)dom->nrecv[swap] * width + 1));
+      PetscCall(Reserve(&dom->fsend[side], &dom->fsendcap[side], (size_t)sw->nlist * width + 1));
+      PetscCall(Reserve(&dom->frecv[side], &dom->frecvcap[side], (size_t)sw->nrecv * width + 1));
       sb = dom->fsend[side];
       rb = dom->frecv[side];
-      PetscCallMPI(MPI_Irecv(rb, (PetscMPIInt)(dom->nrecv[swap] * width), MPI_DOUBLE, dom->nb[d][1 - side], 500 + swap, dom->comm, &req[nreq++]));
-      for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
-        const PetscInt i = dom->list[swap][k];
+      PetscCallMPI(MPI_Irecv(rb, (PetscMPIInt)(sw->nrecv * width), MPI_DOUBLE, dom->nb[d][1 - side], 500 + 2 * d + side, dom->comm, &req[nreq++]));
+      for (PetscInt k = 0; k < sw->nlist; k++) {
+        const PetscInt i = sw->list[k];
         PetscReal     *b = sb + (size_t)k * width;
         for (int e = 0; e < 3; e++) {
           b[e]     = p->x[3 * i + e];
@@ -331,16 +379,16 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool frames, PetscB
           if (frames) b[9 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
         }
       }
-      PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(dom->nlist[swap] * width), MPI_DOUBLE, dom->nb[d][side], 500 + swap, dom->comm, &req[nreq++]));
+      PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(sw->nlist * width), MPI_DOUBLE, dom->nb[d][side], 500 + 2 * d + side, dom->comm, &req[nreq++]));
     }
     if (!nreq) continue;
     PetscCallMPI(MPI_Waitall(nreq, req, MPI_STATUSES_IGNORE));
     for (int side = 0; side < 2; side++) {
-      const int swap = 2 * d + side;
-      if (dom->nb[d][side] == dom->rank || (dom->nb[d][side] == MPI_PROC_NULL && dom->nb[d][1 - side] == MPI_PROC_NULL)) continue;
-      for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
+      const DEMSwap *sw = &dom->swap[q0 + side];
+      if (dom->nb[d][side] == dom->rank) continue;
+      for (PetscInt k = 0; k < sw->nrecv; k++) {
         const PetscReal *b = dom->frecv[side] + (size_t)k * width;
-        const PetscInt   g = dom->first[swap] + k;
+        const PetscInt   g = sw->first + k;
         for (int e = 0; e < 3; e++) {
           p->x[3 * g + e] = b[e];
           p->v[3 * g + e] = b[3 + e];
@@ -364,21 +412,22 @@ PetscErrorCode DEMForwardVelocities(DEMDomain *dom, Particles *p)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_DEM_EXCHANGE, 0, 0, 0, 0));
-  for (int swap = 0; swap < EXCHANGE_SWAPS; swap++) {
-    const int d = swap / 2, side = swap % 2;
-    PetscInt  m;
-    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)dom->nlist[swap] * 6 + 1));
-    for (PetscInt k = 0; k < dom->nlist[swap]; k++) {
-      const PetscInt i = dom->list[swap][k];
+  for (PetscInt q = 0; q < dom->nswap; q++) {
+    const DEMSwap *sw = &dom->swap[q];
+    const int      d = sw->d, side = sw->side;
+    PetscInt       m;
+    PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)sw->nlist * 6 + 1));
+    for (PetscInt k = 0; k < sw->nlist; k++) {
+      const PetscInt i = sw->list[k];
       for (int e = 0; e < 3; e++) {
         dom->sendbuf[6 * k + e]     = p->v[3 * i + e];
         dom->sendbuf[6 * k + 3 + e] = p->w[3 * i + e];
       }
     }
-    PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], dom->nlist[swap] * 6, &m, 400 + 2 * swap));
-    PetscCheck(m == dom->nrecv[swap] * 6, PETSC_COMM_SELF, PETSC_ERR_PLIB, "forward: %" PetscInt_FMT " values for %" PetscInt_FMT " ghosts", m, dom->nrecv[swap]);
-    for (PetscInt k = 0; k < dom->nrecv[swap]; k++) {
-      const PetscInt i = dom->first[swap] + k;
+    PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], sw->nlist * 6, &m, 400 + 2 * (2 * d + side)));
+    PetscCheck(m == sw->nrecv * 6, PETSC_COMM_SELF, PETSC_ERR_PLIB, "forward: %" PetscInt_FMT " values for %" PetscInt_FMT " ghosts", m, sw->nrecv);
+    for (PetscInt k = 0; k < sw->nrecv; k++) {
+      const PetscInt i = sw->first + k;
       for (int e = 0; e < 3; e++) {
         p->v[3 * i + e] = dom->recvbuf[6 * k + e];
         p->w[3 * i + e] = dom->recvbuf[6 * k + 3 + e];

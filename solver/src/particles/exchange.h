@@ -11,7 +11,10 @@
    - DEMMigrate: owned particles that left go to the neighbour that now holds them, with their
      contact history (the record carries its own length).
    - DEMBorders: ghosts, the particles within the halo of a neighbour's subdomain, one dimension
-     at a time so that edges and corners come for free. Ghosts keep their true (wrapped)
+     at a time so that edges and corners come for free. Where subdomains are thinner than the
+     halo, a dimension takes several swaps per side, each forwarding what the last one received
+     that still lies within the halo (LAMMPS comm_brick's multiple needs), so that ghosts come
+     from as many subdomains deep as the halo reaches. Ghosts keep their true (wrapped)
      coordinates in x; the period shift goes only into shift and xb = x + shift, the frame of
      the cells and the coverage. A ghost that a rank sends itself (one rank across a periodic
      dimension) is an image of one of its own particles: image_of says which.
@@ -21,7 +24,13 @@
    DEMMigrate and DEMBorders run on rebuild steps only (particles.c, dem.c): in between, a
    particle may stray from its subdomain by half the neighbour skin, which the halo includes. */
 
-#define EXCHANGE_SWAPS 6
+/* One swap of DEMBorders: along dimension d, to the neighbour on side (0 lower, 1 upper), hop
+   1, 2, ... of that side; what it sent (list) and where what it received is stored. */
+typedef struct {
+  int       d, side, hop;
+  PetscInt *list, nlist, caplist; // stored slots sent
+  PetscInt  first, nrecv;         // received: slots first .. first + nrecv - 1
+} DEMSwap;
 
 typedef struct {
   MPI_Comm    comm;
@@ -30,14 +39,14 @@ typedef struct {
   PetscInt    nodes[3];    // lattice nodes along each dimension
   PetscBool   periodic[3];
   PetscReal   lo[3], hi[3]; // owned box
-  PetscReal   halo;         // ghost reach, dx (the neighbour skin included)
+  PetscReal   halo;         // ghost reach, dx (the neighbour skin included): DEMDomainSetHalo
   PetscMPIInt rank;
   PetscMPIInt nb[3][2];     // [dimension][lower, upper], MPI_PROC_NULL at a wall
   PetscInt    P[3], coord[3];
   PetscInt   *edge[3]; // edge[d][k]: first node of rank k along d, k = 0..P[d]
-  /* send lists of the last DEMBorders, for DEMReverseSum */
-  PetscInt   *list[EXCHANGE_SWAPS], nlist[EXCHANGE_SWAPS], caplist[EXCHANGE_SWAPS];
-  PetscInt    first[EXCHANGE_SWAPS], nrecv[EXCHANGE_SWAPS];
+  PetscInt    hops[3];  // swaps per side along each dimension: subdomains the halo reaches across
+  DEMSwap    *swap;     // the swaps of the last DEMBorders, in order (d, hop, side), for the reverse
+  PetscInt    nswap;
   unsigned char *need; // per stored particle: refreshed between rebuilds even where images are not asked for
   PetscInt       capneed;
   PetscReal  *sendbuf, *recvbuf;
@@ -47,7 +56,14 @@ typedef struct {
   PetscInt    outside; // owned particles found outside the walls in the last DEMMigrate
 } DEMDomain;
 
-PetscErrorCode DEMDomainCreate(DM, PetscBool walls, PetscReal halo, PetscReal offset, DEMDomain *);
+PetscErrorCode DEMDomainCreate(DM, PetscBool walls, PetscReal offset, DEMDomain *);
+/* The ghost reach (dx) and with it the swaps each dimension needs. */
+PetscErrorCode DEMDomainSetHalo(DEMDomain *, PetscReal halo);
+/* Subdomains that a halo of the given reach spans beyond any subdomain of a split of n nodes into
+   P (PETSc's: the first n % P get one more), across a periodic length or up to a wall: the swaps
+   per side. Periodic and P > 1: also whether some particle would come back to its own rank as a
+   ghost from another (L - thickest < halo), which the exchange does not handle (*returns). */
+PetscInt DEMDomainHops(PetscInt n, PetscInt P, PetscBool periodic, PetscReal halo, PetscBool *returns);
 PetscErrorCode DEMDomainDestroy(DEMDomain *);
 /* Which rank index along d holds coordinate x (clamped at walls). */
 PetscInt DEMDomainOwnerIndex(const DEMDomain *, int d, PetscReal x);

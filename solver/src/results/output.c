@@ -275,6 +275,21 @@ static PetscErrorCode WriteSpecies(Result *r, const Case *c)
   PetscFunctionReturn(0);
 }
 
+/* A one-dimensional attribute of n values. */
+static PetscErrorCode WriteArrayAttribute(hid_t obj, const char *name, hid_t type, hsize_t n, const void *value)
+{
+  hid_t space, attr;
+
+  PetscFunctionBeginUser;
+  if (H5Aexists(obj, name) > 0) HCALL(H5Adelete(obj, name));
+  HCALL(space = H5Screate_simple(1, &n, NULL));
+  HCALL(attr = H5Acreate2(obj, name, type, space, H5P_DEFAULT, H5P_DEFAULT));
+  HCALL(H5Awrite(attr, type, value));
+  HCALL(H5Aclose(attr));
+  HCALL(H5Sclose(space));
+  PetscFunctionReturn(0);
+}
+
 static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
 {
   hid_t       lattice, series;
@@ -290,6 +305,10 @@ static PetscErrorCode WriteLayout(Result *r, const Case *c, PetscMPIInt size)
   PetscCall(ResultWriteTextAttribute_Private(r->file, "status", "running"));
   PetscCall(ResultWriteTextAttribute_Private(r->file, "message", ""));
   PetscCall(ResultWriteAttribute_Private(r->file, "ranks", H5T_NATIVE_INT, &ranks));
+  {
+    const long long grid[3] = {c->split[0], c->split[1], c->split[2]};
+    PetscCall(WriteArrayAttribute(r->file, "process_grid", H5T_NATIVE_LLONG, 3, grid));
+  }
 
   HCALL(lattice = H5Gcreate2(r->file, "lattice", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   {
