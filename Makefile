@@ -80,6 +80,7 @@ bench: build solver/build/stream solver/build/pattern bench-deps
 	$(PYTHON) bench/fluid.py
 	$(PYTHON) bench/dem.py
 	$(PYTHON) bench/psm.py
+	$(PYTHON) bench/scaling.py
 	$(PYTHON) bench/snapshots.py
 
 # The tiny cases of cases/regression against their references (tests/solver/test_regression.py

@@ -1,8 +1,10 @@
 #include "log.h"
+#include "emit.h"
 
 PetscLogEvent LOG_COLLIDE_STREAM, LOG_HALO, LOG_DIAGNOSTICS, LOG_OUTPUT;
 PetscLogEvent LOG_PSM_COVERAGE, LOG_PSM_COLLIDE, LOG_PSM_FORCES;
 PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
+Traffic       LOG_TRAFFIC[TRAFFIC_KINDS];
 
 PetscErrorCode LogRegister(void)
 {
@@ -34,14 +36,31 @@ PetscErrorCode LogEventSeconds(PetscLogEvent event, PetscReal *seconds)
   PetscFunctionReturn(0);
 }
 
-void LogPrintEvent(PetscMPIInt rank, const char *fmt, ...)
+PetscErrorCode LogEventOpen(LogLine *line, PetscMPIInt rank, const char *event)
 {
-  va_list ap;
+  PetscFunctionBeginUser;
+  line->rank = rank;
+  line->text = NULL;
+  line->len  = 0;
+  line->fp   = open_memstream(&line->text, &line->len);
+  PetscCheck(line->fp, PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot write the %s event", event);
+  fputs("{\"event\": ", line->fp);
+  EmitJSONString(line->fp, event);
+  PetscFunctionReturn(0);
+}
 
-  if (rank) return;
-  va_start(ap, fmt);
-  vfprintf(stdout, fmt, ap);
-  va_end(ap);
-  fputc('\n', stdout);
-  fflush(stdout);
+PetscErrorCode LogEventPrint(LogLine *line)
+{
+  PetscFunctionBeginUser;
+  fputc('}', line->fp);
+  fclose(line->fp);
+  if (!line->rank) {
+    fputs(line->text, stdout);
+    fputc('\n', stdout);
+    fflush(stdout);
+  }
+  free(line->text);
+  line->fp   = NULL;
+  line->text = NULL;
+  PetscFunctionReturn(0);
 }

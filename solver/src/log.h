@@ -11,7 +11,29 @@ extern PetscLogStage LOG_STAGE_SETUP, LOG_STAGE_STEPPING;
 PetscErrorCode LogRegister(void);
 PetscErrorCode LogEventSeconds(PetscLogEvent, PetscReal *);
 
-/* One JSON progress line on stdout, from rank 0 only, flushed (DESIGN.md 6). */
-void LogPrintEvent(PetscMPIInt rank, const char *fmt, ...) PETSC_ATTRIBUTE_FORMAT(2, 3);
+/* What this rank sends to other ranks (itself and walls aside), by kind, counted where it is
+   sent: the scaling report (bench/scaling.py) reads it per step from the result's /timing. */
+typedef enum { TRAFFIC_FLUID, TRAFFIC_PARTICLES, TRAFFIC_REDUCTIONS, TRAFFIC_KINDS } TrafficKind;
+typedef struct {
+  PetscInt64 messages, bytes;
+} Traffic;
+extern Traffic LOG_TRAFFIC[TRAFFIC_KINDS];
+static inline void LogTraffic(TrafficKind kind, size_t bytes)
+{
+  LOG_TRAFFIC[kind].messages++;
+  LOG_TRAFFIC[kind].bytes += (PetscInt64)bytes;
+}
+
+/* One JSON event on stdout, from rank 0 only, as one flushed line (DESIGN.md 6): LogEventOpen
+   begins {"event": NAME in memory, the caller adds its members through emit.h on line->fp, and
+   LogEventPrint closes the object and prints it. */
+typedef struct {
+  FILE       *fp;
+  char       *text;
+  size_t      len;
+  PetscMPIInt rank;
+} LogLine;
+PetscErrorCode LogEventOpen(LogLine *, PetscMPIInt rank, const char *event);
+PetscErrorCode LogEventPrint(LogLine *);
 
 #endif

@@ -1,5 +1,6 @@
 #include <math.h>
 #include "run.h"
+#include "emit.h"
 #include "scene.h"
 #include "fluid/lattice.h"
 #include "results/output.h"
@@ -253,7 +254,9 @@ static PetscErrorCode WriteCheckpoint(Scene *s, PetscInt step, double wall, Pets
     ps.max_overlap = step % c->series_interval ? overlap : dem->stats.max_overlap;
     ps.elastic     = dem->stats.elastic;
     for (int e = 0; e < 3; e++) ps.wall_impulse[e] = dem->wall_impulse[e];
+    LogTraffic(TRAFFIC_REDUCTIONS, 0);
     PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &ps.max_overlap, 1, MPIU_REAL, MPI_MAX, s->comm));
+    LogTraffic(TRAFFIC_REDUCTIONS, 0);
     PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, n, 2, MPIU_INT, MPI_SUM, s->comm));
     PetscCall(ExactAllreduce(s->comm, &ps.elastic, 1));
     PetscCall(ExactAllreduce(s->comm, ps.wall_impulse, 3));
@@ -276,16 +279,42 @@ static PetscErrorCode WriteCheckpoint(Scene *s, PetscInt step, double wall, Pets
 }
 
 /* The progress line (DESIGN.md 6): L/W and MLUPS for a fluid, particle-steps for particles. */
-static void Progress(const Scene *s, PetscInt step, double wall, double rate_seconds, PetscInt steps_run)
+static PetscErrorCode Progress(const Scene *s, PetscInt step, double wall, double rate_seconds, PetscInt steps_run)
 {
   const Case  *c     = s->c;
   const double nodes = s->has_fluid ? (double)s->fl.nx * s->fl.ny * s->fl.nz : 0;
   const double mlups = rate_seconds > 0 ? nodes * steps_run / rate_seconds / 1e6 : 0;
   const double lw    = s->has_fluid ? (double)(s->d.length / c->ny) : 0;
+  LogLine      line;
 
-  if (s->has_particles)
-    LogPrintEvent(s->rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g, \"particle_steps_per_s\": %.4g}", step, c->steps, lw, step * (double)c->dt, wall, mlups, rate_seconds > 0 ? (double)s->N * steps_run / rate_seconds : 0);
-  else LogPrintEvent(s->rank, "{\"event\": \"progress\", \"step\": %" PetscInt_FMT ", \"steps\": %" PetscInt_FMT ", \"L_over_W\": %.9g, \"time\": %.9g, \"wall\": %.3f, \"mlups\": %.4g}", step, c->steps, lw, step * (double)c->dt, wall, mlups);
+  PetscFunctionBeginUser;
+  PetscCall(LogEventOpen(&line, s->rank, "progress"));
+  EmitJSONInt(line.fp, "step", step);
+  EmitJSONInt(line.fp, "steps", c->steps);
+  EmitJSONReal(line.fp, "L_over_W", lw);
+  EmitJSONReal(line.fp, "time", step * (double)c->dt);
+  EmitJSONReal(line.fp, "wall", wall);
+  EmitJSONReal(line.fp, "mlups", mlups);
+  if (s->has_particles) EmitJSONReal(line.fp, "particle_steps_per_s", rate_seconds > 0 ? (double)s->N * steps_run / rate_seconds : 0);
+  PetscCall(LogEventPrint(&line));
+  PetscFunctionReturn(0);
+}
+
+/* The messages and bytes the stepping sent to other ranks, per step, of the rank that sent the
+   most (the scaling report, bench/scaling.py). */
+static PetscErrorCode TrafficPerStep(MPI_Comm comm, PetscInt steps, ResultTiming *t)
+{
+  PetscInt64 v[5] = {LOG_TRAFFIC[TRAFFIC_FLUID].messages, LOG_TRAFFIC[TRAFFIC_FLUID].bytes, LOG_TRAFFIC[TRAFFIC_PARTICLES].messages, LOG_TRAFFIC[TRAFFIC_PARTICLES].bytes, LOG_TRAFFIC[TRAFFIC_REDUCTIONS].messages};
+  const double per = steps > 0 ? 1.0 / steps : 0;
+
+  PetscFunctionBeginUser;
+  PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, v, 5, MPIU_INT64, MPI_MAX, comm));
+  t->fluid_messages    = v[0] * per;
+  t->fluid_bytes       = v[1] * per;
+  t->particle_messages = v[2] * per;
+  t->particle_bytes    = v[3] * per;
+  t->reductions        = v[4] * per;
+  PetscFunctionReturn(0);
 }
 
 PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_signal, int *code)
@@ -300,7 +329,7 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
   PetscReal    progress_interval = PROGRESS_SECONDS;
   RunStatus    status = STATUS_COMPLETED;
   const char  *modules[12];
-  char         message[1024] = "", list[256] = "";
+  char         message[1024] = "";
   PetscMPIInt  rank;
 
   PetscFunctionBeginUser;
@@ -345,14 +374,32 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
     } else last_series = last_profile = step;
   }
   PetscCall(CaseModules(c, modules, &nmod));
-  for (PetscInt i = 0; i < nmod; i++) {
-    PetscCall(PetscStrlcat(list, i ? ", \"" : "\"", sizeof(list)));
-    PetscCall(PetscStrlcat(list, modules[i], sizeof(list)));
-    PetscCall(PetscStrlcat(list, "\"", sizeof(list)));
+  {
+    LogLine line;
+    PetscCall(LogEventOpen(&line, s.rank, "start"));
+    EmitJSONKeyString(line.fp, "name", c->name);
+    EmitJSONInt(line.fp, "steps", c->steps);
+    EmitJSONInt(line.fp, "ranks", s.size);
+    EmitJSONInts(line.fp, "process_grid", c->split, 3);
+    fputs(", \"modules\": [", line.fp);
+    for (PetscInt i = 0; i < nmod; i++) {
+      if (i) fputs(", ", line.fp);
+      EmitJSONString(line.fp, modules[i]);
+    }
+    fputc(']', line.fp);
+    {
+      const PetscInt nodes[3] = {c->nx, s.has_particles ? c->ny_lattice : c->ny, c->nz};
+      EmitJSONInts(line.fp, "nodes", nodes, 3);
+    }
+    if (s.has_particles) {
+      EmitJSONInt(line.fp, "particles", s.N);
+      EmitJSONInt(line.fp, "substeps", s.dem.substeps);
+      EmitJSONReal(line.fp, "packing_seconds", (double)s.packing.seconds);
+      EmitJSONInt(line.fp, "packing_iterations", s.packing.iterations);
+      EmitJSONReal(line.fp, "packing_overlap", (double)s.packing.max_overlap);
+    }
+    PetscCall(LogEventPrint(&line));
   }
-  if (s.has_particles)
-    LogPrintEvent(s.rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"process_grid\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"particles\": %" PetscInt_FMT ", \"substeps\": %" PetscInt_FMT ", \"packing_seconds\": %.3f, \"packing_iterations\": %" PetscInt_FMT ", \"packing_overlap\": %.6g}", c->name, c->steps, s.size, c->split[0], c->split[1], c->split[2], list, c->nx, c->ny_lattice, c->nz, s.N, s.dem.substeps, (double)s.packing.seconds, s.packing.iterations, (double)s.packing.max_overlap);
-  else LogPrintEvent(s.rank, "{\"event\": \"start\", \"name\": \"%s\", \"steps\": %" PetscInt_FMT ", \"ranks\": %d, \"process_grid\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"modules\": [%s], \"nodes\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]}", c->name, c->steps, s.size, c->split[0], c->split[1], c->split[2], list, c->nx, c->ny, c->nz);
   if (!s.restarted && s.has_particles) { // the particles' state at the start
     PetscCall(WriteSeriesRow(&s, &result, 0, 0, &t));
     last_series = 0;
@@ -364,6 +411,7 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
   PetscCall(PetscLogStagePop());
 
   PetscCall(PetscLogStagePush(LOG_STAGE_STEPPING));
+  PetscCall(PetscMemzero(LOG_TRAFFIC, sizeof(LOG_TRAFFIC))); // what the steps send
   run_start = MPI_Wtime();
   start = last_progress = run_start - wall0; // the wall_time column runs on across restarts
   while (!StopRuleReached(&s, step)) {
@@ -403,7 +451,7 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
     }
     if (MPI_Wtime() - last_progress >= progress_interval) {
       last_progress = MPI_Wtime();
-      Progress(&s, step, last_progress - start, last_progress - run_start, step - step0);
+      PetscCall(Progress(&s, step, last_progress - start, last_progress - run_start, step - step0));
     }
     if ((c->checkpoint_interval > 0 && step % c->checkpoint_interval == 0) || stop) PetscCall(WriteCheckpoint(&s, step, MPI_Wtime() - start, overlap));
     if (stop) {
@@ -419,6 +467,7 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
   if (status == STATUS_COMPLETED && s.has_particles && c->snapshot_interval > 0 && last_snapshot != step) PetscCall(Snapshot(&s, &result, step));
   timing.total = MPI_Wtime() - run_start;
   PetscCall(PetscLogStagePop());
+  PetscCall(TrafficPerStep(s.comm, step - step0, &timing));
 
   PetscCall(LogEventSeconds(LOG_OUTPUT, &timing.output));
   if (s.has_fluid) {
@@ -444,10 +493,16 @@ PetscErrorCode Run(MPI_Comm comm, const Case *c, volatile sig_atomic_t *stop_sig
     else PetscCall(PetscSNPrintf(message, sizeof(message), "completed %" PetscInt_FMT " steps of %" PetscInt_FMT " particles", step, s.N));
   }
   PetscCall(ResultFinish(&result, STATUS_NAME[status], message, &timing));
-  Progress(&s, step, timing.total, timing.total, step - step0);
-  if (s.has_particles) // the rebuilds of the DEM's lists, the same on every rank
-    LogPrintEvent(s.rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"dem_rebuilds\": %" PetscInt_FMT ", \"message\": \"%s\"}", STATUS_NAME[status], step, s.dem.lists.rebuilds, message);
-  else LogPrintEvent(s.rank, "{\"event\": \"end\", \"status\": \"%s\", \"step\": %" PetscInt_FMT ", \"message\": \"%s\"}", STATUS_NAME[status], step, message);
+  PetscCall(Progress(&s, step, timing.total, timing.total, step - step0));
+  {
+    LogLine line;
+    PetscCall(LogEventOpen(&line, s.rank, "end"));
+    EmitJSONKeyString(line.fp, "status", STATUS_NAME[status]);
+    EmitJSONInt(line.fp, "step", step);
+    if (s.has_particles) EmitJSONInt(line.fp, "dem_rebuilds", s.dem.lists.rebuilds); // the rebuilds of the DEM's lists, the same on every rank
+    EmitJSONKeyString(line.fp, "message", message);
+    PetscCall(LogEventPrint(&line));
+  }
   *code = status == STATUS_COMPLETED ? EXIT_DONE : status == STATUS_UNSTABLE ? EXIT_UNSTABLE : EXIT_STOPPED;
   PetscCall(SceneDestroy(&s));
   PetscFunctionReturn(0);

@@ -1,5 +1,6 @@
 #include <math.h>
 #include "scene.h"
+#include "decomposition.h"
 
 #define PACKING_TOLERANCE 0.002 // largest overlap left by the packing, of the smaller radius
 
@@ -45,7 +46,9 @@ static PetscErrorCode PlaceParticles(DEM *dem, const Case *c, const SceneUnits *
   }
   for (PetscInt i = 0; i < N; i++) {
     PetscReal v[3] = {0, 0, 0};
-    if (DEMDomainOwnerIndex(&dem->dom, 1, x[3 * i + 1]) != dem->dom.coord[1] || DEMDomainOwnerIndex(&dem->dom, 2, x[3 * i + 2]) != dem->dom.coord[2]) continue;
+    PetscBool mine = PETSC_TRUE;
+    for (int d = 0; d < 3; d++) mine = (PetscBool)(mine && DEMDomainOwnerIndex(&dem->dom, d, x[3 * i + d]) == dem->dom.coord[d]);
+    if (!mine) continue;
     if (c->velocities)
       for (int e = 0; e < 3; e++) v[e] = c->velocities[3 * i + e] * u->T / u->L;
     PetscCall(ParticlesAddOwned(&dem->p, i, sp[i], a[i], 1.0, &x[3 * i], v));
@@ -132,7 +135,7 @@ PetscErrorCode SceneBuild(Scene *s, char *refusal, size_t len)
   }
   if (s->has_particles) {
     if (!s->has_fluid) { // a dry scene: the lattice decomposes the domain all the same
-      PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, c->walls == WALLS_NONE ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &s->da));
+      PetscCall(DecompositionCreateDMDA(comm, c->walls == WALLS_NONE ? DM_BOUNDARY_PERIODIC : DM_BOUNDARY_NONE, c->nx, c->ny, c->nz, c->split, &s->da));
       PetscCall(DMSetFromOptions(s->da));
       PetscCall(DMSetUp(s->da));
       PetscCall(DMViewFromOptions(s->da, NULL, "-dm_view"));

@@ -63,11 +63,28 @@ def run_case(
     workdir.mkdir(parents=True, exist_ok=True)
     path = case if isinstance(case, Path) else write_case(case, workdir / name)
     output = workdir / (Path(name).stem + ".h5")
-    launcher = ["mpirun", "-n", str(ranks)] if ranks > 1 or mpirun else []  # one rank: run it directly
+    launcher = (
+        ["mpirun", "-n", str(ranks)] if ranks > 1 or mpirun else []
+    )  # one rank: run it directly
     cmd = [*launcher, str(SOLVER), str(path), "-output", str(output), *args]
     env = {**os.environ, **MPI_ENV}
-    proc = subprocess.run(cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(
+        cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout
+    )
     return Run(proc.returncode, proc.stdout, proc.stderr, output)
+
+
+def datasets(path: Path) -> dict[str, np.ndarray]:
+    """Every dataset of a result file by its path, but the wall-clock column (the one that differs
+    between runs): what bitwise comparisons compare."""
+    out: dict[str, np.ndarray] = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(
+            lambda name, obj: (
+                out.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None
+            )
+        )
+    return {k: v for k, v in out.items() if k != "series/wall_time"}
 
 
 def read_result(path: Path) -> Result:

@@ -47,7 +47,6 @@ def dry_case(
     return case
 
 
-
 def falling_case(steps: int, output: dict[str, Any]) -> dict[str, Any]:
     """A frictional bidisperse packing falling sideways between smooth walls: particles cross
     the subdomain boundaries in y and z and the periodic one in z (test_dem_parallel,
@@ -73,15 +72,18 @@ def falling_case(steps: int, output: dict[str, Any]) -> dict[str, Any]:
     case["output"] = output
     return case
 
-def check(case: dict[str, Any], workdir: Path, ranks: int = 1) -> tuple[int, dict[str, Any], str]:
-    """lbdem CASE -check: exit code, the JSON report and stderr."""
+
+def check(
+    case: dict[str, Any], workdir: Path, ranks: int = 1, args: tuple[str, ...] = ()
+) -> tuple[int, dict[str, Any], str]:
+    """lbdem CASE -check [ARGS]: exit code, the JSON report and stderr."""
     workdir.mkdir(parents=True, exist_ok=True)
     path = write_case(case, workdir / "check.yaml")
     # one rank runs as an MPI singleton: mpirun spends two seconds on a non-zero exit
     cmd = (
-        [str(SOLVER), str(path), "-check"]
+        [str(SOLVER), str(path), "-check", *args]
         if ranks == 1
-        else ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-check"]
+        else ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-check", *args]
     )
     proc = subprocess.run(
         cmd, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=120

@@ -8,7 +8,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-from conftest import run_case
+from conftest import datasets, run_case
 from suspension_cases import suspension_case
 
 STEPS = 500
@@ -24,24 +24,21 @@ POSITIONS = [
 
 
 def crossing_case(**output):
-    case = suspension_case(20, 32, 32, POSITIONS, gradient=2.0e5, steps=STEPS, series=10, gravity=[0.0, -1.0e6, -7.0e5])
+    case = suspension_case(
+        20, 32, 32, POSITIONS, gradient=2.0e5, steps=STEPS, series=10, gravity=[0.0, -1.0e6, -7.0e5]
+    )
     case["particles"]["density"] = 2500.0
     case["output"].update({"profile_interval": 100, "snapshot_interval": 100, **output})
     return case
-
-
-def datasets(path):
-    out = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(lambda name, obj: out.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None)
-    return {k: v for k, v in out.items() if k != "series/wall_time"}
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     out = {}
     for ranks in (1, 2, 4):
-        run = run_case(crossing_case(), tmp_path_factory.mktemp(f"r{ranks}"), ranks=ranks, timeout=300)
+        run = run_case(
+            crossing_case(), tmp_path_factory.mktemp(f"r{ranks}"), ranks=ranks, timeout=300
+        )
         assert run.returncode == 0, run.stderr
         out[ranks] = datasets(run.result)
     return out
@@ -111,9 +108,21 @@ def test_restart_refuses_a_fluid_checkpoint_for_a_suspension(tmp_path, runs):
     from conftest import channel_case
 
     fluid = channel_case(nx=20, ny=32, nz=32, walls="none", gradient=2.0e5, steps=20)
-    fluid["output"] = {"checkpoint_interval": 10, "series_interval": 10, "profile_interval": 10, "profile_bins": 8}
+    fluid["output"] = {
+        "checkpoint_interval": 10,
+        "series_interval": 10,
+        "profile_interval": 10,
+        "profile_bins": 8,
+    }
     run = run_case(fluid, tmp_path / "fluid")
     assert run.returncode == 0, run.stderr
-    resumed = run_case(crossing_case(), tmp_path / "s", args=("-restart", str(tmp_path / "fluid" / "case.h5.checkpoint.h5")))
+    resumed = run_case(
+        crossing_case(),
+        tmp_path / "s",
+        args=("-restart", str(tmp_path / "fluid" / "case.h5.checkpoint.h5")),
+    )
     assert resumed.returncode == 2
-    assert "a checkpoint of a fluid without particles; this case is a suspension (fluid and particles)" in resumed.stderr
+    assert (
+        "a checkpoint of a fluid without particles; this case is a suspension (fluid and particles)"
+        in resumed.stderr
+    )

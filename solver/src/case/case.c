@@ -3,6 +3,7 @@
 #include <unistd.h>
 #include <petscsys.h>
 #include "case.h"
+#include "../emit.h"
 #include "stability.h"
 #include "limits.h"
 #include "../fluid/lattice.h"
@@ -570,6 +571,15 @@ static PetscErrorCode ReadCase(Case *c)
   PetscCall(GetInt(c, "check_ranks", 0, &c->check_ranks, &set));
   if (set && c->check_ranks < 1) CaseError(c, "-check_ranks = %" PetscInt_FMT ": the ranks to check for must be at least 1", c->check_ranks);
   if (set && !c->check) CaseError(c, "-check_ranks = %" PetscInt_FMT ": goes with -check (a run takes the ranks it is started on)", c->check_ranks);
+  /* -process_grid px,py,pz: this grid instead of the one of least cost (decomposition.h) */
+  PetscCall(GetString("process_grid", s, sizeof(s), &set));
+  if (set) {
+    int  g[3], used = 0;
+    char end;
+    if (sscanf(s, "%d,%d,%d%n%c", &g[0], &g[1], &g[2], &used, &end) != 3 || (size_t)used != strlen(s) || g[0] < 1 || g[1] < 1 || g[2] < 1) CaseError(c, "-process_grid = %s: give three whole numbers of ranks at least 1, along x, y and z: px,py,pz", s);
+    else
+      for (int e = 0; e < 3; e++) c->grid[e] = g[e];
+  }
   PetscCall(PetscOptionsHasName(NULL, NULL, "-progress_interval", &set)); // read by the step loop
   PetscCall(PetscOptionsGetString(NULL, NULL, "-restart", c->restart, sizeof(c->restart), &set));
   if (set && !c->restart[0]) CaseError(c, "-restart: give the checkpoint file to continue from");
@@ -735,56 +745,14 @@ PetscErrorCode CaseLoad(MPI_Comm comm, int argc, char **argv, Case *c)
 
 /* JSON output of -check (DESIGN.md 4b) */
 
-static void JSONString(FILE *fp, const char *s)
-{
-  fputc('"', fp);
-  for (; *s; s++) {
-    if (*s == '"' || *s == '\\') fprintf(fp, "\\%c", *s);
-    else if ((unsigned char)*s < 0x20) fprintf(fp, "\\u%04x", *s);
-    else fputc(*s, fp);
-  }
-  fputc('"', fp);
-}
-
 static void JSONMessages(FILE *fp, const CaseMessages *m)
 {
   fputc('[', fp);
   for (PetscInt i = 0; i < m->n; i++) {
     if (i) fputs(", ", fp);
-    JSONString(fp, m->text[i]);
+    EmitJSONString(fp, m->text[i]);
   }
   fputc(']', fp);
-}
-
-/* A real as JSON: null where it is not finite (JSON has no inf or nan). */
-static void JSONRealValue(FILE *fp, double v)
-{
-  if (isfinite(v)) fprintf(fp, "%.17g", v);
-  else fputs("null", fp);
-}
-
-static void JSONReal(FILE *fp, const char *key, double v)
-{
-  fprintf(fp, ", \"%s\": ", key);
-  JSONRealValue(fp, v);
-}
-
-static void JSONInt(FILE *fp, const char *key, PetscInt v) { fprintf(fp, ", \"%s\": %" PetscInt_FMT, key, v); }
-
-static void JSONRealList(FILE *fp, const PetscReal *v, PetscInt n)
-{
-  fputc('[', fp);
-  for (PetscInt j = 0; j < n; j++) {
-    if (j) fputs(", ", fp);
-    JSONRealValue(fp, v[j]);
-  }
-  fputc(']', fp);
-}
-
-static void JSONReals(FILE *fp, const char *key, const PetscReal *v, PetscInt n)
-{
-  fprintf(fp, ", \"%s\": ", key);
-  JSONRealList(fp, v, n);
 }
 
 PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
@@ -803,60 +771,60 @@ PetscErrorCode CaseCheckReport(MPI_Comm comm, const Case *c)
   fputs(", \"warnings\": ", fp);
   JSONMessages(fp, &c->warnings);
   fputs(", \"name\": ", fp);
-  JSONString(fp, c->name);
+  EmitJSONString(fp, c->name);
   fputs(", \"modules\": [", fp);
   for (PetscInt i = 0; i < nmod; i++) {
     fprintf(fp, "%s", i ? ", " : "");
-    JSONString(fp, modules[i]);
+    EmitJSONString(fp, modules[i]);
   }
   fprintf(fp, "], \"lattice\": {\"nx\": %" PetscInt_FMT, c->nx);
-  JSONInt(fp, "ny", c->ny);
-  JSONInt(fp, "nz", c->nz);
-  JSONReal(fp, "nodes", (double)c->nx * c->ny * c->nz);
-  JSONReal(fp, "dx", c->dx);
-  JSONReal(fp, "dt", c->dt);
-  JSONReal(fp, "tau", c->tau);
-  JSONReal(fp, "viscosity", c->nu);
-  JSONReal(fp, "force", c->force);
+  EmitJSONInt(fp, "ny", c->ny);
+  EmitJSONInt(fp, "nz", c->nz);
+  EmitJSONReal(fp, "nodes", (double)c->nx * c->ny * c->nz);
+  EmitJSONReal(fp, "dx", c->dx);
+  EmitJSONReal(fp, "dt", c->dt);
+  EmitJSONReal(fp, "tau", c->tau);
+  EmitJSONReal(fp, "viscosity", c->nu);
+  EmitJSONReal(fp, "force", c->force);
   fputc('}', fp);
   if (c->has_particles) {
     const Psd *p = &c->psd;
     if (c->has_fluid) {
-      JSONReal(fp, "mach", c->mach);
-      JSONReal(fp, "resolution", c->psm_resolution);
-      JSONReal(fp, "covered_fraction", c->covered_fraction);
-      JSONReal(fp, "coupling_memory_bytes", c->coupling_memory_bytes);
-      JSONInt(fp, "ny_lattice", c->ny_lattice);
-      JSONReal(fp, "lattice_offset", c->lattice_offset);
+      EmitJSONReal(fp, "mach", c->mach);
+      EmitJSONReal(fp, "resolution", c->psm_resolution);
+      EmitJSONReal(fp, "covered_fraction", c->covered_fraction);
+      EmitJSONReal(fp, "coupling_memory_bytes", c->coupling_memory_bytes);
+      EmitJSONInt(fp, "ny_lattice", c->ny_lattice);
+      EmitJSONReal(fp, "lattice_offset", c->lattice_offset);
     } else fputs(", \"mach\": null", fp);
-    JSONReal(fp, "dem_dt_ratio", c->dem_dt_ratio);
-    JSONInt(fp, "dem_substeps", c->dem_substeps);
-    JSONReal(fp, "dem_dt_max", c->dem_dt_max);
+    EmitJSONReal(fp, "dem_dt_ratio", c->dem_dt_ratio);
+    EmitJSONInt(fp, "dem_substeps", c->dem_substeps);
+    EmitJSONReal(fp, "dem_dt_max", c->dem_dt_max);
     fputs(", \"species\": {\"radius\": ", fp);
-    JSONRealList(fp, p->radius, p->K);
-    JSONReals(fp, "number_fraction", p->number_fraction, p->K);
+    EmitJSONRealList(fp, p->radius, p->K);
+    EmitJSONReals(fp, "number_fraction", p->number_fraction, p->K);
     fputs(", \"count\": [", fp);
     for (PetscInt j = 0; j < p->K; j++) fprintf(fp, "%s%" PetscInt_FMT, j ? ", " : "", p->count[j]);
     fputc(']', fp);
-    JSONReals(fp, "bulk_volume_fraction", p->bulk_volume_fraction, p->K);
-    JSONReal(fp, "M1", p->M1);
-    JSONReal(fp, "M2", p->M2);
-    JSONReal(fp, "M3", p->M3);
-    JSONReal(fp, "phi_rcp", p->phi_rcp);
-    JSONReal(fp, "volume_fraction", p->phi);
+    EmitJSONReals(fp, "bulk_volume_fraction", p->bulk_volume_fraction, p->K);
+    EmitJSONReal(fp, "M1", p->M1);
+    EmitJSONReal(fp, "M2", p->M2);
+    EmitJSONReal(fp, "M3", p->M3);
+    EmitJSONReal(fp, "phi_rcp", p->phi_rcp);
+    EmitJSONReal(fp, "volume_fraction", p->phi);
     fputc('}', fp);
-    JSONInt(fp, "particle_count", p->N);
+    EmitJSONInt(fp, "particle_count", p->N);
   } else {
-    JSONReal(fp, "mach", c->mach);
+    EmitJSONReal(fp, "mach", c->mach);
     fputs(", \"dem_dt_ratio\": null, \"dem_substeps\": null", fp);
   }
-  if (c->steps >= 0) JSONInt(fp, "steps", c->steps);
+  if (c->steps >= 0) EmitJSONInt(fp, "steps", c->steps);
   else fputs(", \"steps\": null", fp);
   fprintf(fp, ", \"ranks\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "]", c->split[0], c->split[1], c->split[2]);
   fprintf(fp, ", \"process_grid\": [%" PetscInt_FMT ", %" PetscInt_FMT ", %" PetscInt_FMT "], \"max_ranks\": %" PetscInt64_FMT, c->split[0], c->split[1], c->split[2], c->max_ranks);
-  JSONReal(fp, "memory_bytes", round(c->memory_bytes));
+  EmitJSONReal(fp, "memory_bytes", round(c->memory_bytes));
   fputs(", \"output\": ", fp);
-  JSONString(fp, c->output_file);
+  EmitJSONString(fp, c->output_file);
   fputs("}\n", fp);
   fflush(fp);
   PetscFunctionReturn(0);
@@ -911,21 +879,37 @@ static PetscErrorCode ResolvedParticlesYAML(const Case *c, char **text)
   PetscFunctionReturn(0);
 }
 
+/* s as a YAML double-quoted scalar (emit.h), in memory the caller frees with free(). */
+static char *YAMLQuoted(const char *s)
+{
+  char  *out = NULL;
+  size_t n   = 0;
+  FILE  *fp  = open_memstream(&out, &n);
+
+  if (!fp) return NULL;
+  EmitYAMLString(fp, s);
+  fclose(fp);
+  return out;
+}
+
 /* The case as it was resolved (every key with its value), for the result file's root. */
 PetscErrorCode CaseResolvedYAML(const Case *c, char **text)
 {
   static const char *walls[]   = {"smooth", "none", "rough"};
   static const char *initial[] = {"rest", "shear_wave"};
-  size_t             len = 8192;
+  char              *name = YAMLQuoted(c->name), *file = YAMLQuoted(c->output_file);
+  size_t             len;
   char              *s;
   int                k;
 
   PetscFunctionBeginUser;
+  PetscCheck(name && file, PETSC_COMM_SELF, PETSC_ERR_MEM, "cannot write the resolved case");
+  len = 8192 + strlen(name) + strlen(file);
   PetscCall(PetscMalloc1(len, &s));
   k = snprintf(s, len,
-               "name: \"%s\"\ndomain:\n  length: %.17g\n  width: %.17g\n  depth: %.17g\nlattice:\n  dx: %.17g\n  tau: %.17g\n"
+               "name: %s\ndomain:\n  length: %.17g\n  width: %.17g\n  depth: %.17g\nlattice:\n  dx: %.17g\n  tau: %.17g\n"
                "fluid:\n  density: %.17g\n  viscosity: %.17g\n  pressure_gradient: %.17g\n",
-               c->name, (double)c->length, (double)c->width, (double)c->depth, (double)c->dx, (double)c->tau, (double)c->density, (double)c->viscosity, (double)c->pressure_gradient);
+               name, (double)c->length, (double)c->width, (double)c->depth, (double)c->dx, (double)c->tau, (double)c->density, (double)c->viscosity, (double)c->pressure_gradient);
   if (c->initial != INITIAL_REST) k += snprintf(s + k, len - k, "  initial:\n    type: %s\n    amplitude: %.17g\n    wavenumber: %" PetscInt_FMT "\n", initial[c->initial], (double)c->initial_amplitude, c->initial_wavenumber);
   k += snprintf(s + k, len - k, "walls:\n  type: %s\nrun:\n", walls[c->walls]);
   if (c->run_steps) k += snprintf(s + k, len - k, "  steps: %" PetscInt_FMT "\n", c->run_steps);
@@ -933,9 +917,11 @@ PetscErrorCode CaseResolvedYAML(const Case *c, char **text)
   if (c->run_time > 0) k += snprintf(s + k, len - k, "  time: %.17g\n", (double)c->run_time);
   if (c->run_max_wall_time > 0) k += snprintf(s + k, len - k, "  max_wall_time: %.17g\n", (double)c->run_max_wall_time);
   snprintf(s + k, len - k,
-           "output:\n  file: \"%s\"\n  series_interval: %" PetscInt_FMT "\n  profile_interval: %" PetscInt_FMT "\n  profile_bins: %" PetscInt_FMT "\n  snapshot_interval: %" PetscInt_FMT "\n  checkpoint_interval: %" PetscInt_FMT "\n"
+           "output:\n  file: %s\n  series_interval: %" PetscInt_FMT "\n  profile_interval: %" PetscInt_FMT "\n  profile_bins: %" PetscInt_FMT "\n  snapshot_interval: %" PetscInt_FMT "\n  checkpoint_interval: %" PetscInt_FMT "\n"
            "stability:\n  max_mach: %.17g\n  max_dem_dt_ratio: %.17g\n",
-           c->output_file, c->series_interval, c->profile_interval, c->profile_bins, c->snapshot_interval, c->checkpoint_interval, (double)c->max_mach, (double)c->max_dem_dt_ratio);
+           file, c->series_interval, c->profile_interval, c->profile_bins, c->snapshot_interval, c->checkpoint_interval, (double)c->max_mach, (double)c->max_dem_dt_ratio);
+  free(name);
+  free(file);
   if (c->has_particles) PetscCall(ResolvedParticlesYAML(c, &s));
   *text = s;
   PetscFunctionReturn(0);

@@ -59,6 +59,7 @@ typedef struct {
   PetscInt  split[3];   // the process grid: ranks along x, y, z (decomposition.h)
   PetscInt64 max_ranks; // the most ranks the case takes
   PetscInt   check_ranks; // -check_ranks N: check for N ranks (0: the ranks started)
+  PetscInt   grid[3];     // -process_grid px,py,pz (0: choose it)
   PetscReal memory_bytes;
 
   /* Particles and DEM (a dry scene: particles without fluid; DESIGN.md 4a), SI */

@@ -3,6 +3,7 @@
 #include "stability.h"
 #include "limits.h"
 #include "../decomposition.h"
+#include "../exactint.h"
 #include "../fluid/lattice.h"
 
 #define TAU_WARN 0.55 // BGK grows fragile as tau approaches 1/2
@@ -25,19 +26,32 @@ static PetscReal StabilityHalo(const Case *c)
    largest rank count below that is. */
 static void StabilityGrid(Case *c, PetscMPIInt size, PetscReal halo)
 {
-  const PetscBool periodic_y = (PetscBool)(c->walls == WALLS_NONE);
-  const PetscInt  ny = c->ny_lattice, nz = c->nz;
+  const PetscBool periodic[3] = {PETSC_TRUE, (PetscBool)(c->walls == WALLS_NONE), PETSC_TRUE};
+  const PetscInt  n[3]        = {c->nx, c->ny_lattice, c->nz};
 
-  c->max_ranks = DecompositionMaxRanks(ny, nz, periodic_y, halo);
-  if (!DecompositionGrid(ny, nz, periodic_y, halo, size, c->split)) {
+  c->max_ranks = DecompositionMaxRanks(n, periodic, halo);
+  if (c->grid[0]) { // the user's: its product, and each dimension workable
+    const char *axis = "xyz";
+    for (int e = 0; e < 3; e++) c->split[e] = c->grid[e];
+    if ((PetscInt64)c->grid[0] * c->grid[1] * c->grid[2] != size) CaseError(c, "-process_grid = %" PetscInt_FMT ",%" PetscInt_FMT ",%" PetscInt_FMT ": %" PetscInt64_FMT " ranks, not the %d of the run", c->grid[0], c->grid[1], c->grid[2], (PetscInt64)c->grid[0] * c->grid[1] * c->grid[2], size);
+    for (int e = 0; e < 3; e++) {
+      PetscInt most = 0;
+      if (DecompositionWorkable(n[e], c->grid[e], DecompositionGrain(e), periodic[e], halo)) continue;
+      for (PetscInt P = 1; P <= n[e]; P++)
+        if (DecompositionWorkable(n[e], P, DecompositionGrain(e), periodic[e], halo)) most = P;
+      CaseError(c, "-process_grid = %" PetscInt_FMT ",%" PetscInt_FMT ",%" PetscInt_FMT ": %" PetscInt_FMT " ranks along %c do not split its %" PetscInt_FMT " nodes into parts of a node at least (x in chunks of %d), a periodic length split in two or more keeping the particles' halo of %.4g nodes beyond its thickest part; at most %" PetscInt_FMT, c->grid[0], c->grid[1], c->grid[2], c->grid[e], axis[e], n[e], EXACT_CHUNK, (double)halo, most);
+    }
+    return;
+  }
+  if (!DecompositionGrid(n, periodic, halo, size, c->split)) {
     PetscInt best = 1, grid[3];
     for (PetscInt r = PetscMin(size - 1, (PetscInt)PetscMin(c->max_ranks, PETSC_MAX_INT)); r > 1; r--)
-      if (DecompositionGrid(ny, nz, periodic_y, halo, r, grid)) {
+      if (DecompositionGrid(n, periodic, halo, r, grid)) {
         best = r;
         break;
       }
-    if (halo > 0) CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node each, where a periodic length split in two or more keeps the DEM halo of %.4g nodes (2 a_max + dx) beyond its thickest subdomain; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt64_FMT " in all)", size, ny, nz, size, (double)halo, best, c->max_ranks);
-    else CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " nodes across y and z cannot be split into %d subdomains of at least one node; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt64_FMT " in all)", size, ny, nz, size, best, c->max_ranks);
+    if (halo > 0) CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes cannot be split into %d subdomains of at least one node (x in chunks of %d), where a periodic length split in two or more keeps the DEM halo of %.4g nodes (2 a_max + dx) beyond its thickest subdomain; the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt64_FMT " in all)", size, n[0], n[1], n[2], size, EXACT_CHUNK, (double)halo, best, c->max_ranks);
+    else CaseError(c, "ranks = %d: the %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes cannot be split into %d subdomains of at least one node (x in chunks of %d); the largest workable rank count below it is %" PetscInt_FMT " (at most %" PetscInt64_FMT " in all)", size, n[0], n[1], n[2], size, EXACT_CHUNK, best, c->max_ranks);
   }
 }
 
@@ -215,7 +229,7 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
   }
   /* One array of 27 populations with a ghost layer (updated in place), plus one row of scratch
      and row sums; a snapshot gathers 4 values per node on rank 0 and sorts them into 4 more. */
-  c->memory_bytes = LATTICE_Q * sizeof(double) * (c->nx + 2) * (c->ny_lattice + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
+  c->memory_bytes = LATTICE_Q * sizeof(double) * (c->nx + 2.0 * c->split[0]) * (c->ny_lattice + 2.0 * PetscMax(c->split[1], 1)) * (c->nz + 2.0 * PetscMax(c->split[2], 1));
   c->memory_bytes += DMDA_BYTES_PER_NODE * c->nx * c->ny_lattice * c->nz;
   if (c->snapshot_interval > 0) c->memory_bytes += 8.0 * sizeof(double) * c->nx * c->ny_lattice * c->nz;
   if (c->has_particles) StabilityPSM(c, size);

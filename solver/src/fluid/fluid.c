@@ -4,6 +4,7 @@
 #include "fluid.h"
 #include "lattice.h"
 #include "../log.h"
+#include "../decomposition.h"
 
 /* The state at t = 0 of row (y, z): each node at rest density with its initial velocity, the
    row's u0 (rest, or a shear wave) or what FluidSetInitialVelocity gave it. Stored post-collision,
@@ -67,9 +68,9 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
   fl->ny   = c->ny_lattice; // the channel, and the rough walls' layers where the lattice reaches into them
   fl->nz   = c->nz;
   PetscCallMPI(MPI_Comm_rank(comm, &fl->rank));
-  /* x is never split (c->split[0] = 1): every rank owns whole rows along the flow, so the row
-     sums of the kernel do not depend on the rank count. */
-  PetscCall(DMDACreate3d(comm, DM_BOUNDARY_PERIODIC, by, DM_BOUNDARY_PERIODIC, DMDA_STENCIL_BOX, c->nx, c->ny_lattice, c->nz, c->split[0], c->split[1], c->split[2], 1, 1, NULL, NULL, NULL, &fl->da));
+  /* x splits at chunk edges only (decomposition.h), so the kernel's row sums do not depend on the
+     grid. */
+  PetscCall(DecompositionCreateDMDA(comm, by, c->nx, c->ny_lattice, c->nz, c->split, &fl->da));
   PetscCall(DMSetFromOptions(fl->da));
   PetscCall(DMSetUp(fl->da));
   PetscCall(DMDAGetCorners(fl->da, &fl->xs, &fl->ys, &fl->zs, &fl->lx, &fl->ly, &fl->lz));
@@ -80,6 +81,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
       PetscMPIInt r    = nb[(o[2] + 1) * 9 + (o[1] + 1) * 3 + (o[0] + 1)];
       fl->neighbour[d][s] = r < 0 ? MPI_PROC_NULL : r;
     }
+  fl->split_x    = (PetscBool)(c->split[0] > 1);
   fl->wall_lower = (PetscBool)(c->walls != WALLS_NONE && fl->ys == 0);
   fl->wall_upper = (PetscBool)(c->walls != WALLS_NONE && fl->ys + fl->ly == c->ny_lattice);
   if (fl->wall_lower) fl->neighbour[1][0] = MPI_PROC_NULL;
@@ -121,24 +123,25 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const Case *c, Fluid *fl)
    goes each way, as for a two-array pull. */
 typedef enum { HALO_FILL, HALO_FOLD } HaloKind;
 
-/* One face exchange across face s of dimension d (y or z): the populations i with c_i[d] pointing
-   out through the face, from the plane `from` of this rank to the plane `to` of the neighbour
-   beyond (Fill: the owned plane next to the face into the ghost plane on the neighbour's far
-   side; Fold: the ghost plane beyond the face into the neighbour's owned plane). A Fill's planes
-   span the x ghosts, and z's the y ghosts too, so edges and corners follow from y then z; a
-   Fold's go z first, spanning the y ghosts but not a wall's (which the wall turns back, Wall),
-   then y. x needs no exchange: it is periodic and never split, and the kernel wraps each row. */
-static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d = 1 or 2
+/* One face exchange across face s of dimension d: the populations i with c_i[d] pointing out
+   through the face, from the plane `from` of this rank to the plane `to` of the neighbour beyond
+   (Fill: the owned plane next to the face into the ghost plane on the neighbour's far side;
+   Fold: the ghost plane beyond the face into the neighbour's owned plane). Fills go x, y, z, each
+   spanning the ghosts of those before it, so edges and corners follow; folds go z, y, x, each
+   spanning the ghosts of those still to come (but not a wall's ghost rows, which the wall turns
+   back, Wall). Where x is not split, the kernel wraps each row itself (kernels.h): x
+   takes no exchange, and the folds span no x ghosts. */
+static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s)
 {
   double        *f = fl->f, *send = fl->buffer[0], *recv = fl->buffer[1];
   const PetscInt l[3] = {fl->lx, fl->ly, fl->lz};
   const int      dir = 2 * s - 1; // +1: towards the upper neighbour
   PetscInt       lo[3], hi[3], from, to;
-  size_t         k = 0;
+  size_t         k = 0, count = 9;
 
   PetscFunctionBeginUser;
   for (int e = 0; e < 3; e++) {
-    const PetscBool spans = (PetscBool)(kind == HALO_FILL ? e < d : e == 1 && d == 2);
+    const PetscBool spans = (PetscBool)(kind == HALO_FILL ? e < d : e > d ? PETSC_FALSE : e < d && (e == 1 || fl->split_x));
     lo[e]                 = spans ? -1 : 0;
     hi[e]                 = spans ? l[e] + 1 : l[e];
   }
@@ -146,6 +149,8 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
     if (fl->wall_lower) lo[1] = 0;
     if (fl->wall_upper) hi[1] = l[1];
   }
+  for (int e = 0; e < 3; e++)
+    if (e != d) count *= (size_t)(hi[e] - lo[e]); // the 9 populations crossing a face, over the plane (the neighbour's is the same)
   if (kind == HALO_FILL) {
     from = dir > 0 ? l[d] - 1 : 0;
     to   = dir > 0 ? -1 : l[d];
@@ -156,9 +161,9 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
 #define FOR_PLANE(p) /* the nodes (x, y, z) of plane p of dimension d */ \
   for (PetscInt z = (d == 2 ? (p) : lo[2]); z < (d == 2 ? (p) + 1 : hi[2]); z++) \
     for (PetscInt y = (d == 1 ? (p) : lo[1]); y < (d == 1 ? (p) + 1 : hi[1]); y++) \
-      for (PetscInt x = lo[0]; x < hi[0]; x++)
+      for (PetscInt x = (d == 0 ? (p) : lo[0]); x < (d == 0 ? (p) + 1 : hi[0]); x++)
   if (fl->neighbour[d][s] == fl->rank) { // periodic onto itself: copy, no message
-    const ptrdiff_t shift = (ptrdiff_t)(to - from) * (d == 1 ? fl->gx : fl->gx * fl->gy);
+    const ptrdiff_t shift = (ptrdiff_t)(to - from) * (d == 0 ? 1 : d == 1 ? fl->gx : fl->gx * fl->gy);
     for (int i = 0; i < LATTICE_Q; i++) {
       if (LATTICE_C[i][d] != dir) continue;
       const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab; // where population i is (FluidPost)
@@ -171,13 +176,13 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
     PetscFunctionReturn(0);
   }
   if (fl->neighbour[d][s] == MPI_PROC_NULL && fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0); // walls on both sides
-  const size_t count = 9 * (size_t)(hi[0] - lo[0]) * (size_t)(d == 1 ? hi[2] - lo[2] : hi[1] - lo[1]); // the 9 populations crossing a face
   if (fl->neighbour[d][s] != MPI_PROC_NULL) // a wall gets nothing packed
     for (int i = 0; i < LATTICE_Q; i++) {
       if (LATTICE_C[i][d] != dir) continue;
       const size_t slot = (size_t)(kind == HALO_FILL ? LATTICE_OPP[i] : i) * fl->slab;
       FOR_PLANE(from) send[k++] = f[slot + FLUID_NODE(fl, x, y, z)];
     }
+  if (fl->neighbour[d][s] != MPI_PROC_NULL) LogTraffic(TRAFFIC_FLUID, k * sizeof(double));
   PetscCallMPI(MPI_Sendrecv(send, (PetscMPIInt)k, MPI_DOUBLE, fl->neighbour[d][s], 10 * d + s, recv, (PetscMPIInt)count, MPI_DOUBLE, fl->neighbour[d][1 - s], 10 * d + s, fl->comm, MPI_STATUS_IGNORE));
   if (fl->neighbour[d][1 - s] == MPI_PROC_NULL) PetscFunctionReturn(0);
   k = 0;
@@ -196,22 +201,24 @@ static PetscErrorCode ExchangeFace(Fluid *fl, HaloKind kind, int d, int s) // d 
    two walls). So before each step, population i goes where the coming half reads it (read) from
    where the last half stored -i (write): before half 0 into the wall's ghost row, before half 1
    out of it; the kernel stays branch-free. The momentum 2 c_i f_-i given to the fluid is summed
-   row by row in fixed x order, then exactly: after the moves, so that their cache misses overlap
-   instead of waiting on the sum one by one. */
+   in fixed x order within chunks along x, then exactly (exactint.h): after the moves, so that
+   their cache misses overlap instead of waiting on the sum one by one. */
 static void Wall(Fluid *fl, PetscInt y, int into)
 {
   const ptrdiff_t *read = fl->read[fl->phase], *wrote = fl->write[1 - fl->phase];
 
   for (PetscInt z = 0; z < fl->lz; z++) {
     double *node0 = fl->f + FLUID_NODE(fl, 0, y, z);
-    double  row[3] = {0, 0, 0};
     for (int i = 0; i < LATTICE_Q; i++) // the moves first, a row at a time (the rows are disjoint)
       if (LATTICE_C[i][1] == into) memcpy(node0 + read[i], node0 + wrote[LATTICE_OPP[i]], (size_t)fl->lx * sizeof(double));
-    for (int i = 0; i < LATTICE_Q; i++) // then the impulse, in the same order, from the cache
-      if (LATTICE_C[i][1] == into)
-        for (PetscInt x = 0; x < fl->lx; x++)
-          for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * node0[read[i] + x];
-    for (int e = 0; e < 3; e++) fl->wall_impulse[e] += ExactFromDouble(row[e]);
+    for (PetscInt x0 = 0; x0 < fl->lx; x0 += EXACT_CHUNK) { // then the impulse, from the cache, in chunks along x
+      double row[3] = {0, 0, 0};
+      for (int i = 0; i < LATTICE_Q; i++)
+        if (LATTICE_C[i][1] == into)
+          for (PetscInt x = x0; x < PetscMin(x0 + EXACT_CHUNK, fl->lx); x++)
+            for (int e = 0; e < 3; e++) row[e] += 2.0 * LATTICE_C[i][e] * node0[read[i] + x];
+      for (int e = 0; e < 3; e++) fl->wall_impulse[e] += ExactFromDouble(row[e]);
+    }
   }
 }
 
@@ -237,8 +244,8 @@ PetscErrorCode FluidStep(Fluid *fl)
 
   PetscFunctionBeginUser;
   PetscCall(PetscLogEventBegin(LOG_HALO, 0, 0, 0, 0));
-  for (int k = 1; k < 3; k++) {
-    const int d = kind == HALO_FILL ? k : 3 - k; // Fill y then z, Fold z then y
+  for (int k = fl->split_x ? 0 : 1; k < 3; k++) {
+    const int d = kind == HALO_FILL ? k : (fl->split_x ? 2 : 3) - k; // Fill x, y, z; Fold z, y, x
     for (int s = 0; s < 2; s++) PetscCall(ExchangeFace(fl, kind, d, s));
   }
   if (fl->wall_lower) Wall(fl, 0, +1);
@@ -298,6 +305,7 @@ PetscErrorCode FluidFinishInitialState(Fluid *fl)
 
 void FluidFillGhostsX(Fluid *fl)
 {
+  if (fl->split_x) return; // the next step's exchange fills them from the neighbours
   for (PetscInt z = 0; z < fl->lz; z++)
     for (PetscInt y = 0; y < fl->ly; y++)
       for (int i = 0; i < LATTICE_Q; i++) { // population i is in the slot of -i (FluidPost, phase 0)
@@ -308,7 +316,7 @@ void FluidFillGhostsX(Fluid *fl)
 }
 
 /* Mass deviation (mass minus nodes) and raw momentum of the current post-collision
-   populations, summed exactly. */
+   populations, summed exactly (in chunks along x, as the kernel's row sums). */
 PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3])
 {
   const double *f = fl->f;
@@ -316,17 +324,18 @@ PetscErrorCode FluidTotals(const Fluid *fl, ExactInt *mass, ExactInt momentum[3]
   PetscFunctionBeginUser;
   *mass = momentum[0] = momentum[1] = momentum[2] = 0;
   for (PetscInt z = 0; z < fl->lz; z++)
-    for (PetscInt y = 0; y < fl->ly; y++) {
-      double m = 0, j[3] = {0, 0, 0};
-      for (PetscInt x = 0; x < fl->lx; x++)
-        for (int i = 0; i < LATTICE_Q; i++) {
-          const double g = f[FluidPost(fl, i, x, y, z)];
-          m += g;
-          for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
-        }
-      *mass += ExactFromDouble(m);
-      for (int e = 0; e < 3; e++) momentum[e] += ExactFromDouble(j[e]);
-    }
+    for (PetscInt y = 0; y < fl->ly; y++)
+      for (PetscInt x0 = 0; x0 < fl->lx; x0 += EXACT_CHUNK) {
+        double m = 0, j[3] = {0, 0, 0};
+        for (PetscInt x = x0; x < PetscMin(x0 + EXACT_CHUNK, fl->lx); x++)
+          for (int i = 0; i < LATTICE_Q; i++) {
+            const double g = f[FluidPost(fl, i, x, y, z)];
+            m += g;
+            for (int e = 0; e < 3; e++) j[e] += LATTICE_C[i][e] * g;
+          }
+        *mass += ExactFromDouble(m);
+        for (int e = 0; e < 3; e++) momentum[e] += ExactFromDouble(j[e]);
+      }
   PetscFunctionReturn(0);
 }
 
@@ -347,7 +356,7 @@ PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscRea
 {
   const size_t  n = (size_t)fl->lx * fl->ly * fl->lz;
   double       *mine;
-  PetscInt      box[4] = {fl->ys, fl->ly, fl->zs, fl->lz}, *boxes = NULL;
+  PetscInt      box[6] = {fl->xs, fl->lx, fl->ys, fl->ly, fl->zs, fl->lz}, *boxes = NULL;
   PetscMPIInt   rank, size, *counts = NULL, *displs = NULL;
   double       *all = NULL;
 
@@ -363,11 +372,11 @@ PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscRea
         for (int e = 0; e < 3; e++) mine[4 * k + e] = m[e] / rho;
         mine[4 * k + 3] = rho;
       }
-  if (!rank) PetscCall(PetscMalloc4(4 * size, &boxes, size, &counts, size, &displs, 4 * (size_t)fl->nx * fl->ny * fl->nz, &all));
-  PetscCallMPI(MPI_Gather(box, 4, MPIU_INT, boxes, 4, MPIU_INT, 0, fl->comm));
+  if (!rank) PetscCall(PetscMalloc4(6 * size, &boxes, size, &counts, size, &displs, 4 * (size_t)fl->nx * fl->ny * fl->nz, &all));
+  PetscCallMPI(MPI_Gather(box, 6, MPIU_INT, boxes, 6, MPIU_INT, 0, fl->comm));
   if (!rank)
     for (PetscMPIInt r = 0, off = 0; r < size; r++) {
-      counts[r] = (PetscMPIInt)(4 * fl->nx * boxes[4 * r + 1] * boxes[4 * r + 3]);
+      counts[r] = (PetscMPIInt)(4 * boxes[6 * r + 1] * boxes[6 * r + 3] * boxes[6 * r + 5]);
       displs[r] = off;
       off += counts[r];
     }
@@ -375,12 +384,13 @@ PetscErrorCode FluidGatherFields(const Fluid *fl, PetscReal **velocity, PetscRea
   *velocity = *density = NULL;
   if (!rank) {
     PetscCall(PetscMalloc2(3 * (size_t)fl->nx * fl->ny * fl->nz, velocity, (size_t)fl->nx * fl->ny * fl->nz, density));
-    for (PetscMPIInt r = 0; r < size; r++) { // each rank's block holds whole rows along x
-      const double *b = all + displs[r];
-      for (PetscInt z = 0, k = 0; z < boxes[4 * r + 3]; z++)
-        for (PetscInt y = 0; y < boxes[4 * r + 1]; y++)
-          for (PetscInt x = 0; x < fl->nx; x++, k++) {
-            const size_t g = ((size_t)(boxes[4 * r + 2] + z) * fl->ny + boxes[4 * r] + y) * fl->nx + x;
+    for (PetscMPIInt r = 0; r < size; r++) { // each rank's box, in its own (z, y, x) order
+      const double   *b = all + displs[r];
+      const PetscInt *o = &boxes[6 * r];
+      for (PetscInt z = 0, k = 0; z < o[5]; z++)
+        for (PetscInt y = 0; y < o[3]; y++)
+          for (PetscInt x = 0; x < o[1]; x++, k++) {
+            const size_t g = ((size_t)(o[4] + z) * fl->ny + o[2] + y) * fl->nx + o[0] + x;
             for (int e = 0; e < 3; e++) (*velocity)[3 * g + e] = b[4 * k + e];
             (*density)[g] = b[4 * k + 3];
           }

@@ -46,6 +46,7 @@ typedef struct {
   PetscInt      phase;          // the next step's half of the AA pattern: 0 or 1 (FluidPost)
   ptrdiff_t     read[2][LATTICE_Q], write[2][LATTICE_Q]; // each half's places of population i, from a row's node 0
   PetscMPIInt   neighbour[3][2]; // [dimension][lower, upper], MPI_PROC_NULL at a wall
+  PetscBool     split_x;         // x split over ranks: its halo is exchanged (else each row wraps itself)
   PetscBool     wall_lower, wall_upper;
   PetscBool     forced;
   KernelParams  kp;
@@ -78,7 +79,8 @@ PetscErrorCode FluidTotals(const Fluid *, ExactInt *mass, ExactInt momentum[3]);
 PetscErrorCode FluidSetInitialVelocity(Fluid *, PetscInt x, PetscInt y, PetscInt z, const double u[3]);
 PetscErrorCode FluidFinishInitialState(Fluid *);
 /* Before the first step, after the owned populations were written from outside (FluidPost; a
-   checkpoint): each row's x ghosts anew, as the kernel leaves them (KernelCollideStreamRow). */
+   checkpoint): each row's x ghosts anew, as the kernel leaves them (KernelCollideStreamRow);
+   where x is split, the first step's exchange fills them. */
 void FluidFillGhostsX(Fluid *);
 /* The density rho and the momentum less half the force, m = j - F/2, of owned node (x, y, z), from
    the populations the last step left (FluidPost): m / rho is the node's velocity. */

@@ -267,7 +267,7 @@ static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptr
   const double           fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
   const double           source = 1.0 - 0.5 * p->omega; // Guo's prefactor (1 - 1/(2 tau))
   double                 sa[LATTICE_Q], sb[LATTICE_Q], sc[LATTICE_Q]; // Guo's source, split into row constants
-  double                 srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0, umax2 = 0;
+  double                 umax2 = 0;
 
   for (int i = 0; i < LATTICE_Q; i++) {
     const double cf = LATTICE_C[i][0] * fx + LATTICE_C[i][1] * fy + LATTICE_C[i][2] * fz;
@@ -304,21 +304,30 @@ static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptr
     if (LATTICE_C[i][0] > 0) StreamStoreGhost(r - 1, r[n - 1], (uintptr_t)r % 64 == 0);
     if (LATTICE_C[i][0] < 0) StreamStoreGhost(r + n, r[0], (uintptr_t)r % 64 == 0 && (uintptr_t)(r + n) % 64 == 0);
   }
-  for (size_t x = 0; x < n; x++) {
-    srho += rho[x];
-    sux += ux[x];
-    sjx += jxs[x];
-    sjy += jys[x];
-    sjz += jzs[x];
-    sjabs += fabs(jxs[x]) + fabs(jys[x]) + fabs(jzs[x]);
-    umax2 = u2[x] > umax2 ? u2[x] : umax2;
+  *sums = (KernelRowSums){.finite = true};
+  for (size_t x0 = 0; x0 < n; x0 += EXACT_CHUNK) {
+    const size_t x1 = x0 + EXACT_CHUNK < n ? x0 + EXACT_CHUNK : n;
+    double       srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0;
+    for (size_t x = x0; x < x1; x++) {
+      srho += rho[x];
+      sux += ux[x];
+      sjx += jxs[x];
+      sjy += jys[x];
+      sjz += jzs[x];
+      sjabs += fabs(jxs[x]) + fabs(jys[x]) + fabs(jzs[x]);
+      umax2 = u2[x] > umax2 ? u2[x] : umax2;
+    }
+    if (!(isfinite(srho) && isfinite(sux) && isfinite(sjabs))) { // |j| finite: so is each j
+      sums->finite = false;
+      continue;
+    }
+    sums->rho += ExactFromDouble(srho);
+    sums->j[0] += ExactFromDouble(sjx);
+    sums->j[1] += ExactFromDouble(sjy);
+    sums->j[2] += ExactFromDouble(sjz);
+    sums->ux += ExactFromDouble(sux);
+    sums->jabs += ExactFromDouble(sjabs);
   }
-  sums->rho   = srho;
-  sums->j[0]  = sjx;
-  sums->j[1]  = sjy;
-  sums->j[2]  = sjz;
-  sums->ux    = sux;
-  sums->jabs  = sjabs;
   sums->umax2 = umax2;
 }
 

@@ -3,6 +3,7 @@
 
 #include <stddef.h>
 #include <stdbool.h>
+#include "../exactint.h"
 
 /* Per-node lattice Boltzmann maths, free of MPI, PETSc objects and I/O (STYLE.md rule 10).
    The driver in fluid.c owns the arrays, halos and timers and calls one row at a time. */
@@ -12,13 +13,16 @@ typedef struct {
   double force[3]; // body-force density in lattice units
 } KernelParams;
 
-/* Moments of one row of nodes (fixed x order), from the pre-collision populations. */
+/* Moments of one row of nodes, from the pre-collision populations: summed in fixed x order within
+   chunks of EXACT_CHUNK nodes (the row's node 0 begins one) and exactly across them, so that
+   ranks that split a row at chunk edges add up to the same bits. */
 typedef struct {
-  double rho;    // sum of the density deviation rho - 1
-  double j[3];   // sum of raw momentum sum_i c_i f_i (before the half-force shift)
-  double ux;     // sum of the physical velocity u_x = (j_x + F_x/2) / rho
-  double jabs;   // sum of |j_x| + |j_y| + |j_z|, a momentum scale for relative errors
-  double umax2;  // largest |u|^2 in the row
+  ExactInt rho;    // sum of the density deviation rho - 1
+  ExactInt j[3];   // sum of raw momentum sum_i c_i f_i (before the half-force shift)
+  ExactInt ux;     // sum of the physical velocity u_x = (j_x + F_x/2) / rho
+  ExactInt jabs;   // sum of |j_x| + |j_y| + |j_z|, a momentum scale for relative errors
+  double   umax2;  // largest |u|^2 in the row
+  bool     finite; // every moment finite (the sums above leave out a chunk that is not)
 } KernelRowSums;
 
 /* Scratch space for one row of n nodes: the per-node arrays hold n + KernelLanes() doubles (the
@@ -37,11 +41,12 @@ typedef struct {
    only into the 27 places it read itself; so nodes and rows may go in any order, and the lattice
    is one array. Fills *sums.
 
-   x is periodic and each row holds all of it: after the row, the kernel copies the place that
-   node n - 1 stored to, for the populations with c_x = +1, into the place just before node 0's,
-   and node 0's, for c_x = -1, into the place just after node n - 1's: the x ghosts of the row
-   (written at the nodes themselves), or the wrap of a row written one node shifted (written at
-   x + c_x). Where the first of those places begins a 64-byte line (a row that starts and, for
+   x is periodic: after the row, the kernel copies the place that node n - 1 stored to, for the
+   populations with c_x = +1, into the place just before node 0's, and node 0's, for c_x = -1,
+   into the place just after node n - 1's: the x ghosts of the row (written at the nodes
+   themselves), or the wrap of a row written one node shifted (written at x + c_x). That is the
+   whole of the x halo where the row is all of x; where ranks split x, the fluid's exchange
+   (fluid.c) overwrites every place the wrap wrote before anything reads it. Where the first of those places begins a 64-byte line (a row that starts and, for
    c_x = -1, ends on line boundaries), the caller keeps the rest of that line as padding, which
    the kernel writes whole. */
 void KernelCollideStreamRow_BGK(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);

@@ -1,5 +1,6 @@
 #include <math.h>
 #include "dem.h"
+#include "../log.h"
 
 /* Wall spheres (DESIGN.md 4): centres on y = -a_w and y = W + a_w in a square layer whose
    spacing, close to 2 a_w, fits the periodic lengths. A rank stores those that lie within its
@@ -319,6 +320,7 @@ PetscErrorCode DEMCheckExchange(DEM *dem)
     for (int e = 0; e < 3; e++) PetscCheck(fabs(field[4 * i + 1 + e] - g * p->x[3 * i + e]) <= 1e-12 * g * dem->dom.L[e], PETSC_COMM_SELF, PETSC_ERR_PLIB, "exchange check: the ghosts of particle %" PetscInt64_FMT " are not at its position", p->id[i]);
     count[1] += (PetscInt64)g;
   }
+  LogTraffic(TRAFFIC_REDUCTIONS, 0);
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, count, 2, MPIU_INT64, MPI_SUM, dem->comm));
   PetscCheck(count[0] == count[1], dem->comm, PETSC_ERR_PLIB, "exchange check: %" PetscInt64_FMT " ghosts stored, %" PetscInt64_FMT " counted back by their owners", count[0], count[1]);
   PetscCall(PetscFree(field));
@@ -491,7 +493,10 @@ static PetscErrorCode DEMRefresh(DEM *dem, PetscBool moved)
   PetscInt v[2] = {moved, dem->flag};
 
   PetscFunctionBeginUser;
-  if (dem->size > 1) PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, v, 2, MPIU_INT, MPI_MAX, dem->comm));
+  if (dem->size > 1) {
+    LogTraffic(TRAFFIC_REDUCTIONS, 0);
+    PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, v, 2, MPIU_INT, MPI_MAX, dem->comm));
+  }
   dem->flag = v[1];
   if (!dem->lists.valid || v[0]) PetscCall(DEMRebuild(dem));
   else PetscCall(DEMForward(&dem->dom, &dem->p, dem->full_refresh, (PetscBool)(dem->full_refresh || dem->check_exchange)));
@@ -538,7 +543,9 @@ PetscErrorCode DEMGetTotals(DEM *dem, DEMTotals *t)
   count[1] = dem->dom.outside;
   count[2] = p->nlocal;
   PetscCall(ExactAllreduce(dem->comm, sum, 6));
+  LogTraffic(TRAFFIC_REDUCTIONS, 0);
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, count, 3, MPIU_INT64, MPI_SUM, dem->comm));
+  LogTraffic(TRAFFIC_REDUCTIONS, 0);
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &omax, 1, MPIU_REAL, MPI_MAX, dem->comm));
   t->kinetic    = ExactToDouble(sum[0]);
   t->rotational = ExactToDouble(sum[1]);

@@ -1,6 +1,7 @@
 #include <math.h>
 #include "exchange.h"
 #include "record.h"
+#include "../log.h"
 #include "../decomposition.h"
 
 #define BORDER_WIDTH  20 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3], shift[3]
@@ -123,6 +124,10 @@ static PetscErrorCode Swap(DEMDomain *dom, PetscMPIInt dest, PetscMPIInt source,
     PetscCall(PetscArraycpy(dom->recvbuf, dom->sendbuf, n));
     *m = n;
     PetscFunctionReturn(0);
+  }
+  if (dest != MPI_PROC_NULL) { // the count, then the values
+    LogTraffic(TRAFFIC_PARTICLES, sizeof(sn));
+    LogTraffic(TRAFFIC_PARTICLES, (size_t)n * sizeof(PetscReal));
   }
   PetscCallMPI(MPI_Sendrecv(&sn, 1, MPI_INT, dest, tag, &rn, 1, MPI_INT, source, tag, dom->comm, MPI_STATUS_IGNORE));
   if (source == MPI_PROC_NULL) rn = 0;
@@ -379,6 +384,7 @@ PetscErrorCode DEMForward(DEMDomain *dom, Particles *p, PetscBool frames, PetscB
           if (frames) b[9 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
         }
       }
+      if (dom->nb[d][side] != MPI_PROC_NULL) LogTraffic(TRAFFIC_PARTICLES, (size_t)sw->nlist * width * sizeof(PetscReal));
       PetscCallMPI(MPI_Isend(sb, (PetscMPIInt)(sw->nlist * width), MPI_DOUBLE, dom->nb[d][side], 500 + 2 * d + side, dom->comm, &req[nreq++]));
     }
     if (!nreq) continue;

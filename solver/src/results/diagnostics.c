@@ -48,14 +48,15 @@ PetscErrorCode DiagnosticsAfterStep(Diagnostics *d, PetscInt stop_here)
   PetscCall(PetscLogEventBegin(LOG_DIAGNOSTICS, 0, 0, 0, 0));
   for (PetscInt r = 0; r < fl->ly * fl->lz; r++) {
     const KernelRowSums *row = &fl->rows[r];
-    if (!isfinite(row->rho) || !isfinite(row->ux)) {
+    if (!row->finite || !isfinite(row->umax2)) {
       flags[1] = 1;
       continue;
     }
-    if (d->bin_of_y[r % fl->ly] >= 0) sum += ExactFromDouble(row->ux); // <u> over the channel's nodes
+    if (d->bin_of_y[r % fl->ly] >= 0) sum += row->ux; // <u> over the channel's nodes
     flags[0] = PetscMax(flags[0], row->umax2);
   }
   PetscCall(ExactAllreduce(fl->comm, &sum, 1));
+  LogTraffic(TRAFFIC_REDUCTIONS, 0);
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, flags, 3, MPI_DOUBLE, MPI_MAX, fl->comm));
   d->mean_u    = ExactToDouble(sum) / ((double)d->c->nx * d->c->ny * d->c->nz); // the channel's nodes
   d->length += d->mean_u; // one lattice time step
@@ -81,9 +82,9 @@ PetscErrorCode DiagnosticsSeries(Diagnostics *d, PetscInt step, PetscReal wall, 
   PetscCall(PetscLogEventBegin(LOG_DIAGNOSTICS, 0, 0, 0, 0));
   for (PetscInt r = 0; r < fl->ly * fl->lz; r++) {
     const KernelRowSums *s = &fl->rows[r];
-    v[0] += ExactFromDouble(s->rho);
-    for (int e = 0; e < 3; e++) v[1 + e] += ExactFromDouble(s->j[e]);
-    v[4] += ExactFromDouble(s->jabs);
+    v[0] += s->rho;
+    for (int e = 0; e < 3; e++) v[1 + e] += s->j[e];
+    v[4] += s->jabs;
   }
   for (int e = 0; e < 3; e++) v[5 + e] = fl->wall_impulse[e];
   PetscCall(ExactAllreduce(fl->comm, v, 8));
@@ -123,7 +124,7 @@ PetscErrorCode DiagnosticsProfile(Diagnostics *d, PetscReal velocity[])
   PetscCall(PetscCalloc1(c->profile_bins, &sum));
   for (PetscInt z = 0; z < fl->lz; z++)
     for (PetscInt y = 0; y < fl->ly; y++)
-      if (d->bin_of_y[y] >= 0) sum[d->bin_of_y[y]] += ExactFromDouble(fl->rows[z * fl->ly + y].ux);
+      if (d->bin_of_y[y] >= 0) sum[d->bin_of_y[y]] += fl->rows[z * fl->ly + y].ux;
   PetscCall(ExactAllreduce(fl->comm, sum, (PetscMPIInt)c->profile_bins));
   for (PetscInt b = 0; b < c->profile_bins; b++) velocity[b] = ExactToDouble(sum[b]) / (double)d->bin_nodes[b] * c->dx / c->dt;
   PetscCall(PetscFree(sum));
@@ -151,6 +152,7 @@ PetscErrorCode DiagnosticsLocateFault(Diagnostics *d, PetscInt node[3])
           break;
         }
       }
+  LogTraffic(TRAFFIC_REDUCTIONS, 0);
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, &mine, 1, MPIU_INT, MPI_MIN, fl->comm));
   node[0] = mine == PETSC_MAX_INT ? -1 : mine % fl->nx;
   node[1] = mine == PETSC_MAX_INT ? -1 : (mine / fl->nx) % fl->ny;

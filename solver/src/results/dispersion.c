@@ -1,5 +1,6 @@
 #include <math.h>
 #include "dispersion.h"
+#include "../log.h"
 #include "../exactsum.h"
 
 /* Volume of a sphere of radius a below the plane at height h from its centre. */
@@ -26,6 +27,7 @@ PetscErrorCode DispersionSeries(MPI_Comm comm, const DispersionParams *p, PetscI
     count[species[i]]++;
   }
   PetscCall(ExactAllreduce(comm, sum, (PetscMPIInt)K));
+  LogTraffic(TRAFFIC_REDUCTIONS, 0);
   PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, count, (PetscMPIInt)K, MPIU_INT, MPI_SUM, comm));
   for (PetscInt j = 0; j < K; j++) {
     Cj[j] = count[j] ? ExactToDouble(sum[j]) / count[j] : 0;

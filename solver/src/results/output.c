@@ -5,7 +5,7 @@
 #include "../log.h"
 #include "xdmf.h"
 
-#define SOLVER_VERSION "0.4.0" // 0.3: the internal mass (solver/PSM.md), particles/coupling_velocity in checkpoints; 0.3.1: the calibrated radius a + 1.07 dx^2 / a, tau = 1 only; 0.4.0: the fluid in place (AA pattern), the same results in half the memory
+#define SOLVER_VERSION "0.5.0" // 0.3: the internal mass (solver/PSM.md), particles/coupling_velocity in checkpoints; 0.3.1: the calibrated radius a + 1.07 dx^2 / a, tau = 1 only; 0.4.0: the fluid in place (AA pattern), the same results in half the memory; 0.5.0: a 3-D process grid, ghosts over several subdomains, sums along x in chunks of 16 nodes (the diagnostics may differ from 0.4 in the last bits)
 #define HCALL(call) PetscCheck((call) >= 0, PETSC_COMM_SELF, PETSC_ERR_LIB, "HDF5 call failed: %s", #call)
 
 static const char *const SERIES_NAME[SERIES_N] = {"time", "L_over_W", "mean_velocity", "Re_c", "eta_s", "mass_error", "momentum_error", "max_mach", "wall_time"};
@@ -834,7 +834,12 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
     PetscCall(ResultWriteAttribute_Private(timing, "packing", H5T_NATIVE_DOUBLE, &t->packing));
     PetscCall(ResultWriteAttribute_Private(timing, "particle_steps_per_second", H5T_NATIVE_DOUBLE, &t->particle_steps_per_second));
   }
-  PetscCall(ResultWriteTextAttribute_Private(timing, "unit", "s (mlups: million lattice updates per second)"));
+  {
+    const char *name[5]  = {"fluid_messages", "fluid_bytes", "particle_messages", "particle_bytes", "reductions"};
+    const double value[5] = {t->fluid_messages, t->fluid_bytes, t->particle_messages, t->particle_bytes, t->reductions};
+    for (int k = 0; k < 5; k++) PetscCall(ResultWriteAttribute_Private(timing, name[k], H5T_NATIVE_DOUBLE, &value[k]));
+  }
+  PetscCall(ResultWriteTextAttribute_Private(timing, "unit", "s (mlups: million lattice updates per second; fluid_messages .. reductions: per step, of the rank that sent the most)"));
   HCALL(H5Gclose(timing));
   HCALL(H5Fclose(r->file));
   PetscFunctionReturn(0);

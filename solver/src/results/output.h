@@ -60,6 +60,8 @@ typedef struct {
   PetscReal collide_stream, halo, diagnostics, output, total, mlups;
   PetscReal dem_force, dem_exchange, packing, particle_steps_per_second; // particle scenes
   PetscReal psm_coverage, psm_collide, psm_forces;                        // suspensions
+  /* per step, of the rank that sent the most: messages and bytes to other ranks, reductions */
+  PetscReal fluid_messages, fluid_bytes, particle_messages, particle_bytes, reductions;
 } ResultTiming;
 
 PetscErrorCode ResultCreate(MPI_Comm, const Case *, PetscInt restart_step, Result *, PetscBool *created);

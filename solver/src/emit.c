@@ -1,0 +1,107 @@
+#include <math.h>
+#include "emit.h"
+
+/* The length of the UTF-8 sequence at s (1 to 4), or 0 where it is not one: overlong forms,
+   surrogates and code points above U+10FFFF included. */
+static int UTF8Length(const unsigned char *s)
+{
+  const unsigned char c = s[0];
+  int                 n;
+  unsigned int        cp;
+
+  if (c < 0x80) return 1;
+  if (c >= 0xC2 && c <= 0xDF) n = 2, cp = c & 0x1F;
+  else if (c >= 0xE0 && c <= 0xEF) n = 3, cp = c & 0x0F;
+  else if (c >= 0xF0 && c <= 0xF4) n = 4, cp = c & 0x07;
+  else return 0;
+  for (int k = 1; k < n; k++) {
+    if ((s[k] & 0xC0) != 0x80) return 0;
+    cp = (cp << 6) | (s[k] & 0x3F);
+  }
+  if ((n == 3 && cp < 0x800) || (n == 4 && (cp < 0x10000 || cp > 0x10FFFF)) || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;
+  return n;
+}
+
+/* The body of a quoted string, in JSON or in YAML's double-quoted style: both take \" \\ \n \t
+   and \uXXXX; YAML also escapes DEL. */
+static void QuotedBody(FILE *fp, const char *str, PetscBool yaml)
+{
+  const unsigned char *s = (const unsigned char *)str;
+
+  while (*s) {
+    const int n = UTF8Length(s);
+    if (!n) {
+      fputs("\\ufffd", fp);
+      s++;
+      continue;
+    }
+    if (n > 1) {
+      fwrite(s, 1, (size_t)n, fp);
+      s += n;
+      continue;
+    }
+    if (*s == '"' || *s == '\\') fprintf(fp, "\\%c", *s);
+    else if (*s == '\n') fputs("\\n", fp);
+    else if (*s == '\t') fputs("\\t", fp);
+    else if (*s < 0x20 || (yaml && *s == 0x7F)) fprintf(fp, "\\u%04x", *s);
+    else fputc(*s, fp);
+    s++;
+  }
+}
+
+void EmitJSONString(FILE *fp, const char *s)
+{
+  fputc('"', fp);
+  QuotedBody(fp, s, PETSC_FALSE);
+  fputc('"', fp);
+}
+
+void EmitYAMLString(FILE *fp, const char *s)
+{
+  fputc('"', fp);
+  QuotedBody(fp, s, PETSC_TRUE);
+  fputc('"', fp);
+}
+
+void EmitJSONKeyString(FILE *fp, const char *key, const char *s)
+{
+  fprintf(fp, ", \"%s\": ", key);
+  EmitJSONString(fp, s);
+}
+
+void EmitJSONRealValue(FILE *fp, double v)
+{
+  if (isfinite(v)) fprintf(fp, "%.17g", v);
+  else fputs("null", fp);
+}
+
+void EmitJSONReal(FILE *fp, const char *key, double v)
+{
+  fprintf(fp, ", \"%s\": ", key);
+  EmitJSONRealValue(fp, v);
+}
+
+void EmitJSONInt(FILE *fp, const char *key, PetscInt64 v) { fprintf(fp, ", \"%s\": %" PetscInt64_FMT, key, v); }
+
+void EmitJSONRealList(FILE *fp, const PetscReal *v, PetscInt n)
+{
+  fputc('[', fp);
+  for (PetscInt j = 0; j < n; j++) {
+    if (j) fputs(", ", fp);
+    EmitJSONRealValue(fp, v[j]);
+  }
+  fputc(']', fp);
+}
+
+void EmitJSONReals(FILE *fp, const char *key, const PetscReal *v, PetscInt n)
+{
+  fprintf(fp, ", \"%s\": ", key);
+  EmitJSONRealList(fp, v, n);
+}
+
+void EmitJSONInts(FILE *fp, const char *key, const PetscInt *v, PetscInt n)
+{
+  fprintf(fp, ", \"%s\": [", key);
+  for (PetscInt j = 0; j < n; j++) fprintf(fp, "%s%" PetscInt_FMT, j ? ", " : "", v[j]);
+  fputc(']', fp);
+}

@@ -1,0 +1,28 @@
+#ifndef LBDEM_EXACTINT_H
+#define LBDEM_EXACTINT_H
+
+#include <math.h>
+#include <stdint.h>
+
+/* Order-free sums (DESIGN.md principle 3), free of MPI and PETSc so that the kernels use them
+   too: each double is fixed to a 128-bit integer in units of 2^-64 and integers are added, so
+   any split over ranks gives the same bits. Values below 2^-64 are dropped; magnitudes up to
+   2^63 are held. */
+typedef __int128 ExactInt;
+
+/* Sums along x add doubles within chunks of EXACT_CHUNK nodes that start at global multiples of
+   it, and the chunks exactly; the decomposition splits x only at chunk edges (decomposition.h),
+   so that a row's sum is the same whether one rank holds it or several. */
+#define EXACT_CHUNK 16
+
+/* Times 2^64 (exact, as ldexp(x, 64)), truncated: below 2^63 in one instruction through int64,
+   which truncates alike, instead of the library's conversion to 128 bits. */
+static inline ExactInt ExactFromDouble(double x)
+{
+  const double y = x * 0x1p64;
+
+  return fabs(y) < 0x1p63 ? (ExactInt)(int64_t)y : (ExactInt)y;
+}
+static inline double ExactToDouble(ExactInt v) { return ldexp((double)v, -64); }
+
+#endif
