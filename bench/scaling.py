@@ -38,7 +38,7 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
-from psm import SUSPENSION  # noqa: E402  (the case bench/psm.py measures)
+from psm import FLUID, SUSPENSION  # noqa: E402  (the cases bench/psm.py measures)
 
 REPO = HERE.parent
 SOLVER = REPO / "solver" / "build" / "lbdem"
@@ -55,7 +55,13 @@ NETWORK = {
     "name": "100 Gb/s links, 2 us latency",
 }
 CHUNK = 16  # nodes: x splits at multiples of it (solver/src/exactint.h)
-COUNT_GRIDS = ["2,1,1", "1,2,2", "2,2,1", "1,4,2", "2,2,3"]
+COUNT_GRIDS = [
+    "1,2,1",
+    "1,2,2",
+    "1,4,2",
+    "1,3,4",
+]  # the suspension's 50 nodes along x are too few to split: 18 < 20.5 of halo
+FLUID_GRIDS = ["2,1,1", "2,2,2", "3,2,1"]  # the fluid alone on the same lattice splits x
 COUNT_STEPS = 30
 TIME_STEPS = 100
 RANKS = [1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096]
@@ -192,6 +198,16 @@ def main() -> int:
             )
             for g in COUNT_GRIDS
         }
+        fluid_counted = {
+            g: run(
+                {**FLUID, "run": {"steps": COUNT_STEPS}},
+                math.prod(map(int, g.split(","))),
+                work,
+                "-process_grid",
+                g,
+            )
+            for g in FLUID_GRIDS
+        }
         case_path = work / "bench.yaml"
         case_path.write_text(yaml.safe_dump(case))
         bench_check = check(case_path, 1)
@@ -236,6 +252,19 @@ def main() -> int:
             per_swap.append(t["particle_messages"] / swaps)
         if ghosts:
             per_ghost.append(t["particle_bytes"] / ghosts)
+    fluid_rows = []
+    for g, t in fluid_counted.items():
+        grid = [int(v) for v in g.split(",")]
+        fm, fb = fluid_halo(t["nodes"], grid, True)
+        fluid_rows.append(
+            {
+                "grid": grid,
+                "fluid_messages": t["fluid_messages"],
+                "fluid_messages_model": fm,
+                "fluid_bytes": t["fluid_bytes"],
+                "fluid_bytes_model": fb,
+            }
+        )
     msg_per_swap, bytes_per_ghost = statistics.median(per_swap), statistics.median(per_ghost)
     reductions = statistics.median(t["reductions"] for t in counted.values())
 
@@ -287,6 +316,7 @@ def main() -> int:
             "particles": bench_check["particle_count"],
             "one_rank_seconds_per_node_step": per_node,
             "counted_grids": rows,
+            "counted_fluid_grids": fluid_rows,
             "messages_per_swap": msg_per_swap,
             "bytes_per_ghost": bytes_per_ghost,
             "reductions_per_step": reductions,
@@ -322,9 +352,9 @@ def render(r: dict) -> str:
         "| grid | fluid messages | model | fluid bytes | model | particle messages | particle bytes | reductions |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for row in m["counted_grids"]:
+    for row in m["counted_grids"] + m["counted_fluid_grids"]:
         lines.append(
-            f"| {'x'.join(map(str, row['grid']))} | {row['fluid_messages']:.1f} | {row['fluid_messages_model']:.1f} | {row['fluid_bytes']:.0f} | {row['fluid_bytes_model']:.0f} | {row['particle_messages']:.1f} | {row['particle_bytes']:.0f} | {row['reductions']:.2f} |"
+            f"| {'x'.join(map(str, row['grid']))} | {row['fluid_messages']:.1f} | {row['fluid_messages_model']:.1f} | {row['fluid_bytes']:.0f} | {row['fluid_bytes_model']:.0f} | {row.get('particle_messages', 0):.1f} | {row.get('particle_bytes', 0):.0f} | {row.get('reductions', 0):.2f} |"
         )
     lines += [
         "",

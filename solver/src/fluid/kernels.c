@@ -304,7 +304,8 @@ static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptr
     if (LATTICE_C[i][0] > 0) StreamStoreGhost(r - 1, r[n - 1], (uintptr_t)r % 64 == 0);
     if (LATTICE_C[i][0] < 0) StreamStoreGhost(r + n, r[0], (uintptr_t)r % 64 == 0 && (uintptr_t)(r + n) % 64 == 0);
   }
-  *sums = (KernelRowSums){.finite = true};
+  ExactInt erho = 0, ejx = 0, ejy = 0, ejz = 0, eux = 0, ejabs = 0; // in registers: sums may alias the row
+  bool     finite = true;
   for (size_t x0 = 0; x0 < n; x0 += EXACT_CHUNK) {
     const size_t x1 = x0 + EXACT_CHUNK < n ? x0 + EXACT_CHUNK : n;
     double       srho = 0, sjx = 0, sjy = 0, sjz = 0, sux = 0, sjabs = 0;
@@ -317,18 +318,18 @@ static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptr
       sjabs += fabs(jxs[x]) + fabs(jys[x]) + fabs(jzs[x]);
       umax2 = u2[x] > umax2 ? u2[x] : umax2;
     }
-    if (!(isfinite(srho) && isfinite(sux) && isfinite(sjabs))) { // |j| finite: so is each j
-      sums->finite = false;
+    if (!isfinite(srho + sux + sjabs)) { // |j| finite: so is each j (a sum of finite terms that overflows is not finite either)
+      finite = false;
       continue;
     }
-    sums->rho += ExactFromDouble(srho);
-    sums->j[0] += ExactFromDouble(sjx);
-    sums->j[1] += ExactFromDouble(sjy);
-    sums->j[2] += ExactFromDouble(sjz);
-    sums->ux += ExactFromDouble(sux);
-    sums->jabs += ExactFromDouble(sjabs);
+    erho += ExactFromDouble(srho);
+    ejx += ExactFromDouble(sjx);
+    ejy += ExactFromDouble(sjy);
+    ejz += ExactFromDouble(sjz);
+    eux += ExactFromDouble(sux);
+    ejabs += ExactFromDouble(sjabs);
   }
-  sums->umax2 = umax2;
+  *sums = (KernelRowSums){.rho = erho, .j = {ejx, ejy, ejz}, .ux = eux, .jabs = ejabs, .umax2 = umax2, .finite = finite};
 }
 
 void KernelCollideStreamRow_BGK(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums)
