@@ -1,14 +1,15 @@
 #include <math.h>
 #include "emit.h"
 
-/* The length of the UTF-8 sequence at s (1 to 4), or 0 where it is not one: overlong forms,
-   surrogates and code points above U+10FFFF included. */
-static int UTF8Length(const unsigned char *s)
+/* The length of the UTF-8 sequence at s (1 to 4) and its code point, or 0 where it is not one:
+   overlong forms, surrogates and code points above U+10FFFF included. */
+static int UTF8Length(const unsigned char *s, unsigned int *code)
 {
   const unsigned char c = s[0];
   int                 n;
   unsigned int        cp;
 
+  *code = c;
   if (c < 0x80) return 1;
   if (c >= 0xC2 && c <= 0xDF) n = 2, cp = c & 0x1F;
   else if (c >= 0xE0 && c <= 0xEF) n = 3, cp = c & 0x0F;
@@ -19,20 +20,29 @@ static int UTF8Length(const unsigned char *s)
     cp = (cp << 6) | (s[k] & 0x3F);
   }
   if ((n == 3 && cp < 0x800) || (n == 4 && (cp < 0x10000 || cp > 0x10FFFF)) || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;
+  *code = cp;
   return n;
 }
 
 /* The body of a quoted string, in JSON or in YAML's double-quoted style: both take \" \\ \n \t
-   and \uXXXX; YAML also escapes DEL. */
+   and \uXXXX. The C1 controls and the line and paragraph separators are escaped too: YAML and
+   many line readers (Python's str.splitlines) take U+0085, U+2028 and U+2029 for line breaks,
+   which would cut an event in two. YAML also escapes DEL. */
 static void QuotedBody(FILE *fp, const char *str, PetscBool yaml)
 {
   const unsigned char *s = (const unsigned char *)str;
 
   while (*s) {
-    const int n = UTF8Length(s);
+    unsigned int cp;
+    const int    n = UTF8Length(s, &cp);
     if (!n) {
       fputs("\\ufffd", fp);
       s++;
+      continue;
+    }
+    if ((cp >= 0x80 && cp <= 0x9F) || cp == 0x2028 || cp == 0x2029) {
+      fprintf(fp, "\\u%04x", cp);
+      s += n;
       continue;
     }
     if (n > 1) {

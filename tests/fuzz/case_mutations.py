@@ -235,10 +235,28 @@ def _scaled(value: Any, power: int) -> Any:
     return int(out) if isinstance(value, int) and math.isfinite(out) and abs(out) < 2**63 else out
 
 
+#: Text a user may put in a name or a value: what a JSON or YAML writer must escape.
+STRINGS = [
+    'my "quoted" case',
+    'back\\slash \\" and: colon',
+    "tab\tnew\nline\rreturn",
+    "bell \u0007 escape \u001b delete \u007f",
+    "ünïcödé — 日本語 🙂",
+    "{not: yaml}, [a list], # comment",
+    "-check",
+    "",
+]
+
+
 @st.composite
 def mutation(draw: st.DrawFn, paths: list[tuple[str, ...]]) -> tuple[str, tuple[str, ...], Any]:
     path = draw(st.sampled_from(paths))
-    kind = draw(st.sampled_from(["extreme", "scale", "number", "int", "delete", "misspell"]))
+    kind = draw(
+        st.sampled_from(["extreme", "scale", "number", "int", "delete", "misspell", "string"])
+    )
+    if kind == "string":  # a name, a file name or any key given text: quotes, controls, non-ASCII
+        where = draw(st.sampled_from([("name",), ("output", "file"), path]))
+        return kind, where, draw(st.one_of(st.sampled_from(STRINGS), st.text(max_size=40)))
     if kind == "extreme":
         return kind, path, draw(st.sampled_from(EXTREMES))
     if kind == "scale":

@@ -10,7 +10,15 @@ import os
 import subprocess
 from pathlib import Path
 
-from case_mutations import EXAMPLES, SEED, case_yaml, check_problems, mutated_case, replay_hint
+from case_mutations import (
+    EXAMPLES,
+    SEED,
+    case_yaml,
+    check_problems,
+    mutated_case,
+    replay_hint,
+    strict_json,
+)
 from hypothesis import HealthCheck, given, seed, settings
 
 REPO = Path(__file__).resolve().parents[2]
@@ -65,3 +73,11 @@ def test_check_refuses_with_a_reason_or_accepts_a_case_that_starts(tmp_path_fact
     assert start.returncode in STARTED, (
         f"{base} {changes}: -check said ok, the run exited {start.returncode}: {tail}; {replay_hint()}"
     )
+    for line in start.stdout.splitlines():  # every event a JSON object, whatever the strings
+        try:
+            event = strict_json(line)
+        except ValueError as exc:
+            raise AssertionError(
+                f"{base} {changes}: a stdout line is not JSON ({exc}): {line[:300]!r}; {replay_hint()}"
+            ) from exc
+        assert isinstance(event, dict) and "event" in event, f"{base} {changes}: {line[:300]!r}"

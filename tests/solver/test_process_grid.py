@@ -387,3 +387,18 @@ def test_clear_fluid_bitwise_on_grids_that_split_x(tmp_path, walls):
     got = datasets(resumed.result)
     for name in want:
         assert np.array_equal(want[name], got[name]), f"{name} differs after the restart"
+
+
+def test_the_solver_counts_what_it_sends(tmp_path):
+    """/timing counts the messages and bytes a step sends to other ranks: on 3 x 1 x 1 the channel
+    (smooth walls: no y neighbour; z periodic on one rank: a copy, no message) sends each step one
+    plane of its 24 x 12 nodes to each x neighbour, the 9 populations crossing it (fill or fold),
+    2 x 24 x 12 x 9 x 8 bytes."""
+    case = clear_fluid("smooth")
+    case["run"]["steps"] = 40
+    run = run_case(case, tmp_path, ranks=3, args=("-process_grid", "3,1,1"))
+    assert run.returncode == 0, run.stderr
+    with h5py.File(run.result, "r") as f:
+        t = dict(f["timing"].attrs)
+    assert t["fluid_messages"] == 2 and t["fluid_bytes"] == 2 * 24 * 12 * 9 * 8
+    assert t["particle_messages"] == 0 and t["reductions"] > 0

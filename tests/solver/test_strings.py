@@ -20,6 +20,7 @@ NAMES = [
     "tab\there, new\nline, bell \u0007, escape \u001b, delete \u007f",
     "non-ASCII: ünïcödé — 日本語 ✓ 🙂",
     '\'single\' and "double" \\" mixed',
+    "what readers take for line breaks: NEL \x85, LS \u2028, PS \u2029, and C1 \x99",
 ]
 
 

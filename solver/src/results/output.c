@@ -780,7 +780,7 @@ PetscErrorCode ResultAppendSnapshot(Result *r, PetscInt n, const PetscInt64 id[]
   PetscFunctionReturn(0);
 }
 
-/* Close the SWMR session, then reopen to write the final status and the timing. */
+/* The final status, message and timing, written in the SWMR session before the file closes. */
 PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, const ResultTiming *t)
 {
   hid_t timing;
@@ -812,8 +812,8 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
   }
   if (r->snap_step) HCALL(H5Dclose(r->snap_step));
   PetscCall(XdmfClose(&r->xdmf));
-  HCALL(H5Fclose(r->file));
-  HCALL(r->file = H5Fopen(r->path, H5F_ACC_RDWR, H5P_DEFAULT));
+  /* Still in SWMR mode: a file reopened for writing without it would be marked open for write on
+     disk until closed, and a kill in between would leave a result no reader opens (h5clear). */
   PetscCall(ResultWriteTextAttribute_Private(r->file, "status", status));
   PetscCall(ResultWriteTextAttribute_Private(r->file, "message", message));
   HCALL(timing = H5Gcreate2(r->file, "timing", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT)); // a new file each run, restarts too
