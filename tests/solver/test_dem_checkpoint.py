@@ -15,7 +15,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from conftest import MPI_ENV, SOLVER, channel_case, run_case, write_case
+from conftest import MPI_ENV, SOLVER, channel_case, datasets, run_case, write_case
 from dem_cases import DX, dry_case
 from dem_cases import falling_case as shared_falling_case
 
@@ -39,16 +39,6 @@ def falling_case(steps=STEPS, **output):
     )
 
 
-def datasets(path: Path) -> dict[str, np.ndarray]:
-    """Every dataset of a result file but the wall clock and the timing."""
-    out: dict[str, np.ndarray] = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(
-            lambda name, obj: (
-                out.__setitem__(name, obj[...]) if isinstance(obj, h5py.Dataset) else None
-            )
-        )
-    return {k: v for k, v in out.items() if k != "series/wall_time"}
 
 
 def assert_same_result(a: dict[str, np.ndarray], path: Path) -> None:
