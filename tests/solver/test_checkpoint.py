@@ -87,7 +87,11 @@ def test_signal_writes_a_checkpoint_to_continue_from(tmp_path, reference):
 def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference):
     """Kill -9 at 12 random moments. Each time the file opens (as an SWMR reader), holds every
     row up to the last progress line printed (printed after its row was flushed), each row
-    equal to the uninterrupted run, and the last checkpoint continues to the same result."""
+    equal to the uninterrupted run, and the last checkpoint continues to the same result. Each
+    kill follows the first progress line past a random step, so that it lands while the run goes
+    on however fast the machine: a kill at a random second (0.2 to 1.2 s, as before) can come
+    after the end of a run that ob1's quicker start-up made 0.2 s shorter. Kills during the
+    start-up are test_sigkill_during_start_up_never_leaves_an_unreadable_result's."""
     rng = random.Random(20261213)
     ref_steps = list(reference.series["step"])
     killed = 0
@@ -95,11 +99,17 @@ def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference)
         work = tmp_path / f"kill{trial}"
         work.mkdir()
         proc = start(work, case_for(checkpoint_interval=300))
-        time.sleep(rng.uniform(0.2, 1.2))  # start-up takes about half a second
+        assert proc.stdout is not None
+        target, seen = rng.randrange(10, STEPS - 2000), []
+        for line in proc.stdout:  # a progress line every 0.02 s
+            seen.append(line)
+            if '"progress"' in line and json.loads(line)["step"] >= target:
+                break
         proc.send_signal(signal.SIGKILL)
         out, _ = proc.communicate(timeout=60)
         killed += proc.returncode == -signal.SIGKILL
-        progress = [json.loads(line) for line in out.splitlines() if '"progress"' in line]
+        lines = "".join(seen).splitlines() + out.splitlines()
+        progress = [json.loads(line) for line in lines if '"progress"' in line]
         flushed = progress[-1]["step"] if progress else 0
         if not (work / "case.h5").exists():
             assert flushed == 0
