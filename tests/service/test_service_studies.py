@@ -367,6 +367,44 @@ def test_aggregate_is_the_mean_and_t_band_over_seeds(client: Any, finished: Any)
         assert list(members["seed"][...]) == [1, 2, 3, 1, 2, 3]
 
 
+def test_aggregate_equals_the_ensemble_scripts_on_the_same_members(
+    client: Any, finished: Any
+) -> None:
+    """cases/scaled/ensemble.py, the by-hand average a study replaces, read on the same members:
+    its S (species ordered by radius, 2 (C_small - C_large)), C and C_Sigma put on the study's
+    grid, averaged with its mean_and_error, give the aggregate's mean, and its standard error
+    times t_{0.975, n-1} the aggregate's half width (cases/studies/scaled-b2-seeds.yaml is the
+    same comparison on the scaled B2 case, in the closing note)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "ensemble", Path(__file__).resolve().parents[2] / "cases" / "scaled" / "ensemble.py"
+    )
+    assert spec is not None and spec.loader is not None
+    ensemble = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ensemble)
+    view = finished["view"]
+    r = client.get(f"/studies/{view['id']}/result")
+    assert r.status_code == 200, r.text
+    path = BASE / "study-aggregate-ensemble.h5"
+    path.write_bytes(r.content)
+    t = t_quantile(0.975, SEEDS - 1)
+    with h5py.File(path) as f:
+        grid = f["L_over_W"][...]
+        for p in range(len(GRADIENTS)):
+            ids = [m["job_id"] for m in view["members"] if m["point"] == p]
+            runs = [ensemble.read_run(job_folder(i) / "result.h5") for i in ids]
+            for q in ("S", "C", "C_sigma"):
+                on_grid = [np.interp(grid, run["L_over_W"], run[q]) for run in runs]
+                pairs = [ensemble.mean_and_error(list(col)) for col in np.array(on_grid).T]
+                mean = np.array([m for m, _ in pairs])
+                half = t * np.array([se for _, se in pairs])
+                point = f[f"points/{p}/{q}"]
+                np.testing.assert_allclose(point["mean"][...], mean, rtol=0, atol=1e-12)
+                np.testing.assert_allclose(point["half_width"][...], half, rtol=0, atol=1e-12)
+                assert np.ptp(mean) > 0  # the members' series move: the comparison has content
+
+
 def test_a_resubmission_is_answered_wholly_by_reuse(client: Any, finished: Any) -> None:
     first = finished["view"]
     r = client.post("/studies", json=study())
