@@ -115,3 +115,43 @@ void EmitJSONInts(FILE *fp, const char *key, const PetscInt *v, PetscInt n)
   for (PetscInt j = 0; j < n; j++) fprintf(fp, "%s%" PetscInt_FMT, j ? ", " : "", v[j]);
   fputc(']', fp);
 }
+
+/* The end of component i of a dotted key (0: the first): the offset of the dot after it, or its length. */
+static size_t ComponentEnd(const char *key, int i)
+{
+  const char *s = key;
+
+  for (int k = 0;; k++) {
+    const char *dot = strchr(s, '.');
+    if (!dot) return strlen(key);
+    if (k == i) return (size_t)(dot - key);
+    s = dot + 1;
+  }
+}
+
+static int Parents(const char *key)
+{
+  int n = 0;
+
+  for (; *key; key++) n += *key == '.';
+  return n;
+}
+
+void EmitYAMLKey(FILE *fp, const char *previous, const char *key)
+{
+  const int   parents = Parents(key), before = previous ? Parents(previous) : 0;
+  int         shared  = 0; // parents the two keys share
+  const char *s       = key;
+
+  while (shared < parents && shared < before) {
+    const size_t a = ComponentEnd(key, shared), b = ComponentEnd(previous, shared);
+    if (a != b || strncmp(key, previous, a)) break;
+    shared++;
+  }
+  for (int level = 0; level <= parents; level++) {
+    const char  *dot = strchr(s, '.');
+    const size_t n   = dot ? (size_t)(dot - s) : strlen(s);
+    if (level >= shared) fprintf(fp, "%*s%.*s:%s", 2 * level, "", (int)n, s, level < parents ? "\n" : " ");
+    s = dot ? dot + 1 : s + n;
+  }
+}

@@ -22,4 +22,9 @@ void EmitJSONInts(FILE *, const char *key, const PetscInt *v, PetscInt n);
 /* s as a YAML double-quoted scalar, quotes included. */
 void EmitYAMLString(FILE *, const char *s);
 
+/* A dotted key in YAML block style, two spaces a level: the lines that open its parents where
+   they differ from those of the key written before it (previous; NULL for the first), then
+   "leaf: ". Keys of one parent must follow one another. */
+void EmitYAMLKey(FILE *, const char *previous, const char *key);
+
 #endif

@@ -1,9 +1,11 @@
 static const char help[] = "lbdem: particle-resolved suspension flow (D3Q27 lattice Boltzmann on a PETSc DMDA).\n"
                            "Usage: lbdem CASE.yaml [-check] [-output FILE] [-KEY VALUE ...]\n"
-                           "       lbdem -version (PETSc's banner, then one JSON line: the solver's provenance)\n";
+                           "       lbdem -version (PETSc's banner, then one JSON line: the solver's provenance)\n"
+                           "       lbdem -keys (the case's keys, one JSON line each: cases/README.md's reference)\n";
 
 #include <signal.h>
 #include "case/case.h"
+#include "case/keys.h"
 #include "run.h"
 #include "log.h"
 #include "emit.h"
@@ -58,9 +60,18 @@ static PetscErrorCode Main(int argc, char **argv, int *code)
 {
   MPI_Comm  comm = PETSC_COMM_WORLD;
   Case     *c;
-  PetscBool version;
+  PetscBool version, keys;
+  PetscMPIInt rank;
 
   PetscFunctionBeginUser;
+  PetscCall(PetscOptionsHasName(NULL, NULL, "-keys", &keys));
+  if (keys) {
+    PetscCallMPI(MPI_Comm_rank(comm, &rank));
+    if (!rank) KeysPrintJSON(stdout);
+    fflush(stdout);
+    *code = EXIT_DONE;
+    PetscFunctionReturn(0);
+  }
   PetscCall(PetscOptionsHasName(NULL, NULL, "-version", &version));
   if (version) {
     PetscCall(PrintVersion(comm));
