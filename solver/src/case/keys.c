@@ -48,16 +48,16 @@ const CaseKey CaseKeys[] = {
   {"output.series_interval", KEY_INT, "1", KEY_OPTIONAL, 100, ATLEAST1, .scene = IN_ANY, AT(series_interval), .help = "one row of /series every this many steps, and at the last step"},
   {"output.profile_interval", KEY_INT, "1", KEY_OPTIONAL, 1000, ATLEAST1, .scene = IN_ANY, AT(profile_interval), .help = "one row of /profiles every this many steps, and at the last step"},
   {"output.profile_bins", KEY_INT, "1", KEY_DERIVED, 0, "min(50, nodes across)", ATLEAST1, .scene = IN_ANY, AT(profile_bins), .help = "bins across y for the profiles; at most the nodes across W"},
-  {"output.snapshot_interval", KEY_INT, "1", KEY_OPTIONAL, 0, NONNEG, .scene = IN_ANY, AT(snapshot_interval), .help = "snapshots of the fluid fields and of the particles at step 0 and every this many steps, with <file>.xdmf beside the result for ParaView; 0: none"},
+  {"output.snapshot_interval", KEY_INT, "1", KEY_OPTIONAL, 0, NONNEG, .scene = IN_ANY, AT(snapshot_interval), .help = "snapshots of the fluid fields and of the particles at step 0 and every this many steps, with output.file + .xdmf beside the result for ParaView; 0: none"},
   {"output.checkpoint_interval", KEY_INT, "1", KEY_OPTIONAL, 0, NONNEG, .scene = IN_ANY, AT(checkpoint_interval), .help = "a checkpoint every this many steps; 0: only when stopped by a signal or run.max_wall_time"},
-  {"output.checkpoint_file", KEY_STRING, "", KEY_DERIVED, 0, "<file>.checkpoint.h5", .flags = KEY_NOSTORE, .scene = IN_ANY, AT(checkpoint_file), .help = "written to <checkpoint_file>.tmp, then renamed over the previous one"},
+  {"output.checkpoint_file", KEY_STRING, "", KEY_DERIVED, 0, "output.file + .checkpoint.h5", .flags = KEY_NOSTORE, .scene = IN_ANY, AT(checkpoint_file), .help = "written to checkpoint_file + .tmp, then renamed over the previous one"},
 
   {"stability.max_mach", KEY_REAL, "1", KEY_OPTIONAL, 0.3, POS, .scene = IN_ANY, AT(max_mach), .help = "refuse an expected Mach number above this (DESIGN.md 5: the Poiseuille centreline between walls with the Krieger-Dougherty viscosity of a suspension, G t / rho in a periodic box)"},
   {"stability.max_dem_dt_ratio", KEY_REAL, "1", KEY_OPTIONAL, 0.5, POS, .scene = IN_ANY, AT(max_dem_dt_ratio), .help = "DEM time-step limit, dt_DEM / dt_max (2.7)"},
   {"stability.max_overlap", KEY_REAL, "1", KEY_OPTIONAL, 0.1, POS, .scene = IN_PARTICLES, AT(max_overlap), .help = "the largest overlap a run may reach, of the smaller radius of the pair (else unstable, exit 3); also the overlap of the (2.7) criterion"},
 
   {"particles.density", KEY_REAL, "kg m-3", KEY_REQUIRED, POS, .scene = IN_PARTICLES, AT(particle_density), .help = "particle density rho_p"},
-  {"particles.positions", KEY_REALS, "m", KEY_ABSENT, 0, "a random packing", POS, .scene = IN_PARTICLES, BY_HAND, ReadPositions, "explicit particles instead of the packing: one flat list, x, y, z, radius per particle; no psd or volume_fraction then"},
+  {"particles.positions", KEY_REALS, "m", KEY_ABSENT, 0, "a random packing", .scene = IN_PARTICLES, BY_HAND, ReadPositions, "explicit particles instead of the packing: one flat list, x, y, z, radius per particle; no psd or volume_fraction then"},
   {"particles.velocities", KEY_REALS, "m s-1", KEY_ABSENT, 0, "zero", .scene = IN_PARTICLES, BY_HAND, ReadVelocities, "with positions: vx, vy, vz per particle"},
   {"particles.volume_fraction", KEY_REAL, "1", KEY_REQUIRED, .flags = KEY_MIN | KEY_MIN_OPEN | KEY_MAX | KEY_MAX_OPEN, .min = 0, .max = 1, .scene = IN_PACKING, AT(volume_fraction), .help = "bulk phi over X W Z; the species counts fill it to within half a smallest particle; refused at or above phi_rcp (2.13) of the distribution built"},
   {"particles.psd.type", KEY_CHOICE, "", KEY_REQUIRED, .choices = psd, .scene = IN_PACKING, BY_HAND, ReadPsd, "the size distribution"},
@@ -82,7 +82,7 @@ const CaseKey CaseKeys[] = {
   {"particles.fixed", KEY_BOOL, "", KEY_OPTIONAL, 0, .scene = IN_PARTICLES, AT(fixed), .help = "hold every particle still"},
   {"particles.gravity", KEY_REALS, "m s-2", KEY_OPTIONAL, 0, "[0, 0, 0]", .scene = IN_PARTICLES, AT(gravity), .help = "body acceleration on the particles, [gx, gy, gz]"},
   {"particles.hydrodynamic_torque", KEY_BOOL, "", KEY_OPTIONAL, 0, .scene = IN_SUSPENSION, AT(hydrodynamic_torque), .help = "suspensions: the fluid's torque turns the particles (the paper transmits none); refused in a dry scene"},
-  {"particles.hydrodynamic_radius", KEY_REAL, "1", KEY_OPTIONAL, 0, "contact", .choices = radius, .scene = IN_SUSPENSION, BY_HAND, ReadHydrodynamicRadius, "suspensions: the radius the coupling covers cells with: contact (a, the paper's), fitted (a + delta(tau, a/dx) dx^2 / a, tau 0.6 to 1.5, a/dx from 2.5), calibrated (a + 1.07 dx^2 / a, tau 1) or a number k (a + k dx^2 / a, |k| at most a_min / dx); solver/PSM.md"},
+  {"particles.hydrodynamic_radius", KEY_REAL, "1", KEY_OPTIONAL, 0, "contact", .choices = radius, .scene = IN_SUSPENSION, BY_HAND, ReadHydrodynamicRadius, "suspensions: the radius the coupling covers cells with: contact (a, the paper's), fitted (a + delta(tau, a/dx) dx^2 / a, tau 0.6 to 1.5, a/dx from 2.5), calibrated (a + 1.07 dx^2 / a, tau 1) or a number k (a + k dx^2 / a, |k| at most a_min / dx); fitted's drag is within 2% from a/dx 5 but a dense rough-walled suspension goes unstable with it, so it is not the default (solver/PSM.md)"},
 
   {"dem.dt", KEY_REAL, "s", KEY_REQUIRED, POS, .scene = IN_DRY, AT(dem_dt), .help = "the step of a dry scene; refused with a fluid (the fluid's dt (2.4) is the step)"},
   {"dem.substeps", KEY_INT, "1", KEY_OPTIONAL, 1, ATLEAST1, .choices = autos, .scene = IN_PARTICLES, BY_HAND, ReadSubsteps, "DEM substeps per step; auto: the fewest that bring dt_DEM/dt_max under stability.max_dem_dt_ratio"},
