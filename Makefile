@@ -28,7 +28,7 @@ BENCH_PIP := lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps bench-deps build test demo scaled segregation-seeds bench fuzz regress verify small-particles serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build test demo scaled segregation-seeds bench fuzz keys regress verify small-particles serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -105,6 +105,11 @@ verify: build
 # are cached in out/small_particles, so a second make redoes only the report).
 small-particles: build
 	$(PYTHON) cases/verification/small_particles.py
+
+# The key reference of cases/README.md, from the solver's key table (lbdem -keys; tests/solver/test_keys.py
+# fails when the two differ).
+keys: build
+	$(PYTHON) cases/keys.py
 
 # Many more mutated cases than CI draws, from a random seed (or LBDEM_FUZZ_SEED=N to replay one).
 LBDEM_FUZZ_EXAMPLES ?= 3000

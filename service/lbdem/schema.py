@@ -57,7 +57,7 @@ class Domain(_Strict):
 
 class Lattice(_Strict):
     dx: PositiveFloat = key("m", "lattice spacing")
-    tau: PositiveFloat | None = key(
+    tau: Annotated[float, Field(gt=0.5)] | None = key(
         "1", "BGK relaxation time (default 1.0); must exceed 0.5", default=None
     )
 
@@ -80,8 +80,10 @@ class Fluid(_Strict):
 
 
 class Walls(_Strict):
-    type: Literal["rough", "smooth", "none"] = key(
-        None, "smooth: bounce-back planes at y = 0, W; none: y periodic; rough: wall spheres"
+    type: Literal["rough", "smooth", "none"] | None = key(
+        None,
+        "smooth (default): bounce-back planes at y = 0, W; none: y periodic; rough: wall spheres",
+        None,
     )
     sphere_radius: PositiveFloat | None = key(
         "m", "rough walls only: the wall spheres' radius (default: the smallest particle's)", None
@@ -90,7 +92,7 @@ class Walls(_Strict):
     @model_validator(mode="after")
     def _radius_only_for_rough(self) -> Walls:
         if self.sphere_radius is not None and self.type != "rough":
-            raise ValueError(f"sphere_radius is only used by rough walls, not {self.type}")
+            raise ValueError(f"sphere_radius is only used by rough walls, not {self.type or 'smooth'}")
         return self
 
 
@@ -129,7 +131,7 @@ class PsdBidisperse(_Strict):
     type: Literal["bidisperse"]
     small_radius: PositiveFloat = key("m", "a_S")
     large_radius: PositiveFloat = key("m", "a_L, above a_S")
-    small_number_fraction: Annotated[float, Field(ge=0, le=1)] = key("1", "N_S")
+    small_number_fraction: Annotated[float, Field(gt=0, lt=1)] = key("1", "N_S")
 
 
 class PsdMoments(_Strict):
@@ -240,7 +242,7 @@ class Output(_Strict):
     series_interval: PositiveInt | None = key(
         "steps", "a row of /series every this many steps (default 100)", None
     )
-    profile_interval: NonNegativeInt | None = key(
+    profile_interval: PositiveInt | None = key(
         "steps", "a row of /profiles every this many steps (default 1000)", None
     )
     profile_bins: PositiveInt | None = key(
