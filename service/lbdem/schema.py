@@ -57,7 +57,7 @@ class Domain(_Strict):
 
 class Lattice(_Strict):
     dx: PositiveFloat = key("m", "lattice spacing")
-    tau: Annotated[float, Field(gt=0.5)] | None = key(
+    tau: PositiveFloat | None = key(
         "1", "BGK relaxation time (default 1.0); must exceed 0.5", default=None
     )
 

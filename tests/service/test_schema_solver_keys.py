@@ -35,6 +35,10 @@ REQUIRED_IN_THE_SOLVER_ONLY = {
     "particles.contact.young_modulus": "required with particles; the schema's contact block is optional",
     "dem.dt": "required in a dry scene, refused with a fluid: the scene decides",
 }
+#: Limits the schema leaves to the solver's -check, whose refusal says why (the physics).
+LIMITS_IN_THE_SOLVER_ONLY = {
+    "lattice.tau": "above 0.5 for a positive viscosity: the check names the BGK limit (test_service_bad_input)",
+}
 #: The service names every job, so its schema asks for a name the solver takes from the file name.
 REQUIRED_IN_THE_SCHEMA_ONLY = {"name"}
 #: The schema's types that the table's carry more than one of (psd.radius: a list or one radius).
@@ -152,7 +156,7 @@ def test_limits_agree(table):
     wrong = []
     for key, fields in leaves(schema.Case).items():
         row = table[key]
-        if row["type"] not in ("real", "int"):
+        if row["type"] not in ("real", "int") or key in LIMITS_IN_THE_SOLVER_ONLY:
             continue
         want = (row["min"], row["min_exclusive"], row["max"], row["max_exclusive"])
         if row["type"] == "int" and row["min"] is not None and row["min_exclusive"]:

@@ -53,24 +53,33 @@ def _refs(node: Any) -> list[str]:
 
 
 def readme_units() -> dict[tuple[str, str], str]:
-    """(section, key) -> unit, from the key tables of cases/README.md."""
+    """(section, key) -> unit, from the key reference of cases/README.md (generated from the
+    solver's key table by cases/keys.py: one row a dotted key, its unit the third column)."""
     units: dict[tuple[str, str], str] = {}
-    section = ""
     for line in (REPO / "cases" / "README.md").read_text().splitlines():
-        heading = re.match(r"^### (?:`(\w+)`|Top level)", line)
-        if heading:
-            section = heading.group(1) or "Case"
+        row = re.match(r"^\| `([\w.]+)` \| [^|]* \| ([^|]*) \|", line)
+        if not row:
             continue
-        if line.startswith("### "):
-            section = ""
-        row = re.match(r"^\| ((?:`[\w.]+`(?:, | / )?)+) \| ([^|]*) \|", line)
-        if not section or not row:
-            continue
-        keys = re.findall(r"`([\w.]+)`", row.group(1))
-        cells = [u.strip() for u in row.group(2).split(",")] if len(keys) > 1 else []
-        for i, key in enumerate(keys):
-            units[(section, key)] = cells[i] if len(cells) == len(keys) else row.group(2).strip()
+        section, _, key = row.group(1).rpartition(".") if "." not in row.group(1) else (
+            row.group(1).split(".", 1)[0],
+            "",
+            row.group(1).split(".", 1)[1],
+        )
+        units[(section or "Case", key)] = row.group(2).strip()
     return units
+
+
+#: The schema's units (x-unit, the descriptions' brackets) in the CF (UDUNITS) spelling of the
+#: key table and the result's units attributes.
+CF = {
+    "m^2/s": "m2 s-1",
+    "kg/m^3": "kg m-3",
+    "m/s": "m s-1",
+    "Pa/m": "Pa m-1",
+    "m/s^2": "m s-2",
+    "steps": "1",
+    "[m, m^2, 1]": "[m, m2, 1]",
+}
 
 
 def schema_units(document: dict[str, Any], section: str, key: str) -> set[str | None]:
@@ -97,6 +106,6 @@ def test_units_are_the_readmes(document: dict[str, Any]) -> None:
     for (section, key), unit in units.items():
         if key == "psd.type":
             continue
-        found = schema_units(document, section, key)
-        expected = unit.split(" or ")[0] if unit not in ("", "path", "text") else None
+        found = {CF.get(u, u) if u else None for u in schema_units(document, section, key)}
+        expected = unit or None
         assert found == {expected}, f"{section}.{key}: README {unit!r}, schema {found}"
