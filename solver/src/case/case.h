@@ -5,7 +5,9 @@
 #include "psd.h"
 
 /* The case (DESIGN.md 4a): read from YAML through the PETSc options database, validated,
-   and converted from SI to lattice units in one place. */
+   and converted from SI to lattice units in one place. Its keys are declared once, in the
+   table of keys.c (keys.h): case.c loads, options.c and read.c read, derive.c derives, and
+   report.c writes the -check report and the resolved case. */
 
 typedef enum {
   WALLS_SMOOTH,
