@@ -35,13 +35,22 @@ SECTIONS = {
     "particles": "`particles` (a dry DEM scene without a `fluid` block; a suspension with one)",
     "dem": "`dem`",
 }
-ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+ENV = {
+    **os.environ,
+    "OMPI_ALLOW_RUN_AS_ROOT": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+}
 
 
 def keys(solver: Path = SOLVER) -> list[dict]:
     """The solver's key table, one mapping a key."""
     out = subprocess.run(
-        [str(solver), "-keys"], env=ENV, capture_output=True, text=True, timeout=60, check=True
+        [str(solver), "-keys"],
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
     ).stdout
     return [json.loads(line) for line in out.splitlines() if line.startswith("{")]
 
@@ -86,7 +95,10 @@ def limits(k: dict) -> str:
 
 
 def section(name: str, rows: list[dict]) -> list[str]:
-    lines = [f"### {SECTIONS[name]}", "| key | type | unit | default | limits | read in | meaning |"]
+    lines = [
+        f"### {SECTIONS[name]}",
+        "| key | type | unit | default | limits | read in | meaning |",
+    ]
     lines.append("|---|---|---|---|---|---|---|")
     for k in rows:
         scene = "" if k["scene"] == "any" else k["scene"]
@@ -111,7 +123,9 @@ def reference(table: list[dict]) -> str:
         rows = [k for k in table if k["section"] == name]
         if rows:
             lines += section(name, rows)
-    assert {k["section"] for k in table} <= set(SECTIONS), "a section keys.py does not name"
+    assert {k["section"] for k in table} <= set(SECTIONS), (
+        "a section keys.py does not name"
+    )
     return "\n".join(lines + [END])
 
 
@@ -122,13 +136,17 @@ def rewrite(text: str, generated: str) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="exit 1 if the README differs")
+    parser.add_argument(
+        "--check", action="store_true", help="exit 1 if the README differs"
+    )
     args = parser.parse_args()
     text = README.read_text()
     new = rewrite(text, reference(keys()))
     if args.check:
         if new != text:
-            print("cases/README.md: the key reference differs from lbdem -keys; run cases/keys.py")
+            print(
+                "cases/README.md: the key reference differs from lbdem -keys; run cases/keys.py"
+            )
             return 1
         return 0
     README.write_text(new)

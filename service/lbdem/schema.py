@@ -92,7 +92,9 @@ class Walls(_Strict):
     @model_validator(mode="after")
     def _radius_only_for_rough(self) -> Walls:
         if self.sphere_radius is not None and self.type != "rough":
-            raise ValueError(f"sphere_radius is only used by rough walls, not {self.type or 'smooth'}")
+            raise ValueError(
+                f"sphere_radius is only used by rough walls, not {self.type or 'smooth'}"
+            )
         return self
 
 

@@ -27,21 +27,21 @@ pytestmark = pytest.mark.skipif(not SOLVER.exists(), reason="solver/build/lbdem 
 #: Where the two differ on purpose, and why.
 REQUIRED_IN_THE_SOLVER_ONLY = {
     # required in the scenes that read them; the schema leaves them to -check, which names the scene
-    "particles.density": "required with particles; the schema's particles block is optional as a whole",
-    "particles.volume_fraction": "required without positions, which the schema cannot tell field by field",
+    "particles.density": "with particles; the schema's particles block is optional as a whole",
+    "particles.volume_fraction": "without positions, which the schema cannot tell field by field",
     "particles.psd.type": "the discriminator of the schema's union",
     "particles.psd.radius": "species and monodisperse only",
     "particles.psd.moments": "moments only",
-    "particles.contact.young_modulus": "required with particles; the schema's contact block is optional",
+    "particles.contact.young_modulus": "with particles; the schema's contact block is optional",
     "dem.dt": "required in a dry scene, refused with a fluid: the scene decides",
 }
 #: Limits the schema leaves to the solver's -check, whose refusal says why (the physics).
 LIMITS_IN_THE_SOLVER_ONLY = {
-    "lattice.tau": "above 0.5 for a positive viscosity: the check names the BGK limit (test_service_bad_input)",
+    "lattice.tau": "above 0.5: the check names the BGK limit (test_service_bad_input)",
 }
 #: The service names every job, so its schema asks for a name the solver takes from the file name.
 REQUIRED_IN_THE_SCHEMA_ONLY = {"name"}
-#: The schema's types that the table's carry more than one of (psd.radius: a list or one radius).
+#: The table's types as the schema's.
 TYPES = {
     "real": {float},
     "int": {int},
@@ -172,11 +172,21 @@ def test_required_and_defaults_agree(table):
     for key, fields in leaves(schema.Case).items():
         row = table[key]
         for field in fields:
-            if row["required"] and key not in REQUIRED_IN_THE_SOLVER_ONLY and not field.is_required():
+            if (
+                row["required"]
+                and key not in REQUIRED_IN_THE_SOLVER_ONLY
+                and not field.is_required()
+            ):
                 wrong.append(f"{key}: the solver requires it")
-            if not row["required"] and key not in REQUIRED_IN_THE_SCHEMA_ONLY and field.is_required():
+            if (
+                not row["required"]
+                and key not in REQUIRED_IN_THE_SCHEMA_ONLY
+                and field.is_required()
+            ):
                 wrong.append(f"{key}: the solver has a default")
             stated = re.search(r"\(default ([-+0-9.e]+)", field.description or "")
             if stated and float(stated.group(1)) != row["default"]:
-                wrong.append(f"{key}: default {stated.group(1)} in the schema, {row['default']} in the table")
+                wrong.append(
+                    f"{key}: default {stated.group(1)} in the schema, {row['default']} in the table"
+                )
     assert not wrong

@@ -60,10 +60,14 @@ def readme_units() -> dict[tuple[str, str], str]:
         row = re.match(r"^\| `([\w.]+)` \| [^|]* \| ([^|]*) \|", line)
         if not row:
             continue
-        section, _, key = row.group(1).rpartition(".") if "." not in row.group(1) else (
-            row.group(1).split(".", 1)[0],
-            "",
-            row.group(1).split(".", 1)[1],
+        section, _, key = (
+            row.group(1).rpartition(".")
+            if "." not in row.group(1)
+            else (
+                row.group(1).split(".", 1)[0],
+                "",
+                row.group(1).split(".", 1)[1],
+            )
         )
         units[(section or "Case", key)] = row.group(2).strip()
     return units

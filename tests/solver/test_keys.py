@@ -36,6 +36,7 @@ def check(case: Path, *args: str) -> dict:
         capture_output=True,
         text=True,
         timeout=60,
+        check=False,
     )
     assert proc.returncode in (0, 2), proc.stderr
     return json.loads(proc.stdout)
@@ -52,7 +53,14 @@ def test_every_key_once_with_its_parts(table):
     names = [k["key"] for k in table]
     assert len(names) == len(set(names)) and len(names) > 50
     for k in table:
-        assert k["help"] and k["type"] in {"real", "int", "bool", "string", "choice", "real list"}
+        assert k["help"] and k["type"] in {
+            "real",
+            "int",
+            "bool",
+            "string",
+            "choice",
+            "real list",
+        }
         assert k["required"] or k["default"] is not None or k["default_text"], k["key"]
         assert k["type"] != "choice" or k["choices"], k["key"]
 
@@ -61,13 +69,17 @@ def test_every_key_once_with_its_parts(table):
 def bases(tmp_path_factory) -> dict[str, Path]:
     """A case of each scene the table names, each -check ok as it is."""
     folder = tmp_path_factory.mktemp("bases")
-    demo = yaml.safe_load((CASES / "demo.yaml").read_text())  # a suspension: rough walls, a Weibull
+    demo = yaml.safe_load(
+        (CASES / "demo.yaml").read_text()
+    )  # a suspension: rough walls, a Weibull
     bidisperse = yaml.safe_load((CASES / "regression" / "suspension.yaml").read_text())
     files = {
         "suspension": demo,
         "bidisperse": bidisperse,
         "dry": yaml.safe_load((CASES / "regression" / "dry_packing.yaml").read_text()),
-        "shear_wave": yaml.safe_load((CASES / "verification" / "shear_wave.yaml").read_text()),
+        "shear_wave": yaml.safe_load(
+            (CASES / "verification" / "shear_wave.yaml").read_text()
+        ),
     }
     paths = {}
     for name, case in files.items():
@@ -118,7 +130,11 @@ def bound_words(k: dict) -> list[tuple[str, ...]]:
     """What the limit's words must hold: each bound's number, or positive / negative for a 0 minimum."""
     words = []
     if k["min"] is not None:
-        words.append(("positive", "negative", "between 0 ", "(0, ", "[0, ") if k["min"] == 0 else (f"{k['min']:g}",))
+        words.append(
+            ("positive", "negative", "between 0 ", "(0, ", "[0, ")
+            if k["min"] == 0
+            else (f"{k['min']:g}",)
+        )
     if k["max"] is not None:
         words.append((f"{k['max']:g}",))
     return words
@@ -140,11 +156,17 @@ def test_each_bound_refuses_beyond_it_and_takes_what_is_within(table, bases):
             report = check(base, option, text(k, v))
             want = f"{k['key']} = {text(k, v)}: {k['limit']}"
             assert want in report["errors"], (want, report["errors"])
-            assert all(any(w in k["limit"] for w in alt) for alt in bound_words(k)), k["limit"]
+            assert all(any(w in k["limit"] for w in alt) for alt in bound_words(k)), k[
+                "limit"
+            ]
             tried += 1
         for v in inside(k):
             report = check(base, option, text(k, v))
-            mine = [e for e in report["errors"] if e.startswith(f"{k['key']} = {text(k, v)}: must")]
+            mine = [
+                e
+                for e in report["errors"]
+                if e.startswith(f"{k['key']} = {text(k, v)}: must")
+            ]
             assert not mine, mine
     assert tried > 35
 
@@ -153,7 +175,10 @@ def test_dem_substeps_takes_auto_and_refuses_other_names(table, bases):
     row = next(k for k in table if k["key"] == "dem.substeps")
     assert row["choices"] == ["auto"]
     assert check(bases["suspension"], "-dem_substeps", "auto")["ok"]
-    assert "dem.substeps = 0: must be at least 1, or auto" in check(bases["suspension"], "-dem_substeps", "0")["errors"]
+    assert (
+        "dem.substeps = 0: must be at least 1, or auto"
+        in check(bases["suspension"], "-dem_substeps", "0")["errors"]
+    )
 
 
 def flat(d: dict, prefix: str = "") -> dict:
@@ -171,25 +196,63 @@ def test_the_stored_case_is_the_checked_inputs(tmp_path, table, bases):
     inputs (the same table through the JSON writer), every key the scene reads in it."""
     result = tmp_path / "r.h5"
     proc = subprocess.run(
-        [str(SOLVER), str(bases["bidisperse"]), "-output", str(result), "-run_steps", "2"],
+        [
+            str(SOLVER),
+            str(bases["bidisperse"]),
+            "-output",
+            str(result),
+            "-run_steps",
+            "2",
+        ],
         env={**os.environ, **MPI_ENV},
         capture_output=True,
         text=True,
         timeout=120,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     with h5py.File(result) as f:
         stored = flat(yaml.safe_load(f.attrs["case"]))
-    inputs = check(bases["bidisperse"], "-output", str(result), "-run_steps", "2")["inputs"]
+    inputs = check(bases["bidisperse"], "-output", str(result), "-run_steps", "2")[
+        "inputs"
+    ]
     psd = {k for k in stored if k.startswith("particles.psd.")}
-    assert psd == {"particles.psd.type", "particles.psd.radius", "particles.psd.number_fraction"}
-    assert stored["particles.psd.type"] == "species" and inputs["particles.psd.type"] == "bidisperse"
+    assert psd == {
+        "particles.psd.type",
+        "particles.psd.radius",
+        "particles.psd.number_fraction",
+    }
+    assert (
+        stored["particles.psd.type"] == "species"
+        and inputs["particles.psd.type"] == "bidisperse"
+    )
     assert stored["particles.psd.radius"] == [1.0e-6, 1.6e-6]
     assert stored["particles.psd.number_fraction"] == [0.6, 0.4]
     rest = {k: v for k, v in stored.items() if k not in psd}
     assert rest == {k: v for k, v in inputs.items() if k != "particles.psd.type"}
-    assert inputs["dem.substeps"] >= 1 and inputs["dem.skin"] == pytest.approx(1.0e-7, rel=1e-15)  # auto, a_min / 10
-    scenes = {"any", "fluid", "particles", "suspension", "packing", "rough walls"}  # this base's
-    absent = {"run.length_over_width", "run.time", "run.max_wall_time", "particles.positions", "particles.velocities"}
-    want = {k["key"] for k in table if k["stored"] and k["scene"] in scenes and not k["key"].startswith("particles.psd.")}
+    assert inputs["dem.substeps"] >= 1 and inputs["dem.skin"] == pytest.approx(
+        1.0e-7, rel=1e-15
+    )  # auto, a_min / 10
+    scenes = {
+        "any",
+        "fluid",
+        "particles",
+        "suspension",
+        "packing",
+        "rough walls",
+    }  # this base's
+    absent = {
+        "run.length_over_width",
+        "run.time",
+        "run.max_wall_time",
+        "particles.positions",
+        "particles.velocities",
+    }
+    want = {
+        k["key"]
+        for k in table
+        if k["stored"]
+        and k["scene"] in scenes
+        and not k["key"].startswith("particles.psd.")
+    }
     assert want - absent == set(rest)
