@@ -256,3 +256,18 @@ def test_the_stored_case_is_the_checked_inputs(tmp_path, table, bases):
         and not k["key"].startswith("particles.psd.")
     }
     assert want - absent == set(rest)
+
+
+def test_the_case_is_split_by_job():
+    """solver/src/case: each file under 400 lines, each function at most 80, and the resolved
+    case written by the emitter, not by editing YAML text."""
+    from test_layering import SRC, function_lengths
+
+    for path in sorted((SRC / "case").glob("*.c")):
+        assert len(path.read_text().splitlines()) < 400, path.name
+        assert max(function_lengths(path).values()) <= 80, (
+            path.name,
+            function_lengths(path),
+        )
+    report = (SRC / "case" / "report.c").read_text()
+    assert "strstr" not in report and "memmove" not in report
