@@ -28,7 +28,7 @@ BENCH_PIP := lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps bench-deps build test demo scaled segregation-seeds bench fuzz regress verify small-particles serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build lint test demo scaled segregation-seeds bench fuzz regress verify small-particles serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -46,6 +46,14 @@ slurm-deps:
 
 build: .deps-stamp
 	$(MAKE) -C solver
+
+# ruff (service/pyproject.toml's rules; ruff.toml adds the tests, bench/ and cases/) and mypy,
+# run from service/ so that it reads its own strict configuration.
+LINT_PATHS := service tests bench cases
+lint: .deps-stamp
+	$(VENV)/bin/ruff check $(LINT_PATHS)
+	$(VENV)/bin/ruff format --check $(LINT_PATHS)
+	cd service && $(abspath $(VENV))/bin/mypy lbdem
 
 test: build slurm-deps
 	$(VENV)/bin/pytest tests

@@ -62,7 +62,7 @@ P2 = {
 
 
 def machine() -> str:
-    out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    out = subprocess.run(["lscpu"], capture_output=True, text=True, check=True).stdout
     model = re.search(r"Model name:\s*(.+)", out)
     cpus = re.search(r"^CPU\(s\):\s*(\d+)", out, re.M)
     name = model.group(1).strip() if model else "unknown CPU"
@@ -211,6 +211,7 @@ def liggghts_binary() -> str | None:
         ["apt-get", "install", "-y", "-q", "liggghts"],
         env={**os.environ, "DEBIAN_FRONTEND": "noninteractive"},
         capture_output=True,
+        check=False,
     )
     return shutil.which("liggghts")
 

@@ -69,7 +69,14 @@ def copy_limit(cores: int, pattern: str = "aa") -> dict[str, float]:
     """MLUPS of a memory pattern alone: one process per core, pinned, their rates summed."""
     rates = []
     for _ in range(RUNS):
-        procs = [subprocess.Popen(["taskset", "-c", str(c), str(PATTERN), "96", pattern], stdout=subprocess.PIPE, text=True) for c in range(cores)]
+        procs = [
+            subprocess.Popen(
+                ["taskset", "-c", str(c), str(PATTERN), "96", pattern],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for c in range(cores)
+        ]
         rates.append(sum(json.loads(p.communicate()[0])["mlups"] for p in procs))
     return spread(rates)
 
@@ -80,7 +87,12 @@ def paired_one_rank(workdir: Path) -> dict[str, dict[str, float]]:
     both alike; min / median / max of the pairs' ratios."""
     pairs: dict[str, list[float]] = {"copy_limit": [], "one_rank": [], "ratio": []}
     for _ in range(RUNS):
-        out = subprocess.run(["taskset", "-c", "0", str(PATTERN), "96", "aa"], capture_output=True, text=True, check=True)
+        out = subprocess.run(
+            ["taskset", "-c", "0", str(PATTERN), "96", "aa"],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
         limit = json.loads(out.stdout)["mlups"]
         mlups = fluid_run(PERIODIC, 1, workdir)["mlups"]
         pairs["copy_limit"].append(limit)
@@ -90,7 +102,14 @@ def paired_one_rank(workdir: Path) -> dict[str, dict[str, float]]:
 
 
 def stream() -> dict[str, dict[str, float]]:
-    runs = [json.loads(subprocess.run(["taskset", "-c", "0", str(STREAM)], capture_output=True, text=True, check=True).stdout) for _ in range(3)]
+    runs = [
+        json.loads(
+            subprocess.run(
+                ["taskset", "-c", "0", str(STREAM)], capture_output=True, text=True, check=True
+            ).stdout
+        )
+        for _ in range(3)
+    ]
     return {k: spread([r[k] for r in runs]) for k in ("copy_GBps", "triad_GBps")}
 
 
@@ -98,12 +117,26 @@ def fluid_run(case: dict, ranks: int, workdir: Path, solver: Path = SOLVER) -> d
     path = workdir / f"{case['name']}.yaml"
     path.write_text(yaml.safe_dump(case))
     output = workdir / f"{case['name']}-{ranks}.h5"
-    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(solver), str(path), "-output", str(output)]
+    cmd = [
+        "mpirun",
+        "--bind-to",
+        "core",
+        "-n",
+        str(ranks),
+        str(solver),
+        str(path),
+        "-output",
+        str(output),
+    ]
     subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
     with h5py.File(output, "r") as f:
         t = {k: float(v) for k, v in f["timing"].attrs.items() if not isinstance(v, str | bytes)}
         nodes = int(f["lattice"].attrs["nx"] * f["lattice"].attrs["ny"] * f["lattice"].attrs["nz"])
-    return {"mlups": t["mlups"], "kernel_mlups": nodes * case["run"]["steps"] / t["collide_stream"] / 1e6, "halo_fraction": t["halo"] / t["total"]}
+    return {
+        "mlups": t["mlups"],
+        "kernel_mlups": nodes * case["run"]["steps"] / t["collide_stream"] / 1e6,
+        "halo_fraction": t["halo"] / t["total"],
+    }
 
 
 def fluid(case: dict, ranks: int, workdir: Path) -> dict[str, dict[str, float]]:
@@ -134,11 +167,27 @@ def main() -> int:
         work = Path(tmp)
         report = {
             "runs": RUNS,
-            "machine": subprocess.run(["sh", "-c", "lscpu | sed -n 's/^Model name: *//p'"], capture_output=True, text=True).stdout.strip(),
+            "machine": subprocess.run(
+                ["sh", "-c", "lscpu | sed -n 's/^Model name: *//p'"],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout.strip(),
             "stream_one_core": stream(),
-            "copy_limit_mlups": {"one_core": copy_limit(1), "two_cores": copy_limit(2), "pull_one_core": copy_limit(1, "pull"), "pull_two_cores": copy_limit(2, "pull")},
-            "periodic_96": {"one_rank": fluid(PERIODIC, 1, work), "two_ranks": fluid(PERIODIC, 2, work)},
-            "channel_128x128x64": {"one_rank": fluid(CHANNEL, 1, work), "two_ranks": fluid(CHANNEL, 2, work)},
+            "copy_limit_mlups": {
+                "one_core": copy_limit(1),
+                "two_cores": copy_limit(2),
+                "pull_one_core": copy_limit(1, "pull"),
+                "pull_two_cores": copy_limit(2, "pull"),
+            },
+            "periodic_96": {
+                "one_rank": fluid(PERIODIC, 1, work),
+                "two_ranks": fluid(PERIODIC, 2, work),
+            },
+            "channel_128x128x64": {
+                "one_rank": fluid(CHANNEL, 1, work),
+                "two_ranks": fluid(CHANNEL, 2, work),
+            },
             "coupling_cost_mlups": coupling_cost(work),
             "paired_one_rank": paired_one_rank(work),
         }
@@ -150,14 +199,21 @@ def main() -> int:
         "one_rank_over_copy_limit": med(one["mlups"]) / med(limit1),
         "one_rank_over_copy_limit_paired": med(report["paired_one_rank"]["ratio"]),
         "one_rank_kernel_over_copy_limit": med(one["kernel_mlups"]) / med(limit1),
-        "one_rank_over_pull_copy_limit": med(one["mlups"]) / med(report["copy_limit_mlups"]["pull_one_core"]),
-        "aa_copy_limit_over_pull_copy_limit": med(limit1) / med(report["copy_limit_mlups"]["pull_one_core"]),
+        "one_rank_over_pull_copy_limit": med(one["mlups"])
+        / med(report["copy_limit_mlups"]["pull_one_core"]),
+        "aa_copy_limit_over_pull_copy_limit": med(limit1)
+        / med(report["copy_limit_mlups"]["pull_one_core"]),
         "two_ranks_over_copy_limit_two_cores": med(two["mlups"]) / med(limit2),
         "two_ranks_over_one_rank": med(two["mlups"]) / med(one["mlups"]),
         "copy_limit_two_cores_over_one": med(limit2) / med(limit1),
-        "channel_two_ranks_over_one_rank": med(report["channel_128x128x64"]["two_ranks"]["mlups"]) / med(report["channel_128x128x64"]["one_rank"]["mlups"]),
-        "with_coupling_over_fluid_only_build": med(report["coupling_cost_mlups"]["with_coupling"]) / med(report["coupling_cost_mlups"]["fluid_only_build"]),
-        "copy_limit_GBps_over_stream_triad": med(limit1) * BYTES_PER_UPDATE / 1e3 / med(report["stream_one_core"]["triad_GBps"]),
+        "channel_two_ranks_over_one_rank": med(report["channel_128x128x64"]["two_ranks"]["mlups"])
+        / med(report["channel_128x128x64"]["one_rank"]["mlups"]),
+        "with_coupling_over_fluid_only_build": med(report["coupling_cost_mlups"]["with_coupling"])
+        / med(report["coupling_cost_mlups"]["fluid_only_build"]),
+        "copy_limit_GBps_over_stream_triad": med(limit1)
+        * BYTES_PER_UPDATE
+        / 1e3
+        / med(report["stream_one_core"]["triad_GBps"]),
     }
     for name, peer in report["peers"].items():
         if isinstance(peer, dict) and "mlups" in peer:

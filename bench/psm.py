@@ -22,7 +22,11 @@ REPO = Path(__file__).resolve().parents[1]
 SOLVER = REPO / "solver" / "build" / "lbdem"
 ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 DX = 0.4e-6
-NX, NY, NZ = 50, 80, 50  # the channel: W = 32 um (80 dx; the lattice adds 2 a_w = 5 dx), X = Z = 20 um
+NX, NY, NZ = (
+    50,
+    80,
+    50,
+)  # the channel: W = 32 um (80 dx; the lattice adds 2 a_w = 5 dx), X = Z = 20 um
 STEPS = 150
 RUNS = 3
 
@@ -41,14 +45,34 @@ FLUID = {
     "domain": {"length": NX * DX, "width": (NY + 5) * DX, "depth": NZ * DX},
     "walls": {"type": "smooth"},
 }
-PHASES = ("psm_coverage", "psm_collide", "collide_stream", "psm_forces", "dem_force", "dem_exchange", "halo", "diagnostics", "output")
+PHASES = (
+    "psm_coverage",
+    "psm_collide",
+    "collide_stream",
+    "psm_forces",
+    "dem_force",
+    "dem_exchange",
+    "halo",
+    "diagnostics",
+    "output",
+)
 
 
 def run(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
     path = workdir / f"{case['name']}.yaml"
     path.write_text(yaml.safe_dump(case))
     output = workdir / f"{case['name']}-{ranks}.h5"
-    cmd = ["mpirun", "--bind-to", "core", "-n", str(ranks), str(SOLVER), str(path), "-output", str(output)]
+    cmd = [
+        "mpirun",
+        "--bind-to",
+        "core",
+        "-n",
+        str(ranks),
+        str(SOLVER),
+        str(path),
+        "-output",
+        str(output),
+    ]
     subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
     with h5py.File(output, "r") as f:
         t = {k: float(v) for k, v in f["timing"].attrs.items() if not isinstance(v, str | bytes)}

@@ -349,22 +349,30 @@ def render(r: dict) -> str:
         f"scaling report, {r['cpu']}, {r['date']}",
         "",
         "counted by the solver (per step, busiest rank) against the model:",
-        "| grid | fluid messages | model | fluid bytes | model | particle messages | particle bytes | reductions |",
+        "| grid | fluid messages | model | fluid bytes | model | particle messages | particle "
+        "bytes | reductions |",
         "|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in m["counted_grids"] + m["counted_fluid_grids"]:
         lines.append(
-            f"| {'x'.join(map(str, row['grid']))} | {row['fluid_messages']:.1f} | {row['fluid_messages_model']:.1f} | {row['fluid_bytes']:.0f} | {row['fluid_bytes_model']:.0f} | {row.get('particle_messages', 0):.1f} | {row.get('particle_bytes', 0):.0f} | {row.get('reductions', 0):.2f} |"
+            f"| {'x'.join(map(str, row['grid']))} | {row['fluid_messages']:.1f} | "
+            f"{row['fluid_messages_model']:.1f} | {row['fluid_bytes']:.0f} | "
+            f"{row['fluid_bytes_model']:.0f} | {row.get('particle_messages', 0):.1f} | "
+            f"{row.get('particle_bytes', 0):.0f} | {row.get('reductions', 0):.2f} |"
         )
     lines += [
         "",
-        f"model ({r['model']['network']}), {r['model']['case']}: one rank {r['model']['one_rank_seconds_per_step'] * 1e3:.1f} ms per step",
-        "| ranks | grid | largest subdomain | s per step | compute share | efficiency | hours per case |",
+        f"model ({r['model']['network']}), {r['model']['case']}: one rank "
+        f"{r['model']['one_rank_seconds_per_step'] * 1e3:.1f} ms per step",
+        "| ranks | grid | largest subdomain | s per step | compute share | efficiency | hours per "
+        "case |",
         "|---:|---|---:|---:|---:|---:|---:|",
     ]
     for row in r["model"]["ranks"]:
         lines.append(
-            f"| {row['ranks']} | {'x'.join(map(str, row['grid']))} | {row['largest_subdomain_nodes']} | {row['seconds_per_step']:.3g} | {row['compute_share']:.2f} | {row['efficiency']:.2f} | {row['hours_per_case']:.1f} |"
+            f"| {row['ranks']} | {'x'.join(map(str, row['grid']))} | "
+            f"{row['largest_subdomain_nodes']} | {row['seconds_per_step']:.3g} | "
+            f"{row['compute_share']:.2f} | {row['efficiency']:.2f} | {row['hours_per_case']:.1f} |"
         )
     return "\n".join(lines)
 

@@ -27,6 +27,7 @@ Prints one JSON object per run.
 usage: lbmpy_fluid.py [--options NAME] [--n 96] [--steps 40] [--warmup 4] [--repeats 1]
        lbmpy_fluid.py --check   (small grid: all option sets agree)
 """
+
 import argparse
 import json
 import os
@@ -54,12 +55,27 @@ from lbmpy.macroscopic_value_kernels import (
 
 # option set -> streaming pattern, periodicity, intrinsic SIMD, nontemporal stores
 OPTION_SETS = {
-    "pull":         {"pattern": "pull", "periodicity": "ghost_copy", "simd": False, "nontemporal": False},
-    "pull_simd":    {"pattern": "pull", "periodicity": "ghost_copy", "simd": True, "nontemporal": False},
-    "pull_simd_nt": {"pattern": "pull", "periodicity": "ghost_copy", "simd": True, "nontemporal": True},
-    "pull_builtin": {"pattern": "pull", "periodicity": "in_kernel", "simd": False, "nontemporal": False},
-    "aa":           {"pattern": "aa", "periodicity": "ghost_copy", "simd": False, "nontemporal": False},
-    "aa_simd":      {"pattern": "aa", "periodicity": "ghost_copy", "simd": True, "nontemporal": False},
+    "pull": {"pattern": "pull", "periodicity": "ghost_copy", "simd": False, "nontemporal": False},
+    "pull_simd": {
+        "pattern": "pull",
+        "periodicity": "ghost_copy",
+        "simd": True,
+        "nontemporal": False,
+    },
+    "pull_simd_nt": {
+        "pattern": "pull",
+        "periodicity": "ghost_copy",
+        "simd": True,
+        "nontemporal": True,
+    },
+    "pull_builtin": {
+        "pattern": "pull",
+        "periodicity": "in_kernel",
+        "simd": False,
+        "nontemporal": False,
+    },
+    "aa": {"pattern": "aa", "periodicity": "ghost_copy", "simd": False, "nontemporal": False},
+    "aa_simd": {"pattern": "aa", "periodicity": "ghost_copy", "simd": True, "nontemporal": False},
 }
 TAU = 1.0
 FORCE = (1e-6, 0.0, 0.0)
@@ -101,25 +117,46 @@ class Case:
         # symbolic fields taken from the data handling: fixed loop sizes
         optimisation = LBMOptimisation(symbolic_field=src)
         if not aa:
-            dst = self.dh.add_array("pdfs_tmp", values_per_cell=27, layout="fzyx", alignment=alignment)
+            dst = self.dh.add_array(
+                "pdfs_tmp", values_per_cell=27, layout="fzyx", alignment=alignment
+            )
             optimisation = LBMOptimisation(
-                symbolic_field=src, symbolic_temporary_field=dst,
-                builtin_periodicity=(not self.ghost_copy,) * 3)
+                symbolic_field=src,
+                symbolic_temporary_field=dst,
+                builtin_periodicity=(not self.ghost_copy,) * 3,
+            )
 
         def lb_config(streaming_pattern, timestep=Timestep.BOTH):
-            return LBMConfig(stencil=stencil, method=Method.SRT, relaxation_rate=1.0 / TAU,
-                             compressible=True, force_model=ForceModel.GUO, force=FORCE,
-                             streaming_pattern=streaming_pattern, timestep=timestep)
+            return LBMConfig(
+                stencil=stencil,
+                method=Method.SRT,
+                relaxation_rate=1.0 / TAU,
+                compressible=True,
+                force_model=ForceModel.GUO,
+                force=FORCE,
+                streaming_pattern=streaming_pattern,
+                timestep=timestep,
+            )
 
         if aa:
-            self.kernels = [create_lb_function(lbm_config=lb_config("aa", t),
-                                               lbm_optimisation=optimisation, config=config)
-                            for t in (Timestep.EVEN, Timestep.ODD)]
-            self.periodicity = LBMPeriodicityHandling(stencil, self.dh, "pdfs", streaming_pattern="aa")
+            self.kernels = [
+                create_lb_function(
+                    lbm_config=lb_config("aa", t), lbm_optimisation=optimisation, config=config
+                )
+                for t in (Timestep.EVEN, Timestep.ODD)
+            ]
+            self.periodicity = LBMPeriodicityHandling(
+                stencil, self.dh, "pdfs", streaming_pattern="aa"
+            )
         else:
-            self.kernels = [create_lb_function(lbm_config=lb_config("pull"),
-                                               lbm_optimisation=optimisation, config=config)]
-            self.sync = self.dh.synchronization_function(["pdfs"], stencil.name, stencil_restricted=True)
+            self.kernels = [
+                create_lb_function(
+                    lbm_config=lb_config("pull"), lbm_optimisation=optimisation, config=config
+                )
+            ]
+            self.sync = self.dh.synchronization_function(
+                ["pdfs"], stencil.name, stencil_restricted=True
+            )
         self.method = self.kernels[0].method
         self.time_steps = 0
         self._initialise(initial_velocity)
@@ -132,7 +169,9 @@ class Case:
             self.dh.cpu_arrays["u"][1:-1, 1:-1, 1:-1, :] = initial_velocity
         pdfs, rho, u = (self.dh.fields[name] for name in ("pdfs", "rho", "u"))
         setter = macroscopic_values_setter(self.method, rho.center, u.center_vector, pdfs)
-        self.dh.run_kernel(ps.create_kernel(setter, ps.CreateKernelConfig(ghost_layers=0)).compile())
+        self.dh.run_kernel(
+            ps.create_kernel(setter, ps.CreateKernelConfig(ghost_layers=0)).compile()
+        )
         getter = macroscopic_values_getter(self.method, rho.center, u.center_vector, pdfs)
         self._getter = ps.create_kernel(getter, ps.CreateKernelConfig(ghost_layers=0)).compile()
 
@@ -185,19 +224,32 @@ def run(options, n, steps, warmup, repeats=1):
         start = time.perf_counter()
         case.periodic_copies(steps)
         copy_seconds = time.perf_counter() - start
-        results.append({
-            "peer": "lbmpy", "options": options, "repeat": repeat,
-            "lbmpy": lbmpy.__version__, "pystencils": ps.__version__,
-            "settings": OPTION_SETS[options],
-            "lattice": "D3Q27", "method": "SRT", "force_model": "GUO", "tau": TAU,
-            "force_x": FORCE[0], "n": n, "steps": steps, "warmup": warmup,
-            "build_seconds": round(build_seconds, 3), "seconds": round(seconds, 6),
-            "mlups": round(n ** 3 * steps / seconds / 1e6, 3), "mean_ux": mean_ux,
-            # the periodic ghost-layer copies alone, timed separately, as a
-            # share of the time loop (0 where the kernel does the periodicity)
-            "periodic_copy_share": round(copy_seconds / seconds, 3),
-            "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
-        })
+        results.append(
+            {
+                "peer": "lbmpy",
+                "options": options,
+                "repeat": repeat,
+                "lbmpy": lbmpy.__version__,
+                "pystencils": ps.__version__,
+                "settings": OPTION_SETS[options],
+                "lattice": "D3Q27",
+                "method": "SRT",
+                "force_model": "GUO",
+                "tau": TAU,
+                "force_x": FORCE[0],
+                "n": n,
+                "steps": steps,
+                "warmup": warmup,
+                "build_seconds": round(build_seconds, 3),
+                "seconds": round(seconds, 6),
+                "mlups": round(n**3 * steps / seconds / 1e6, 3),
+                "mean_ux": mean_ux,
+                # the periodic ghost-layer copies alone, timed separately, as a
+                # share of the time loop (0 where the kernel does the periodicity)
+                "periodic_copy_share": round(copy_seconds / seconds, 3),
+                "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+            }
+        )
     return results
 
 
@@ -217,9 +269,18 @@ def check(n=16, steps=10):
     decay = float(np.abs(reference[..., 0]).max() / 0.01)
     nu = (TAU - 0.5) / 3
     expected_decay = float(np.exp(-nu * (2 * np.pi / n) ** 2 * steps))
-    print(json.dumps({"check": "shear wave", "n": n, "steps": steps,
-                      "max_abs_deviation_from_pull": deviation,
-                      "ux_amplitude_ratio": decay, "viscous_decay": expected_decay}))
+    print(
+        json.dumps(
+            {
+                "check": "shear wave",
+                "n": n,
+                "steps": steps,
+                "max_abs_deviation_from_pull": deviation,
+                "ux_amplitude_ratio": decay,
+                "viscous_decay": expected_decay,
+            }
+        )
+    )
     # the pull variants agree to round-off; AA ends a step after streaming,
     # pull after collision, so AA differs by one streaming's phase (~1e-8 here)
     assert all(d < 1e-14 for k, d in deviation.items() if k.startswith("pull")), deviation

@@ -10,7 +10,8 @@ Install (Debian 12; root):
     apt-get install -y libplb-dev libopenmpi-dev openmpi-bin   # Palabos 1.5r1 (1.5~r1+repack1-5),
                                                               # built with MPI: compiled with mpicxx
     pip install lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0   # lbmpy 2.1.x needs Python >= 3.12;
-                                                              # py-cpuinfo lets pystencils find AVX-512
+                                                              # py-cpuinfo lets pystencils find
+                                                              # AVX-512
 
 The Palabos program is compiled once into bench/results/peers/ (git-ignored), again only when
 its source changes, with
@@ -48,19 +49,27 @@ LBMPY_STEPS, LBMPY_WARMUP = 30, 4  # about 1-3 s per timed run
 PALABOS_STEPS, PALABOS_WARMUP = 30, 4  # about 4 s per run
 
 # one thread everywhere; OpenMPI's singleton start (no mpirun) as root
-ENV = {**os.environ, "OMP_NUM_THREADS": "1",
-       "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+ENV = {
+    **os.environ,
+    "OMP_NUM_THREADS": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT": "1",
+    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+}
 
 
 def machine() -> str:
-    for line in subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout.splitlines():
+    for line in subprocess.run(
+        ["lscpu"], capture_output=True, text=True, check=False
+    ).stdout.splitlines():
         if line.startswith("Model name:"):
             return line.split(":", 1)[1].strip()
     return "unknown"
 
 
 def debian_version(package: str) -> str | None:
-    done = subprocess.run(["dpkg-query", "-W", "-f=${Version}", package], capture_output=True, text=True, check=False)
+    done = subprocess.run(
+        ["dpkg-query", "-W", "-f=${Version}", package], capture_output=True, text=True, check=False
+    )
     return done.stdout.strip() if done.returncode == 0 else None
 
 
@@ -69,17 +78,30 @@ def build_palabos() -> Path:
     and the package version are unchanged."""
     version = debian_version(PALABOS_PACKAGE)
     if version is None:
-        raise RuntimeError(f"{PALABOS_PACKAGE} is not installed: apt-get install -y {PALABOS_PACKAGE} libopenmpi-dev")
+        raise RuntimeError(
+            f"{PALABOS_PACKAGE} is not installed: apt-get install -y {PALABOS_PACKAGE} "
+            "libopenmpi-dev"
+        )
     BUILD_DIR.mkdir(parents=True, exist_ok=True)
     binary = BUILD_DIR / "palabos_fluid"
     stamp = BUILD_DIR / "palabos_fluid.stamp"
     key = hashlib.sha256(PALABOS_SOURCE.read_bytes() + version.encode()).hexdigest()
     if binary.exists() and stamp.exists() and stamp.read_text() == key:
         return binary
-    command = ["mpicxx", "-O3", "-march=native", "-DPLB_MPI_PARALLEL",
-               f'-DPLB_DEBIAN_VERSION="{version}"',
-               "-I/usr/include/palabos", "-I/usr/include/eigen3",
-               str(PALABOS_SOURCE), "-o", str(binary), "-lplb", "-ltinyxml"]
+    command = [
+        "mpicxx",
+        "-O3",
+        "-march=native",
+        "-DPLB_MPI_PARALLEL",
+        f'-DPLB_DEBIAN_VERSION="{version}"',
+        "-I/usr/include/palabos",
+        "-I/usr/include/eigen3",
+        str(PALABOS_SOURCE),
+        "-o",
+        str(binary),
+        "-lplb",
+        "-ltinyxml",
+    ]
     done = subprocess.run(command, capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError("Palabos build failed:\n" + done.stderr[-4000:])
@@ -89,8 +111,14 @@ def build_palabos() -> Path:
 
 def json_lines(command: list[str], core: int, timeout: float) -> list[dict]:
     """Run `command` pinned to `core`; the JSON objects it prints, one a line."""
-    done = subprocess.run(["taskset", "-c", str(core), *command], capture_output=True, text=True,
-                          env=ENV, timeout=timeout, check=False)
+    done = subprocess.run(
+        ["taskset", "-c", str(core), *command],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=timeout,
+        check=False,
+    )
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed:\n{done.stderr[-4000:]}")
     return [json.loads(line) for line in done.stdout.splitlines() if line.startswith("{")]
@@ -102,9 +130,24 @@ def spread(values: list[float]) -> dict:
 
 def measure_lbmpy(options: str, repeats: int, core: int) -> dict:
     """One process per option set: code generation once, then `repeats` timed runs."""
-    runs = json_lines([sys.executable, str(LBMPY_SCRIPT), "--options", options, "--n", str(N),
-                       "--steps", str(LBMPY_STEPS), "--warmup", str(LBMPY_WARMUP),
-                       "--repeats", str(repeats)], core, timeout=300)
+    runs = json_lines(
+        [
+            sys.executable,
+            str(LBMPY_SCRIPT),
+            "--options",
+            options,
+            "--n",
+            str(N),
+            "--steps",
+            str(LBMPY_STEPS),
+            "--warmup",
+            str(LBMPY_WARMUP),
+            "--repeats",
+            str(repeats),
+        ],
+        core,
+        timeout=300,
+    )
     first = runs[0]
     return {
         "mlups": spread([run["mlups"] for run in runs]),
@@ -112,7 +155,8 @@ def measure_lbmpy(options: str, repeats: int, core: int) -> dict:
         "periodic_copy_share_median": statistics.median(run["periodic_copy_share"] for run in runs),
         "settings": first["settings"],
         "codegen_seconds": first["build_seconds"],
-        "steps": first["steps"], "warmup": first["warmup"],
+        "steps": first["steps"],
+        "warmup": first["warmup"],
         "versions": {"lbmpy": first["lbmpy"], "pystencils": first["pystencils"]},
     }
 
@@ -120,45 +164,75 @@ def measure_lbmpy(options: str, repeats: int, core: int) -> dict:
 def measure_palabos(repeats: int, core: int) -> dict:
     """`repeats` processes of the compiled Palabos program."""
     binary = build_palabos()
-    runs = [json_lines([str(binary), str(N), str(PALABOS_STEPS), str(PALABOS_WARMUP)], core, timeout=120)[0]
-            for _ in range(repeats)]
+    runs = [
+        json_lines(
+            [str(binary), str(N), str(PALABOS_STEPS), str(PALABOS_WARMUP)], core, timeout=120
+        )[0]
+        for _ in range(repeats)
+    ]
     first = runs[0]
     return {
         "mlups": spread([run["mlups"] for run in runs]),
         "runs_mlups": [run["mlups"] for run in runs],
-        "settings": {key: first[key] for key in ("lattice", "descriptor", "dynamics", "tau", "force_x")}
-        | {"periodicity": "lattice.periodicity().toggleAll(true)", "ranks": 1,
-           "build": "mpicxx -O3 -march=native -DPLB_MPI_PARALLEL, Debian's libplb"},
-        "steps": first["steps"], "warmup": first["warmup"],
+        "settings": {
+            key: first[key] for key in ("lattice", "descriptor", "dynamics", "tau", "force_x")
+        }
+        | {
+            "periodicity": "lattice.periodicity().toggleAll(true)",
+            "ranks": 1,
+            "build": "mpicxx -O3 -march=native -DPLB_MPI_PARALLEL, Debian's libplb",
+        },
+        "steps": first["steps"],
+        "warmup": first["warmup"],
         "versions": {"palabos": first["version"]},
     }
 
 
-def measure(repeats: int = 5, core: int = 1, lbmpy_options: tuple[str, ...] = LBMPY_OPTION_SETS) -> dict:
+def measure(
+    repeats: int = 5, core: int = 1, lbmpy_options: tuple[str, ...] = LBMPY_OPTION_SETS
+) -> dict:
     """MLUPS (min/median/max of `repeats`) of each peer on the fluid benchmark case; for lbmpy
     every option set, and the best (highest median) as its figure."""
     option_sets = {options: measure_lbmpy(options, repeats, core) for options in lbmpy_options}
     best = max(option_sets, key=lambda options: option_sets[options]["mlups"]["median"])
     palabos = measure_palabos(repeats, core)
     return {
-        "case": {"lattice": "D3Q27", "collision": "BGK/SRT", "tau": 1.0, "forcing": "Guo",
-                 "force": [1e-6, 0.0, 0.0], "nodes": [N, N, N], "periodic": True,
-                 "precision": "double", "threads": 1},
-        "repeats": repeats, "core": core,
+        "case": {
+            "lattice": "D3Q27",
+            "collision": "BGK/SRT",
+            "tau": 1.0,
+            "forcing": "Guo",
+            "force": [1e-6, 0.0, 0.0],
+            "nodes": [N, N, N],
+            "periodic": True,
+            "precision": "double",
+            "threads": 1,
+        },
+        "repeats": repeats,
+        "core": core,
         "machine": machine(),
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "lbmpy": {"best_options": best, "mlups": option_sets[best]["mlups"],
-                  "versions": option_sets[best]["versions"], "option_sets": option_sets},
+        "lbmpy": {
+            "best_options": best,
+            "mlups": option_sets[best]["mlups"],
+            "versions": option_sets[best]["versions"],
+            "option_sets": option_sets,
+        },
         "palabos": palabos,
     }
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description="MLUPS of lbmpy and Palabos on lbdem's fluid benchmark case")
+    parser = argparse.ArgumentParser(
+        description="MLUPS of lbmpy and Palabos on lbdem's fluid benchmark case"
+    )
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--core", type=int, default=1, help="the core every run is pinned to")
-    parser.add_argument("--lbmpy-options", default=",".join(LBMPY_OPTION_SETS),
-                        help="comma-separated lbmpy option sets (default: all)")
+    parser.add_argument(
+        "--lbmpy-options",
+        default=",".join(LBMPY_OPTION_SETS),
+        help="comma-separated lbmpy option sets (default: all)",
+    )
     args = parser.parse_args()
     result = measure(args.repeats, args.core, tuple(args.lbmpy_options.split(",")))
     out = REPO / "bench" / "results" / "peers.json"

@@ -6,9 +6,9 @@ For each case under cases/paper: the lattice the solver steps (with rough walls 
 wall spheres' centre planes, ny_lattice rows across), its particles, the steps -check expects
 for run.length_over_width, lattice updates = nodes x steps, -check's memory estimate on one
 rank, core-hours at MLUPS million lattice updates per second per core (default: the coupled
-step's one-rank figure of bench/README.md, the median of three runs), the largest rank count the solver's
-decomposition takes (-check's max_ranks: y and z split, a node per subdomain at least, ghosts
-over several subdomains where they are thinner than the halo; cases/README.md), and the
+step's one-rank figure of bench/README.md, the median of three runs), the largest rank count the
+solver's decomposition takes (-check's max_ranks: y and z split, a node per subdomain at least,
+ghosts over several subdomains where they are thinner than the halo; cases/README.md), and the
 wall-clock hours on 512 ranks if the speed per core held there (an upper bound on the speed:
 the halo's share grows as subdomains thin; the most ranks, subdomains of a node or two, are a
 limit of the decomposition, not a useful run).
@@ -28,7 +28,9 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
 SOLVER = REPO / "solver" / "build" / "lbdem"
-MLUPS = 12.43  # bench/README.md: suspension, one rank, solver 0.4.0, the median of three bench/psm.py runs, 2026-12-16
+# bench/README.md: suspension, one rank, solver 0.4.0, the median of three bench/psm.py runs,
+# 2026-12-16
+MLUPS = 12.43
 
 
 def cases() -> list[Path]:
@@ -43,6 +45,7 @@ def check(path: Path, *args: str, solver: Path = SOLVER) -> dict[str, Any]:
         text=True,
         timeout=120,
         env={**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"},
+        check=False,
     )
     line = next((s for s in proc.stdout.splitlines() if s.startswith("{")), None)
     if line is None:
@@ -91,11 +94,15 @@ def table(rows: list[dict[str, Any]], mlups: float) -> str:
         lines.append(
             f"| `{r['case']}` | {r['lattice']} | {r['nodes'] / 1e6:.2f} M | {r['particles']} "
             f"| {r['steps'] / 1e6:.2f} M | {r['updates']:.2e} | {r['memory'] / 1e9:.2f} "
-            f"| {r['core_hours']:,.0f} | {'-' if r['hours_512'] is None else format(r['hours_512'], '.1f')} "
+            f"| {r['core_hours']:,.0f} | "
+            f"{'-' if r['hours_512'] is None else format(r['hours_512'], '.1f')} "
             f"| {r['ranks']} |"
         )
     updates, hours = sum(r["updates"] for r in rows), sum(r["core_hours"] for r in rows)
-    lines.append(f"| all {len(rows)} | | | | | {updates:.2e} | | {hours:,.0f} | {hours / PAPER_RANKS:.0f} | |")
+    lines.append(
+        f"| all {len(rows)} | | | | | {updates:.2e} | | {hours:,.0f} | {hours / PAPER_RANKS:.0f} "
+        "| |"
+    )
     return head + "\n".join(lines) + "\n"
 
 

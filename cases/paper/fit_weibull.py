@@ -118,6 +118,7 @@ def check_moments(case: Path, shape: float, scale: float, solver: Path) -> dict[
          "-particles_psd_scale", repr(scale * UM)],
         capture_output=True, text=True, timeout=120,
         env={**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"},
+        check=False,
     )  # fmt: skip
     line = next((s for s in proc.stdout.splitlines() if s.startswith("{")), None)
     if line is None or not json.loads(line)["ok"]:

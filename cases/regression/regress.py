@@ -1,8 +1,8 @@
 """`make regress`: run each case of cases/regression and compare its result with the reference
 in cases/regression/reference/ by `lbdem compare` at the tolerance tolerances.yaml states.
 
-    .venv/bin/python cases/regression/regress.py            # run and compare; exit 1 on a difference
-    .venv/bin/python cases/regression/regress.py --update   # rewrite the references (an intended change)
+    .venv/bin/python cases/regression/regress.py           # run and compare; exit 1 on a difference
+    .venv/bin/python cases/regression/regress.py --update  # rewrite the references (a meant change)
 
 A reference changes only with a change of the physics or the numerics that is meant, and the
 commit that rewrites it says why.
@@ -87,7 +87,8 @@ def main() -> int:
             ok = out.returncode == 0
             failed += not ok
             print(
-                f"{name:12} {wall:6.2f} s  {ranks} ranks  rtol {rtol:g}  {'agrees' if ok else 'DIFFERS'}"
+                f"{name:12} {wall:6.2f} s  {ranks} ranks  rtol {rtol:g}  "
+                f"{'agrees' if ok else 'DIFFERS'}"
             )
             if not ok:
                 print(out.stdout + out.stderr)

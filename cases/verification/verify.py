@@ -6,7 +6,8 @@ log-log plot of error against run time, and the resolution a given accuracy need
     .venv/bin/python cases/verification/verify.py                  # full ladder: out/verify/full
     .venv/bin/python cases/verification/verify.py --ladder reduced # tests/solver/test_verify.py
 
-Every run is one rank, one after the other (--jobs N: N at once). The cases (DESIGN.md 4, the paper's section 2.2):
+Every run is one rank, one after the other (--jobs N: N at once). The cases (DESIGN.md 4, the
+paper's section 2.2):
   poiseuille    plane Poiseuille flow between smooth walls against G y (W - y) / (2 rho nu)
   shear_wave    a decaying shear wave against the viscous rate nu k^2
   collision     an elastic Hertz impact of two spheres, in DEM dt, against Hertz's contact time
@@ -328,9 +329,7 @@ def faxen_quarter(ratio: float) -> float:
     return 1.0 / (1.0 - 0.6526 * ratio + 0.1475 * ratio**3 - 0.131 * ratio**4 - 0.0644 * ratio**5)
 
 
-def settling(
-    a_dx: float, folder: Path, radius: str | float = "contact", tau: float = 1.0
-) -> Rung:
+def settling(a_dx: float, folder: Path, radius: str | float = "contact", tau: float = 1.0) -> Rung:
     """A sphere of density 2 rho settling along x between smooth walls W = 8 a apart, centre at
     y = W / 4 (a / l = 1/2), in a periodic cell of X = Z = 12 a (the paper's figure 3 benchmark).
     Terminal velocity against Faxen's, U = F / (6 pi mu a K_Faxen).

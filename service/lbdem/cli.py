@@ -10,7 +10,7 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, NoReturn, TextIO
 
 import httpx
 from tqdm import tqdm
@@ -73,7 +73,7 @@ class ProgressBar:
     def __init__(self, stream: TextIO = sys.stderr) -> None:
         self.stream = stream
         self.tty = stream.isatty()
-        self._bar: tqdm | None = None
+        self._bar: tqdm[NoReturn] | None = None  # a bar over no iterable (set by hand)
         self._last_plain = -1.0
 
     def update(self, progress: dict[str, Any]) -> None:
@@ -122,6 +122,7 @@ def solver_version(timeout: float = 60.0) -> str:
             timeout=timeout,
             env=solver_env(),
             stdin=subprocess.DEVNULL,
+            check=False,
         )
     except (OSError, subprocess.SubprocessError) as exc:
         return f"unknown: {binary} did not run ({exc})"

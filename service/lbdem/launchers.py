@@ -150,9 +150,7 @@ class LocalLauncher(Launcher):
 
     def start(self, spec: LaunchSpec) -> Handle:
         run = Run(
-            run_command(
-                self.settings, spec.ranks, spec.case, spec.output, spec.restart, spec.fork
-            ),
+            run_command(self.settings, spec.ranks, spec.case, spec.output, spec.restart, spec.fork),
             cwd=spec.folder,
             log_path=spec.log_path,
         )
@@ -340,7 +338,7 @@ def _result_status(spec: LaunchSpec) -> str | None:
 
 def _run_tool(cmd: list[str], timeout: float = 30.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL
+        cmd, capture_output=True, text=True, timeout=timeout, stdin=subprocess.DEVNULL, check=False
     )
 
 

@@ -108,6 +108,7 @@ def check_case(settings: Settings, case_yaml: str, ranks: int = 1) -> CheckRepor
                 timeout=settings.check_timeout,
                 env=solver_env(),
                 stdin=subprocess.DEVNULL,
+                check=False,
             )
         except subprocess.TimeoutExpired as exc:
             raise SolverError(f"solver -check took longer than {settings.check_timeout} s") from exc
@@ -335,6 +336,7 @@ def version_info(settings: Settings) -> dict[str, str]:
             timeout=settings.check_timeout,
             env=solver_env(),
             stdin=subprocess.DEVNULL,
+            check=False,
         )
     except (OSError, subprocess.SubprocessError) as exc:
         raise SolverError(f"solver -version did not run: {exc}") from exc

@@ -10,6 +10,8 @@ import os
 import subprocess
 from pathlib import Path
 
+from hypothesis import HealthCheck, given, seed, settings
+
 from case_mutations import (
     EXAMPLES,
     SEED,
@@ -19,7 +21,6 @@ from case_mutations import (
     replay_hint,
     strict_json,
 )
-from hypothesis import HealthCheck, given, seed, settings
 
 REPO = Path(__file__).resolve().parents[2]
 SOLVER = REPO / "solver" / "build" / "lbdem"
@@ -36,7 +37,13 @@ PACKING_REFUSAL = "the random packing did not converge"
 
 def run(args: list[str], cwd: Path, timeout: float) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
-        [str(SOLVER), *args], cwd=cwd, env=ENV, capture_output=True, text=True, timeout=timeout
+        [str(SOLVER), *args],
+        cwd=cwd,
+        env=ENV,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
     )
 
 
@@ -74,13 +81,15 @@ def test_check_refuses_with_a_reason_or_accepts_a_case_that_starts(tmp_path_fact
         assert not (folder / "fuzz.h5").exists(), f"{base} {changes}: a refused packing wrote"
         return
     assert start.returncode in STARTED, (
-        f"{base} {changes}: -check said ok, the run exited {start.returncode}: {tail}; {replay_hint()}"
+        f"{base} {changes}: -check said ok, the run exited {start.returncode}: {tail}; "
+        f"{replay_hint()}"
     )
     for line in start.stdout.splitlines():  # every event a JSON object, whatever the strings
         try:
             event = strict_json(line)
         except ValueError as exc:
             raise AssertionError(
-                f"{base} {changes}: a stdout line is not JSON ({exc}): {line[:300]!r}; {replay_hint()}"
+                f"{base} {changes}: a stdout line is not JSON ({exc}): {line[:300]!r}; "
+                f"{replay_hint()}"
             ) from exc
         assert isinstance(event, dict) and "event" in event, f"{base} {changes}: {line[:300]!r}"

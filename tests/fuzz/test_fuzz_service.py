@@ -10,8 +10,9 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from case_mutations import EXAMPLES, SEED, case_yaml, mutated_case, replay_hint
 from hypothesis import HealthCheck, given, seed, settings
+
+from case_mutations import EXAMPLES, SEED, case_yaml, mutated_case, replay_hint
 
 REPO = Path(__file__).resolve().parents[2]
 

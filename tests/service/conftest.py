@@ -239,12 +239,16 @@ def slurm_cluster() -> Iterator[dict[str, str]]:
     folder = BASE / "slurm"
     script = REPO / "service" / "scripts" / "slurm-local.sh"
     up = subprocess.run(
-        ["bash", str(script), "up", str(folder)], capture_output=True, text=True, timeout=120
+        ["bash", str(script), "up", str(folder)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert up.returncode == 0, f"slurm-local.sh up failed:\n{up.stdout}\n{up.stderr}"
     env = {"SLURM_CONF": str(folder / "slurm.conf")}
     yield env
-    subprocess.run(["bash", str(script), "down", str(folder)], timeout=60)
+    subprocess.run(["bash", str(script), "down", str(folder)], timeout=60, check=False)
     # slurmstepd outlives slurmd: end what a failed test may have left, by session.
     for pid in processes_in(folder):
         with contextlib.suppress(ProcessLookupError):

@@ -154,7 +154,7 @@ def direct_run(case_yaml: Path, folder: Path, ranks: int = 1) -> Path:
     if os.geteuid() == 0:
         cmd += ["--allow-run-as-root", "--oversubscribe"]
     cmd += [str(SOLVER), "case.yaml", "-output", "direct.h5"]
-    proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=120, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return folder / "direct.h5"
 

@@ -10,16 +10,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from result_files import (
-    W,
-    X,
-    Z,
-    dry_scene,
-    needs_solver,
-    solve,
-    write_fluid_result,
-    write_particle_result,
-)
 
 from lbdem.plots import (
     PlotUnavailable,
@@ -35,6 +25,17 @@ from lbdem.plots import (
     velocity_profile,
 )
 from lbdem.results import read_particle_snapshot, read_result
+
+from result_files import (
+    W,
+    X,
+    Z,
+    dry_scene,
+    needs_solver,
+    solve,
+    write_fluid_result,
+    write_particle_result,
+)
 
 # Six species 1.0 .. 1.5 um (built as the solver would: 1e-6 + j 1e-7, so 1.4 um lies a hair
 # off the 0.4 um bin edge), 100 particles in the first bin and 10 in the second.
@@ -238,7 +239,7 @@ def test_views_name_what_is_missing(tmp_path: Path) -> None:
 
 def lbdem(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     cmd = [sys.executable, "-m", "lbdem.cli", *args]
-    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=60)
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=60, check=False)
 
 
 def test_lbdem_plot_writes_every_view_the_file_has(particles: Any, tmp_path: Path) -> None:

@@ -14,7 +14,6 @@ from typing import Any
 import h5py
 import numpy as np
 import pytest
-from result_files import LAYERS, W, X, Z, dry_scene, needs_solver, solve, write_particle_result
 
 from lbdem.results import (
     WALL_CLOCK_SERIES,
@@ -27,6 +26,8 @@ from lbdem.results import (
     read_species,
     read_status,
 )
+
+from result_files import LAYERS, W, X, Z, dry_scene, needs_solver, solve, write_particle_result
 
 
 def test_synthetic_file_units_species_case_status(tmp_path: Path) -> None:

@@ -197,7 +197,9 @@ def test_the_solver_refuses_a_changed_pressure_gradient(
         cmd += ["--allow-run-as-root", "--oversubscribe"]
     cmd += [str(SOLVER), "case.yaml", "-output", "result.h5", "-restart"]
     cmd += ["result.h5.checkpoint.h5", "-fluid_pressure_gradient", "2e5", "-run_steps", "70000"]
-    proc = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=60, check=False
+    )
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "belongs to another case" in proc.stdout + proc.stderr
     assert "the pressure gradient differ" in proc.stdout + proc.stderr

@@ -51,6 +51,7 @@ def installed() -> dict[str, Any]:
         timeout=600,
         env=env,
         cwd=root,
+        check=False,
     )
     assert pip.returncode == 0, pip.stdout[-3000:] + pip.stderr[-3000:]
     work = root / "work"
@@ -67,6 +68,7 @@ def run(installed: dict[str, Any], *args: str, **kw: Any) -> subprocess.Complete
         text=True,
         timeout=120,
         **kw,
+        check=False,
     )
 
 
@@ -89,7 +91,10 @@ def test_version_names_the_package_and_the_solver(installed: dict[str, Any]) -> 
     assert version is not None, lines
     assert version.group(1) == solver.group(1) and version.group(3) == str(SOLVER.resolve())
     commit = re.sub(r"-dirty-[0-9a-f]{12}$", "", version.group(2))  # the commit built from
-    assert subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", commit]).returncode == 0
+    assert (
+        subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", commit], check=False).returncode
+        == 0
+    )
 
 
 @pytest.fixture(scope="module")

@@ -86,7 +86,7 @@ def slurm_worker(
     left = slurm("squeue", "-h", "-o", "%i %j %T")
     leftover = [p for job in (DATA / "jobs").iterdir() for p in processes_in(job)]
     if left.strip() or leftover:
-        subprocess.run(["scancel", "--user", str(os.getuid())], timeout=30)
+        subprocess.run(["scancel", "--user", str(os.getuid())], timeout=30, check=False)
     assert not left.strip(), f"Slurm jobs left after the tests: {left}"
     assert not leftover, f"solver processes left after the Slurm tests: {leftover}"
 
@@ -313,6 +313,7 @@ def test_slurm_time_limit_stops_the_job_and_resume_goes_on(slurm_api: Any) -> No
         capture_output=True,
         text=True,
         timeout=60,
+        check=False,
     )
     assert (cli.returncode, cli.stdout.strip()) == (0, "queued"), cli.stderr
     job = wait_until(
@@ -421,7 +422,11 @@ def test_a_submission_waits_for_a_slurm_controller_that_is_away(
         wait_until(
             lambda: (
                 subprocess.run(
-                    ["sinfo", "-h", "-N", "-o", "%t"], capture_output=True, text=True, timeout=30
+                    ["sinfo", "-h", "-N", "-o", "%t"],
+                    capture_output=True,
+                    text=True,
+                    timeout=30,
+                    check=False,
                 ).stdout.strip()
                 in ("idle", "mix", "alloc")
             ),

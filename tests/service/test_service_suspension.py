@@ -34,7 +34,12 @@ def suspension() -> dict[str, Any]:
         "particles": {
             "density": 1000.0,
             "positions": positions,
-            "contact": {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5},
+            "contact": {
+                "young_modulus": 1.0e7,
+                "poisson_ratio": 0.3,
+                "restitution": 0.8,
+                "friction": 0.5,
+            },
         },
         "run": {"steps": 150},
         "output": {"series_interval": 10, "profile_interval": 50, "profile_bins": 6},
@@ -50,7 +55,14 @@ def finished(client: Any) -> dict[str, Any]:
 
 def test_suspension_job_completes_with_its_modules(finished: dict[str, Any]) -> None:
     assert finished["status"] == "completed", finished
-    assert finished["modules"] == ["fluid", "forcing", "psm", "dem", "explicit_particles", "smooth_walls"]
+    assert finished["modules"] == [
+        "fluid",
+        "forcing",
+        "psm",
+        "dem",
+        "explicit_particles",
+        "smooth_walls",
+    ]
     assert finished["progress"]["step"] == 150
 
 
@@ -59,13 +71,18 @@ def test_suspension_result_equals_the_direct_run(client: Any, finished: dict[str
     assert r.status_code == 200
     downloaded = BASE / "suspension.h5"
     downloaded.write_bytes(r.content)
-    direct = direct_run(job_folder(finished["id"]) / "case.yaml", BASE / "direct-suspension", ranks=2)
+    direct = direct_run(
+        job_folder(finished["id"]) / "case.yaml", BASE / "direct-suspension", ranks=2
+    )
     assert compare_results(downloaded, direct, rtol=0.0, atol=0.0) == []
 
 
 def test_suspension_series_and_plots(client: Any, finished: dict[str, Any]) -> None:
     job = finished["id"]
-    r = client.get(f"/jobs/{job}/series", params={"names": "step,C,C_sigma,momentum_error,hydrodynamic_force_x"})
+    r = client.get(
+        f"/jobs/{job}/series",
+        params={"names": "step,C,C_sigma,momentum_error,hydrodynamic_force_x"},
+    )
     assert r.status_code == 200, r.text
     s = r.json()["series"]
     assert s["step"][0] == 0 and s["step"][-1] == 150

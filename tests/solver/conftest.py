@@ -69,7 +69,7 @@ def run_case(
     cmd = [*launcher, str(SOLVER), str(path), "-output", str(output), *args]
     env = {**os.environ, **MPI_ENV}
     proc = subprocess.run(
-        cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout
+        cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout, check=False
     )
     return Run(proc.returncode, proc.stdout, proc.stderr, output)
 
@@ -101,7 +101,7 @@ def read_result(path: Path) -> Result:
             series=series,
             units=units,
             profiles=profiles,
-            lattice={k: v for k, v in f["lattice"].attrs.items()},
+            lattice=dict(f["lattice"].attrs.items()),
             timing=timing,
         )
 

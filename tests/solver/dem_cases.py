@@ -11,6 +11,7 @@ from typing import Any
 
 import h5py
 import numpy as np
+
 from conftest import MPI_ENV, SOLVER, write_case
 
 DX = 0.4e-6
@@ -86,7 +87,7 @@ def check(
         else ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-check", *args]
     )
     proc = subprocess.run(
-        cmd, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=120
+        cmd, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=120, check=False
     )
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     return proc.returncode, json.loads(lines[0]) if lines else {}, proc.stderr
@@ -115,7 +116,8 @@ def mass(a: float) -> float:
 
 
 def hertz_peak_overlap(mstar: float, rstar: float, v: float) -> float:
-    """Largest overlap of an elastic Hertz impact at approach speed v: (15 m* v^2 / (16 E* sqrt R*))^(2/5)."""
+    """Largest overlap of an elastic Hertz impact at approach speed v:
+    (15 m* v^2 / (16 E* sqrt R*))^(2/5)."""
     return (15.0 * mstar * v * v / (16.0 * estar() * math.sqrt(rstar))) ** 0.4
 
 

@@ -24,9 +24,9 @@ def suspension_case(
     series: int = 10,
     **particles: Any,
 ) -> dict[str, Any]:
-    """nx x ny x nz nodes of water-like fluid with explicit particles (x, y, z, radius per particle, m).
-    The contact radius unless particles names another: the coupling tests measure the paper's PSM
-    (the default radius, fitted, is tests/solver/test_psm_radius.py's)."""
+    """nx x ny x nz nodes of water-like fluid with explicit particles (x, y, z, radius per
+    particle, m). The contact radius unless particles names another: the coupling tests measure
+    the paper's PSM (the default radius, fitted, is tests/solver/test_psm_radius.py's)."""
     block: dict[str, Any] = {
         "density": RHO,
         "positions": positions,
@@ -44,7 +44,11 @@ def suspension_case(
         "walls": {"type": walls},
         "particles": block,
         "run": {"steps": steps},
-        "output": {"series_interval": series, "profile_interval": steps, "profile_bins": min(ny, 8)},
+        "output": {
+            "series_interval": series,
+            "profile_interval": steps,
+            "profile_bins": min(ny, 8),
+        },
     }
 
 

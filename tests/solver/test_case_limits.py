@@ -10,6 +10,7 @@ import math
 from typing import Any
 
 import pytest
+
 from conftest import channel_case, run_case
 from dem_cases import dry_case
 
@@ -78,8 +79,8 @@ def test_denormal_viscosity_gives_no_infinite_time_step(tmp_path):
     case["fluid"]["viscosity"] = 5.0e-324
     message, _ = refusal(tmp_path, case)
     assert (
-        "fluid.viscosity = 4.94066e-324: gives the time step dt = c_s^2 (tau - 1/2) dx^2 / nu = inf s"
-        in message
+        "fluid.viscosity = 4.94066e-324: gives the time step dt = c_s^2 (tau - 1/2) dx^2 / nu = "
+        "inf s" in message
     )
 
 
@@ -98,8 +99,8 @@ def test_whole_numbers_beyond_petscint(tmp_path, key, value):
     case.setdefault(section, {})[name] = value
     message, _ = refusal(tmp_path, case)
     assert (
-        f"{key} = {value}: beyond the whole numbers PETSc's PetscInt (32 bits) holds, {-INT_MAX - 1} to {INT_MAX}"
-        in message
+        f"{key} = {value}: beyond the whole numbers PETSc's PetscInt (32 bits) holds, "
+        f"{-INT_MAX - 1} to {INT_MAX}" in message
     )
 
 
@@ -141,8 +142,8 @@ def test_particle_count_beyond_a_checkpoints_gather(tmp_path):
     message, _ = refusal(tmp_path, case)
     most = (2**31 - 1) // (30 + 4 * 16)  # RECORD_FIXED reals and 16 contacts of 4 per particle
     assert (
-        "particles.volume_fraction = 0.3: fills the 0.001 x 0.001 x 0.001 m box with 7.162e+07 particles"
-        in message
+        "particles.volume_fraction = 0.3: fills the 0.001 x 0.001 x 0.001 m box with 7.162e+07 "
+        "particles" in message
     )
     assert f"more than the {most} a checkpoint gathers within MPI's int counts" in message
 
@@ -173,8 +174,8 @@ def test_stiffness_beyond_a_double_refuses_the_dem_step(tmp_path):
     case["particles"]["contact"]["young_modulus"] = 1.0e308
     message, _ = refusal(tmp_path, case)
     assert (
-        "particles.contact.young_modulus = 1e+308: with particles.density = 1e-300 the step limit (2.7)"
-        in message
+        "particles.contact.young_modulus = 1e+308: with particles.density = 1e-300 the step limit "
+        "(2.7)" in message
     )
     assert "not a finite positive number" in message
 

@@ -36,7 +36,10 @@ def test_unknown_key(tmp_path):
 def test_key_the_scene_does_not_use(tmp_path):
     case = channel_case()
     case["walls"]["sphere_radius"] = 1e-6  # only rough walls have spheres
-    assert "walls_sphere_radius = 1.0e-06: unknown key, or a key this scene does not use" in refused(tmp_path, case)
+    assert (
+        "walls_sphere_radius = 1.0e-06: unknown key, or a key this scene does not use"
+        in refused(tmp_path, case)
+    )
 
 
 def test_dem_block_without_particles(tmp_path):
@@ -60,7 +63,13 @@ def test_walls_type_must_be_known(tmp_path):
 
 @pytest.mark.parametrize(
     ("section", "key"),
-    [("domain", "width"), ("domain", "length"), ("lattice", "dx"), ("fluid", "density"), ("fluid", "viscosity")],
+    [
+        ("domain", "width"),
+        ("domain", "length"),
+        ("lattice", "dx"),
+        ("fluid", "density"),
+        ("fluid", "viscosity"),
+    ],
 )
 def test_non_positive_sizes(tmp_path, section, key):
     case = channel_case()
@@ -77,7 +86,10 @@ def test_missing_required_key(tmp_path):
 def test_length_not_a_whole_multiple_of_dx(tmp_path):
     case = channel_case()
     case["domain"]["depth"] = 1.5e-6  # 3.75 spacings of 0.4 um
-    assert "domain.depth = 1.5e-06: not a whole multiple of lattice.dx = 4e-07 (3.75 spacings)" in refused(tmp_path, case)
+    assert (
+        "domain.depth = 1.5e-06: not a whole multiple of lattice.dx = 4e-07 (3.75 spacings)"
+        in refused(tmp_path, case)
+    )
 
 
 def test_tau_at_one_half(tmp_path):
@@ -90,13 +102,19 @@ def test_expected_mach_above_limit(tmp_path):
     in lattice units 51.2 * dt / dx / c_s = 5.912."""
     case = channel_case(gradient=1.0e10)
     message = refused(tmp_path, case)
-    assert "fluid.pressure_gradient = 1e+10: expected Mach number 5.912 exceeds stability.max_mach = 0.3" in message
+    assert (
+        "fluid.pressure_gradient = 1e+10: expected Mach number 5.912 exceeds stability.max_mach = "
+        "0.3" in message
+    )
 
 
 def test_rank_count_the_lattice_cannot_split(tmp_path):
     case = channel_case(ny=2, nx=4, nz=1)
     message = refused(tmp_path, case, ranks=3)
-    assert "ranks = 3" in message and "largest workable rank count below it is 2 (at most 2 in all)" in message
+    assert (
+        "ranks = 3" in message
+        and "largest workable rank count below it is 2 (at most 2 in all)" in message
+    )
 
 
 def test_no_stop_rule(tmp_path):
@@ -113,7 +131,10 @@ def test_length_rule_without_flow(tmp_path):
 def test_profile_bins_beyond_nodes(tmp_path):
     case = channel_case(ny=8)
     case["output"]["profile_bins"] = 9
-    assert "output.profile_bins = 9: must be between 1 and the 8 nodes across the channel" in refused(tmp_path, case)
+    assert (
+        "output.profile_bins = 9: must be between 1 and the 8 nodes across the channel"
+        in refused(tmp_path, case)
+    )
 
 
 def suspension_case(radius: float = 1.0e-6, **extra):
@@ -122,7 +143,12 @@ def suspension_case(radius: float = 1.0e-6, **extra):
     case["particles"] = {
         "density": 1000.0,
         "positions": [0.8e-6, 3.2e-6, 0.8e-6, radius],
-        "contact": {"young_modulus": 1.0e7, "poisson_ratio": 0.3, "restitution": 0.8, "friction": 0.5},
+        "contact": {
+            "young_modulus": 1.0e7,
+            "poisson_ratio": 0.3,
+            "restitution": 0.8,
+            "friction": 0.5,
+        },
         **extra,
     }
     return case
@@ -135,10 +161,15 @@ def test_suspension_refuses_dem_dt(tmp_path):
 
 
 def test_suspension_refuses_particles_below_two_lattice_spacings(tmp_path):
-    # a = 0.7 um at dx = 0.4 um: a/dx = 1.75 < 2; the message names dx, a/dx and the dx that would pass
-    # (with the contact radius: the default, fitted, is refused first, below 2.5; test_psm_radius.py)
+    # a = 0.7 um at dx = 0.4 um: a/dx = 1.75 < 2; the message names dx, a/dx and the dx that would
+    # pass
+    # (with the contact radius: the default, fitted, is refused first, below 2.5;
+    # test_psm_radius.py)
     msg = refused(tmp_path, suspension_case(radius=0.7e-6, hydrodynamic_radius="contact"))
-    assert "lattice.dx = 4e-07: a_min / dx = 1.75 resolves the smallest particles (radius 7e-07 m) with fewer than 2 lattice spacings per radius; lattice.dx at most 3.5e-07 m" in msg
+    assert (
+        "lattice.dx = 4e-07: a_min / dx = 1.75 resolves the smallest particles (radius 7e-07 m) "
+        "with fewer than 2 lattice spacings per radius; lattice.dx at most 3.5e-07 m" in msg
+    )
 
 
 def test_suspension_warns_below_two_and_a_half_lattice_spacings(tmp_path):
@@ -150,19 +181,26 @@ def test_suspension_warns_below_two_and_a_half_lattice_spacings(tmp_path):
 
 
 def test_a_lone_particle_must_clear_its_own_image(tmp_path):
-    # one particle of 1.2 um in a periodic box of 16 nodes (6.4 um) across z: 2 a + 2 dx = 3.2 um passes,
+    # one particle of 1.2 um in a periodic box of 16 nodes (6.4 um) across z: 2 a + 2 dx = 3.2 um
+    # passes,
     # 7 nodes (2.8 um) do not
     case = suspension_case(radius=1.2e-6)
     case["walls"] = {"type": "none"}
     case["domain"]["depth"] = 7 * 0.4e-6
     case["particles"]["positions"] = [0.8e-6, 3.2e-6, 1.2e-6, 1.2e-6]
     msg = refused(tmp_path, case)
-    assert "domain.depth = 2.8e-06: a periodic length must keep the particle clear of its own image, 2 a + 2 dx = 3.2e-06 m" in msg
+    assert (
+        "domain.depth = 2.8e-06: a periodic length must keep the particle clear of its own image, "
+        "2 a + 2 dx = 3.2e-06 m" in msg
+    )
 
 
 def test_hydrodynamic_radius_is_contact_calibrated_fitted_or_a_number(tmp_path):
     msg = refused(tmp_path, suspension_case(hydrodynamic_radius="bigger"))
-    assert "particles.hydrodynamic_radius = bigger: not one of contact | calibrated | fitted, or a number k (a + k dx^2 / a)" in msg
+    assert (
+        "particles.hydrodynamic_radius = bigger: not one of contact | calibrated | fitted, or a "
+        "number k (a + k dx^2 / a)" in msg
+    )
 
 
 def test_calibrated_hydrodynamic_radius_only_at_tau_one(tmp_path):
@@ -171,7 +209,10 @@ def test_calibrated_hydrodynamic_radius_only_at_tau_one(tmp_path):
     case = suspension_case(hydrodynamic_radius="calibrated")
     case["lattice"]["tau"] = 0.8
     msg = refused(tmp_path, case)
-    assert "particles.hydrodynamic_radius = calibrated: its constant is fitted at lattice.tau = 1, and lattice.tau = 0.8" in msg
+    assert (
+        "particles.hydrodynamic_radius = calibrated: its constant is fitted at lattice.tau = 1, "
+        "and lattice.tau = 0.8" in msg
+    )
     assert "hydrodynamic_radius: contact" in msg
 
 
@@ -194,8 +235,11 @@ def test_rough_walls_of_any_radius_move_the_lattice_edge_behind_the_sphere_centr
         assert (a.series[name] == b.series[name]).all(), name
     assert abs(a.series["momentum_error"]).max() < 1e-12
 
+
 def test_output_file_that_cannot_be_created(tmp_path):
-    run = run_case(channel_case(), tmp_path, args=("-output", str(tmp_path / "no" / "such" / "dir.h5")))
+    run = run_case(
+        channel_case(), tmp_path, args=("-output", str(tmp_path / "no" / "such" / "dir.h5"))
+    )
     assert run.returncode == REFUSED
     assert "output.file = " in run.stderr and "cannot be created" in run.stderr
 
@@ -275,12 +319,28 @@ def test_suspension_mach_uses_the_krieger_dougherty_viscosity(tmp_path):
     case = channel_case(gradient=1.6e7, walls="rough", length_over_width=1800)
     case["domain"] = {"length": 64e-6, "width": 100e-6, "depth": 38e-6}
     case["output"]["profile_bins"] = 25
-    p2 = {"type": "weibull", "shape": 1.0, "scale": 1.3e-6, "min_radius": 1.0e-6, "max_radius": 3.9e-6, "radius_step": 0.1e-6}
-    case["particles"] = {"volume_fraction": 0.55, "density": 1000.0, "psd": p2, "contact": {"young_modulus": 1.0e7}}
+    p2 = {
+        "type": "weibull",
+        "shape": 1.0,
+        "scale": 1.3e-6,
+        "min_radius": 1.0e-6,
+        "max_radius": 3.9e-6,
+        "radius_step": 0.1e-6,
+    }
+    case["particles"] = {
+        "volume_fraction": 0.55,
+        "density": 1000.0,
+        "psd": p2,
+        "contact": {"young_modulus": 1.0e7},
+    }
     case["dem"] = {"substeps": "auto"}
     report = check_report(tmp_path, case)
     assert report["ok"] is True, report["errors"]
-    phi, rcp, dt = report["species"]["volume_fraction"], report["species"]["phi_rcp"], report["lattice"]["dt"]
+    phi, rcp, dt = (
+        report["species"]["volume_fraction"],
+        report["species"]["phi_rcp"],
+        report["lattice"]["dt"],
+    )
     eta = (1 - phi / rcp) ** (-2.5 * rcp)
     u = 1.6e7 * 100e-6**2 / (8 * 1000 * 1e-6 * eta) * dt / 0.4e-6
     assert report["mach"] == pytest.approx(u * 3**0.5, rel=1e-9)

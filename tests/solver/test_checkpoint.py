@@ -41,7 +41,9 @@ def reference(tmp_path_factory):
     return read_result(run.result)
 
 
-@pytest.mark.parametrize(("first", "second", "interval"), [(1, 1, 500), (2, 3, 500), (4, 1, 500), (2, 1, 333)])
+@pytest.mark.parametrize(
+    ("first", "second", "interval"), [(1, 1, 500), (2, 3, 500), (4, 1, 500), (2, 1, 333)]
+)
 def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first, second, interval):
     """Stop at 1700 with checkpoints every 500, continue from the one at 1500 on another rank
     count: the same series as the run that never stopped (rows after 1500 are dropped). With
@@ -52,8 +54,13 @@ def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first,
     assert stopped.returncode == 0, stopped.stderr
     checkpoint = tmp_path / "case.h5.checkpoint.h5"
     with h5py.File(checkpoint, "r") as f:
-        assert f.attrs["step"] == 1700 // interval * interval and f.attrs["format"] == "lbdem-checkpoint/1"
-    resumed = run_case(case, tmp_path, ranks=second, args=("-restart", str(checkpoint)), mpirun=True)
+        assert (
+            f.attrs["step"] == 1700 // interval * interval
+            and f.attrs["format"] == "lbdem-checkpoint/1"
+        )
+    resumed = run_case(
+        case, tmp_path, ranks=second, args=("-restart", str(checkpoint)), mpirun=True
+    )
     assert resumed.returncode == 0, resumed.stderr
     result = read_result(resumed.result)
     assert result.attrs["status"] == "completed" and result.attrs["ranks"] == second
@@ -63,8 +70,23 @@ def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first,
 
 def start(tmp_path, case, *args):
     path = write_case(case, tmp_path / "case.yaml")
-    cmd = [str(SOLVER), str(path), "-output", str(tmp_path / "case.h5"), "-progress_interval", "0.02", *args]
-    return subprocess.Popen(cmd, cwd=tmp_path, env={**os.environ, **MPI_ENV}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    cmd = [
+        str(SOLVER),
+        str(path),
+        "-output",
+        str(tmp_path / "case.h5"),
+        "-progress_interval",
+        "0.02",
+        *args,
+    ]
+    return subprocess.Popen(
+        cmd,
+        cwd=tmp_path,
+        env={**os.environ, **MPI_ENV},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def test_signal_writes_a_checkpoint_to_continue_from(tmp_path, reference):
@@ -79,7 +101,9 @@ def test_signal_writes_a_checkpoint_to_continue_from(tmp_path, reference):
     assert end["status"] == "stopped" and "checkpoint" in end["message"]
     if end["step"] >= STEPS:
         pytest.skip("the run finished before the signal arrived")
-    resumed = run_case(case_for(), tmp_path, args=("-restart", str(tmp_path / "case.h5.checkpoint.h5")))
+    resumed = run_case(
+        case_for(), tmp_path, args=("-restart", str(tmp_path / "case.h5.checkpoint.h5"))
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert_same_run(reference, read_result(resumed.result))
 
@@ -124,7 +148,9 @@ def refused_restart(tmp_path, checkpoint, case=None):
     before = result.read_bytes() if result.exists() else None
     run = run_case(case or case_for(), tmp_path, args=("-restart", str(checkpoint)))
     assert run.returncode == 2, run.stderr
-    assert (result.read_bytes() if result.exists() else None) == before, "a refused restart touches nothing"
+    assert (result.read_bytes() if result.exists() else None) == before, (
+        "a refused restart touches nothing"
+    )
     return run.stderr
 
 
@@ -134,17 +160,23 @@ def test_restart_refuses_damaged_and_foreign_checkpoints(tmp_path):
     checkpoint = tmp_path / "case.h5.checkpoint.h5"
     damaged = tmp_path / "damaged.h5"
     damaged.write_bytes(checkpoint.read_bytes()[:2000])
-    assert "-restart " + str(damaged) + ": not an HDF5 file, or damaged" in refused_restart(tmp_path, damaged)
+    assert "-restart " + str(damaged) + ": not an HDF5 file, or damaged" in refused_restart(
+        tmp_path, damaged
+    )
     noise = tmp_path / "noise.h5"
     noise.write_bytes(os.urandom(4096))
     assert "not an HDF5 file, or damaged" in refused_restart(tmp_path, noise)
-    assert "not an lbdem checkpoint (format lbdem-result/1" in refused_restart(tmp_path, tmp_path / "case.h5")
+    assert "not an lbdem checkpoint (format lbdem-result/1" in refused_restart(
+        tmp_path, tmp_path / "case.h5"
+    )
     other = case_for()
     other["lattice"]["tau"] = 0.8
     assert "belongs to another case" in refused_restart(tmp_path, checkpoint, other)
     wider = case_for()
     wider["domain"]["width"] = 20 * 0.4e-6
-    assert "lattice 4 x 16 x 4, this case has 4 x 20 x 4" in refused_restart(tmp_path, checkpoint, wider)
+    assert "lattice 4 x 16 x 4, this case has 4 x 20 x 4" in refused_restart(
+        tmp_path, checkpoint, wider
+    )
     assert "cannot be read" in refused_restart(tmp_path, tmp_path / "absent.h5")
 
 
@@ -154,12 +186,16 @@ def test_restart_keeps_the_snapshots_taken_before(tmp_path):
     assert whole.returncode == 0, whole.stderr
     part = tmp_path / "part"
     assert run_case(case, part, args=("-run_steps", "1300")).returncode == 0
-    resumed = run_case(case, part, ranks=2, mpirun=True, args=("-restart", str(part / "case.h5.checkpoint.h5")))
+    resumed = run_case(
+        case, part, ranks=2, mpirun=True, args=("-restart", str(part / "case.h5.checkpoint.h5"))
+    )
     assert resumed.returncode == 0, resumed.stderr
     with h5py.File(whole.result, "r") as a, h5py.File(resumed.result, "r") as b:
         assert list(b["snapshots/step"][...]) == [0, 400, 800, 1200, 1600, 2000]
         for name in ("velocity", "density"):
-            assert np.array_equal(a["snapshots/fields"][name][...], b["snapshots/fields"][name][...])
+            assert np.array_equal(
+                a["snapshots/fields"][name][...], b["snapshots/fields"][name][...]
+            )
     assert "case.h5:/snapshots/fields/velocity" in (part / "case.xdmf").read_text()
 
 
@@ -190,7 +226,10 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
         if (work / "case.h5").exists():
             with h5py.File(work / "case.h5", "r", swmr=True) as f:
                 assert f.attrs["format"] == "lbdem-result/1"
-                assert f["series/time"].shape[0] - f["series/step"].shape[0] in (0, 1)  # step is written last
+                assert f["series/time"].shape[0] - f["series/step"].shape[0] in (
+                    0,
+                    1,
+                )  # step is written last
             opened += 1
             window *= 0.8
         else:

@@ -34,7 +34,9 @@ def test_length_travelled_is_the_sum_of_mean_velocity(box):
     dt = box.lattice["dt"]
     n = s["step"].astype(float)
     width = 8 * box.lattice["dx"]
-    assert np.allclose(s["L_over_W"], G * dt * dt * n * (n + 1) / (2 * RHO) / width, rtol=1e-12, atol=0)
+    assert np.allclose(
+        s["L_over_W"], G * dt * dt * n * (n + 1) / (2 * RHO) / width, rtol=1e-12, atol=0
+    )
 
 
 def test_no_pressure_gradient_means_no_force_series(tmp_path):

@@ -14,6 +14,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+
 from conftest import MPI_ENV, SOLVER, channel_case, datasets, run_case, write_case
 from dem_cases import DX, dry_case
 from dem_cases import falling_case as shared_falling_case
@@ -36,8 +37,6 @@ def falling_case(steps=STEPS, **output):
             **output,
         },
     )
-
-
 
 
 def assert_same_result(a: dict[str, np.ndarray], path: Path) -> None:

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+
 from conftest import run_case
 from dem_cases import dry_case, estar, hertz_duration, hertz_peak_overlap, mass, series, snapshots
 
@@ -168,8 +169,8 @@ def oblique(tmp_path, vt0, vn0, e, mu, steps=5000):
 
 
 def test_oblique_sliding_matches_coulomb_impact(tmp_path):
-    """Gross sliding (v_t / v_n far above 7/2 mu (1 + e)): the tangential impulse is mu (1 + e) m v_n,
-    so v_t' = v_t - mu (1 + e) v_n and w' = -5 mu (1 + e) v_n / (2 a)."""
+    """Gross sliding (v_t / v_n far above 7/2 mu (1 + e)): the tangential impulse is mu (1 + e) m
+    v_n, so v_t' = v_t - mu (1 + e) v_n and w' = -5 mu (1 + e) v_n / (2 a)."""
     e, mu, vn0, vt0 = 0.9, 0.1, 0.05, 0.2
     v, w = oblique(tmp_path, vt0, vn0, e, mu)
     assert v[1] == pytest.approx(e * vn0, rel=0.01)

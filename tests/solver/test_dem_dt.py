@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from conftest import run_case
 from dem_cases import check, dry_case, estar, mass, snapshots
 
@@ -14,7 +15,8 @@ REFUSED = 2
 
 
 def dt_max_reference(rstar, m, overlap, e):
-    """(2.7): dt_max = 2/w (sqrt(1 + z^2) - z), w = sqrt(k_n/m), z = gamma_n / (2 m w), Hertz at the overlap."""
+    """(2.7): dt_max = 2/w (sqrt(1 + z^2) - z), w = sqrt(k_n/m), z = gamma_n / (2 m w), Hertz at
+    the overlap."""
     beta = math.log(e) / math.sqrt(math.log(e) ** 2 + math.pi**2)
     kn = 4 / 3 * estar() * math.sqrt(rstar * overlap)
     gn = -2 * math.sqrt(5 / 6) * beta * math.sqrt(2 * estar() * math.sqrt(rstar * overlap) * m)
@@ -38,7 +40,8 @@ def mono(walls="smooth", dt=1e-9, **extra):
 
 
 def test_criterion_smooth_walls(tmp_path):
-    # the stiffest contact of the smallest sphere: a plane, R* = a, m* = m, at stability.max_overlap = 0.1 of a
+    # the stiffest contact of the smallest sphere: a plane, R* = a, m* = m, at
+    # stability.max_overlap = 0.1 of a
     code, report, err = check(mono("smooth"), tmp_path)
     assert code == 0, err
     want = dt_max_reference(A, mass(A), 0.1 * A, 0.8)

@@ -6,6 +6,7 @@ with opposite signs)."""
 from __future__ import annotations
 
 import numpy as np
+
 from conftest import run_case
 from dem_cases import dry_case, mass, series
 
@@ -44,9 +45,7 @@ def test_energy_and_momentum_dense_box(tmp_path):
     )  # a dense, colliding box
     energy = s["total_energy"]
     e0 = 0.5 * mass(A) * np.sum(velocities**2)
-    assert (
-        abs(energy[0] - e0) <= 1e-12 * e0
-    )  # the initial row is the input
+    assert abs(energy[0] - e0) <= 1e-12 * e0  # the initial row is the input
     drift = np.max(np.abs(energy - energy[0])) / energy[0]
     assert drift < 1e-4, drift
     assert np.all(s["rotational_energy"] == 0)  # frictionless: no torque

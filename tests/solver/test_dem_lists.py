@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+
 from conftest import run_case
 from dem_cases import dry_case, series, snapshots
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from conftest import run_case
 from dem_cases import falling_case as shared_falling_case
 from dem_cases import series, snapshots

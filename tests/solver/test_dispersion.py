@@ -20,7 +20,12 @@ def scene(positions, walls="smooth", bins=20, steps=2):
     flat = [v for p in positions for v in p]
     case = dry_case(X, W, Z, walls=walls, positions=flat)
     case["run"] = {"steps": steps}
-    case["output"] = {"series_interval": 1, "profile_interval": 1, "profile_bins": bins, "snapshot_interval": 1}
+    case["output"] = {
+        "series_interval": 1,
+        "profile_interval": 1,
+        "profile_bins": bins,
+        "snapshot_interval": 1,
+    }
     return case
 
 
@@ -40,7 +45,7 @@ def layered(rng, radii, y_of, n_per_layer=9):
     """Non-overlapping spheres on a square layout in x-z, one layer per y from y_of."""
     out = []
     spacing = X / 3
-    for layer, (a, y) in enumerate(zip(radii, y_of, strict=True)):
+    for a, y in zip(radii, y_of, strict=True):
         for k in range(n_per_layer):
             x = (k % 3 + 0.5) * spacing + rng.uniform(-0.1, 0.1) * DX
             z = (k // 3 + 0.5) * spacing + rng.uniform(-0.1, 0.1) * DX
@@ -111,7 +116,9 @@ def test_phi_profile_integrates_to_the_bulk_fraction(tmp_path):
     volume = sum(4 / 3 * math.pi * a**3 for a in snap["radius"])
     assert sum(phi_bulk) == pytest.approx(volume / (X * W * Z), rel=1e-12)
     for phi, phi_j in zip(profiles["phi"], profiles["phi_j"], strict=True):
-        assert np.mean(phi) == pytest.approx(volume / (X * W * Z), rel=1e-10)  # equal bins: mean = integral / W
+        assert np.mean(phi) == pytest.approx(
+            volume / (X * W * Z), rel=1e-10
+        )  # equal bins: mean = integral / W
         assert np.allclose(phi_j.sum(axis=0), phi, rtol=1e-14, atol=0)
         assert np.mean(phi_j, axis=1) == pytest.approx(phi_bulk, rel=1e-10)
     assert profiles["phi"].shape == (len(profiles["step"]), 25)

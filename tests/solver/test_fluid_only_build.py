@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from conftest import MPI_ENV, REPO, channel_case, read_result, run_case, write_case
 
 FLUID_ONLY = REPO / "solver" / "build" / "fluid-only" / "lbdem"
@@ -22,6 +23,7 @@ def fluid_only(solver) -> Path:
         ["make", "-C", str(REPO / "solver"), "-j2", "build/fluid-only/lbdem"],
         capture_output=True,
         text=True,
+        check=False,
     )
     assert build.returncode == 0, build.stdout[-2000:] + build.stderr[-2000:]
     return FLUID_ONLY
@@ -34,7 +36,13 @@ def run_fluid_only(
     path = case if isinstance(case, Path) else write_case(case, workdir / "case.yaml")
     cmd = [str(binary), str(path), "-output", str(workdir / "case.h5")]
     return subprocess.run(
-        cmd, cwd=workdir, env={**os.environ, **MPI_ENV}, capture_output=True, text=True, timeout=300
+        cmd,
+        cwd=workdir,
+        env={**os.environ, **MPI_ENV},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from conftest import run_case
 from dem_cases import dry_case, snapshots
 

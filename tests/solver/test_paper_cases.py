@@ -24,6 +24,7 @@ from typing import Any
 
 import pytest
 import yaml
+
 from conftest import MPI_ENV, REPO, SOLVER
 
 CASES = REPO / "cases" / "paper"
@@ -105,6 +106,7 @@ def check(path: Path, *args: str) -> tuple[int, dict[str, Any]]:
         text=True,
         timeout=60,
         env={**os.environ, **MPI_ENV},
+        check=False,
     )
     line = next((s for s in proc.stdout.splitlines() if s.startswith("{")), None)
     assert line is not None, proc.stdout + proc.stderr

@@ -12,11 +12,11 @@ import json
 import math
 import os
 import subprocess
-from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
+
 from conftest import MPI_ENV, REPO, SOLVER, datasets, run_case
 from dem_cases import check, dry_case
 
@@ -259,7 +259,8 @@ def test_periodic_length_too_short_to_split_is_refused(tmp_path):
     assert code == 2, err
     message = report["errors"][0]
     assert message.startswith(
-        "ranks = 2: the 20 x 11 x 11 nodes cannot be split into 2 subdomains of at least one node (x in chunks of 16)"
+        "ranks = 2: the 20 x 11 x 11 nodes cannot be split into 2 subdomains of at least one node "
+        "(x in chunks of 16)"
     ), message
     assert "keeps the DEM halo of 6 nodes (2 a_max + dx) beyond its thickest subdomain" in message
     assert "the largest workable rank count below it is 1 (at most 121 in all)" in message
@@ -270,14 +271,17 @@ def test_periodic_length_too_short_to_split_is_refused(tmp_path):
     [
         (
             "2,2",
-            "-process_grid = 2,2: give three whole numbers of ranks at least 1, along x, y and z: px,py,pz",
+            "-process_grid = 2,2: give three whole numbers of ranks at least 1, along x, y and z: "
+            "px,py,pz",
         ),
         ("1,0,4", "-process_grid = 1,0,4: give three whole numbers"),
         ("2,2,2x", "-process_grid = 2,2,2x: give three whole numbers"),
         ("1,2,1", "-process_grid = 1,2,1: 2 ranks, not the 4 of the run"),
         (
             "4,1,1",
-            "-process_grid = 4,1,1: 4 ranks along x do not split its 32 nodes into parts of a node at least (x in chunks of 16), a periodic length split in two or more keeping the particles' halo of 9 nodes beyond its thickest part; at most 2",
+            "-process_grid = 4,1,1: 4 ranks along x do not split its 32 nodes into parts of a "
+            "node at least (x in chunks of 16), a periodic length split in two or more keeping "
+            "the particles' halo of 9 nodes beyond its thickest part; at most 2",
         ),
         ("1,1,20", "-process_grid = 1,1,20: 20 ranks, not the 4 of the run"),
     ],
@@ -305,6 +309,7 @@ def test_check_for_a_rank_count_from_one_process(tmp_path):
             capture_output=True,
             text=True,
             timeout=120,
+            check=False,
         )
         return json.loads(proc.stdout.splitlines()[0])
 

@@ -15,7 +15,15 @@ import h5py
 
 from conftest import MPI_ENV, REPO, SOLVER, channel_case, run_case
 
-PROVENANCE = ("solver_version", "git_commit", "build_flags", "petsc_version", "hdf5_version", "mpi_version", "host")
+PROVENANCE = (
+    "solver_version",
+    "git_commit",
+    "build_flags",
+    "petsc_version",
+    "hdf5_version",
+    "mpi_version",
+    "host",
+)
 
 
 def text(v) -> str:
@@ -23,7 +31,14 @@ def text(v) -> str:
 
 
 def version_line() -> dict:
-    out = subprocess.run([str(SOLVER), "-version"], env=MPI_ENV | {"PATH": "/usr/bin:/bin"}, capture_output=True, text=True, timeout=60)
+    out = subprocess.run(
+        [str(SOLVER), "-version"],
+        env=MPI_ENV | {"PATH": "/usr/bin:/bin"},
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])  # after PETSc's own banner
 
@@ -34,17 +49,33 @@ def test_result_names_where_it_comes_from(tmp_path):
     after = datetime.now(UTC)
     assert run.returncode == 0, run.stderr
     with h5py.File(run.result, "r") as f:
-        attrs = {k: text(v) for k, v in f.attrs.items() if k in PROVENANCE + ("started_at", "ended_at")}
+        attrs = {
+            k: text(v) for k, v in f.attrs.items() if k in PROVENANCE + ("started_at", "ended_at")
+        }
     header = (REPO / "solver" / "src" / "provenance.h").read_text()
-    assert attrs["solver_version"] == re.search(r'#define SOLVER_VERSION "([^"]+)"', header).group(1)
+    assert attrs["solver_version"] == re.search(r'#define SOLVER_VERSION "([^"]+)"', header).group(
+        1
+    )
     commit = re.sub(r"-dirty-[0-9a-f]{12}$", "", attrs["git_commit"])
-    assert subprocess.run(["git", "-C", str(REPO), "cat-file", "-e", f"{commit}^{{commit}}"]).returncode == 0, commit
+    assert (
+        subprocess.run(
+            ["git", "-C", str(REPO), "cat-file", "-e", f"{commit}^{{commit}}"], check=False
+        ).returncode
+        == 0
+    ), commit
     assert "-ffp-contract=off" in attrs["build_flags"]  # DESIGN.md principle 3's flag
-    petsc = subprocess.run(["pkg-config", "--modversion", "PETSc"], capture_output=True, text=True).stdout.strip()
+    petsc = subprocess.run(
+        ["pkg-config", "--modversion", "PETSc"], capture_output=True, text=True, check=True
+    ).stdout.strip()
     assert attrs["petsc_version"] == petsc
-    h5 = re.search(r'H5_VERS_INFO\s+"HDF5 library version: ([\d.]+)', open("/usr/include/hdf5/openmpi/H5public.h").read())
+    h5 = re.search(
+        r'H5_VERS_INFO\s+"HDF5 library version: ([\d.]+)',
+        open("/usr/include/hdf5/openmpi/H5public.h").read(),
+    )
     assert attrs["hdf5_version"] == h5.group(1)
-    ompi = subprocess.run(["ompi_info", "--version"], capture_output=True, text=True).stdout.split()
+    ompi = subprocess.run(
+        ["ompi_info", "--version"], capture_output=True, text=True, check=True
+    ).stdout.split()
     assert attrs["mpi_version"].startswith(f"Open MPI {ompi[2]}")  # "Open MPI v4.1.4"
     assert attrs["host"] == socket.gethostname()
     started = datetime.strptime(attrs["started_at"], "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=UTC)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from dem_cases import check, dry_case
 
 REFUSED = 2

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from conftest import read_result, run_case
 from suspension_cases import DX, RHO, sphere_volume, suspension_case
 
@@ -41,8 +42,30 @@ def test_momentum_in_a_periodic_box_without_force(tmp_path, substeps):
 def test_momentum_in_a_walled_channel_under_a_pressure_gradient(tmp_path, walls):
     # one particle pressed 0.02 um into the lower wall (into the plane, or into the wall sphere
     # below it: rough walls of a_w = a_min = 1.2 um, W + 2 a_w = 38 dx), one moving to the upper
-    positions = [4.0e-6 / 3, 1.18e-6, 4.0e-6 / 3, 1.2e-6, 5.0e-6, 11.5e-6, 4.0e-6, 1.2e-6, 3.0e-6, 6.4e-6, 6.0e-6, 1.6e-6]
-    case = suspension_case(20, 32, 20, positions, walls=walls, gradient=2.0e6, steps=400, velocities=[0, 0, 0, 0, 0.5, 0, 0, 0, 0])
+    positions = [
+        4.0e-6 / 3,
+        1.18e-6,
+        4.0e-6 / 3,
+        1.2e-6,
+        5.0e-6,
+        11.5e-6,
+        4.0e-6,
+        1.2e-6,
+        3.0e-6,
+        6.4e-6,
+        6.0e-6,
+        1.6e-6,
+    ]
+    case = suspension_case(
+        20,
+        32,
+        20,
+        positions,
+        walls=walls,
+        gradient=2.0e6,
+        steps=400,
+        velocities=[0, 0, 0, 0, 0.5, 0, 0, 0, 0],
+    )
     run = run_case(case, tmp_path)
     assert run.returncode == 0, run.stderr
     r = read_result(run.result)
@@ -59,7 +82,20 @@ def test_suspension_accelerates_as_one_body(tmp_path):
     the internal mass (CouplingForces) it would count in the mass G moves and the common
     acceleration would be G V / (rho V + rho_p V_p), 4.5% less here (solver/PSM.md)."""
     G = 1.0e5
-    positions = [2.0e-6, 2.0e-6, 2.0e-6, 1.6e-6, 6.0e-6, 6.0e-6, 6.4e-6, 1.6e-6, 2.0e-6, 6.4e-6, 5.6e-6, 1.2e-6]
+    positions = [
+        2.0e-6,
+        2.0e-6,
+        2.0e-6,
+        1.6e-6,
+        6.0e-6,
+        6.0e-6,
+        6.4e-6,
+        1.6e-6,
+        2.0e-6,
+        6.4e-6,
+        5.6e-6,
+        1.2e-6,
+    ]
     case = suspension_case(24, 24, 24, positions, gradient=G, steps=1200, series=50)
     run = run_case(case, tmp_path)
     assert run.returncode == 0, run.stderr

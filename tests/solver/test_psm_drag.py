@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 import pytest
+
 from conftest import read_result, run_case
 from suspension_cases import DX, NU, RHO, sangani_acrivos_sc, suspension_case
 
@@ -25,7 +26,17 @@ G = 1.0e4  # Pa/m: Re far below 1
 
 def drag(tmp_path, a_dx: float, n: int, steps: int, radius: str = "contact") -> dict:
     a, L = a_dx * DX, n * DX
-    case = suspension_case(n, n, n, [L / 2, L / 2, L / 2, a], gradient=G, steps=steps, series=100, fixed=True, hydrodynamic_radius=radius)
+    case = suspension_case(
+        n,
+        n,
+        n,
+        [L / 2, L / 2, L / 2, a],
+        gradient=G,
+        steps=steps,
+        series=100,
+        fixed=True,
+        hydrodynamic_radius=radius,
+    )
     run = run_case(case, tmp_path / f"a{a_dx:g}-n{n}-{radius}", timeout=300)
     assert run.returncode == 0, run.stderr
     s = read_result(run.result).series
@@ -44,7 +55,9 @@ def drag(tmp_path, a_dx: float, n: int, steps: int, radius: str = "contact") -> 
 @pytest.fixture(scope="module")
 def ladder(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("drag")
-    return {a: drag(tmp, a, n, steps) for a, n, steps in ((4, 13, 2500), (6, 20, 3500), (8, 26, 4500))}
+    return {
+        a: drag(tmp, a, n, steps) for a, n, steps in ((4, 13, 2500), (6, 20, 3500), (8, 26, 4500))
+    }
 
 
 def test_steady_state_and_force_balance(ladder):
@@ -86,14 +99,25 @@ def test_a_settling_sphere_meets_the_drag_of_the_fixed_one(tmp_path, ladder):
     a, L = a_dx * DX, n * DX
     V, mp, Gc = L**3, 2000.0 * 4.0 / 3.0 * math.pi * a**3, 1.0e4
     g = Gc * V / mp
-    case = suspension_case(n, n, n, [L / 2, L / 2, L / 2, a], gradient=-Gc, steps=steps, series=100, gravity=[g, 0.0, 0.0])
+    case = suspension_case(
+        n,
+        n,
+        n,
+        [L / 2, L / 2, L / 2, a],
+        gradient=-Gc,
+        steps=steps,
+        series=100,
+        gravity=[g, 0.0, 0.0],
+    )
     case["particles"]["density"] = 2000.0
     run = run_case(case, tmp_path, timeout=300)
     assert run.returncode == 0, run.stderr
     s = read_result(run.result).series
     U = s["momentum_x"] / mp - s["mean_velocity"]
     assert abs(U[-1] - U[-2]) / U[-1] < 1e-6  # terminal
-    assert s["hydrodynamic_force_x"][-1] == pytest.approx(-mp * g, rel=1e-6)  # the fluid holds the weight
+    assert s["hydrodynamic_force_x"][-1] == pytest.approx(
+        -mp * g, rel=1e-6
+    )  # the fluid holds the weight
     assert np.all(s["momentum_error"] < 1e-10)
     K = Gc * V / (6.0 * math.pi * RHO * NU * a * U[-1])
     assert K == pytest.approx(ladder[8]["K"], rel=1e-3)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+
 from conftest import datasets, run_case
 from suspension_cases import suspension_case
 
@@ -154,10 +155,15 @@ def test_fork_changes_the_gradient_friction_and_restitution_from_a_checkpoint(tm
     assert np.array_equal(step, ref["series/step"])
     for name in ("mean_velocity", "hydrodynamic_force_y", "C"):
         assert np.array_equal(got[f"series/{name}"][before], ref[f"series/{name}"][before]), name
-    assert np.all(got["series/mean_velocity"][after] > ref["series/mean_velocity"][after])  # twice G
+    assert np.all(
+        got["series/mean_velocity"][after] > ref["series/mean_velocity"][after]
+    )  # twice G
     assert np.all(got["series/momentum_error"] < 1e-10)
     with h5py.File(fork.result, "r") as f:
         stored = f.attrs["case"]
     assert "pressure_gradient: 400000" in stored and "friction: 0.29999999999999999" in stored
     no_checkpoint = run_case(case, tmp_path / "alone", args=("-fork",))
-    assert no_checkpoint.returncode == 2 and "-fork: a fork starts from a checkpoint" in no_checkpoint.stderr
+    assert (
+        no_checkpoint.returncode == 2
+        and "-fork: a fork starts from a checkpoint" in no_checkpoint.stderr
+    )

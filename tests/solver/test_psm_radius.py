@@ -12,8 +12,9 @@ import sys
 
 import pytest
 import yaml
-from conftest import REPO, run_case
 from test_case_refusals import refused, suspension_case
+
+from conftest import REPO, run_case
 
 sys.path.insert(0, str(REPO / "cases" / "verification"))
 import verify  # noqa: E402
@@ -65,7 +66,8 @@ def test_fitted_radius_refused_outside_its_tau(tmp_path, tau):
     msg = refused(tmp_path, fitted_case(tau=tau))
     assert (
         "particles.hydrodynamic_radius = fitted: delta(tau, a/dx) is fitted for lattice.tau in "
-        f"[0.6, 1.5], and lattice.tau = {tau:g}; use a tau in that range or hydrodynamic_radius: contact"
+        f"[0.6, 1.5], and lattice.tau = {tau:g}; use a tau in that range or hydrodynamic_radius: "
+        "contact"
     ) in msg
 
 
@@ -102,8 +104,8 @@ def test_contact_is_the_default_and_fitted_refuses_below_its_range(tmp_path):
     assert "fitted_radius" not in modules and "calibrated_radius" not in modules
     msg = refused(tmp_path / "small", suspension_case(radius=0.9e-6, hydrodynamic_radius="fitted"))
     assert (
-        "particles.hydrodynamic_radius = fitted: delta(tau, a/dx) is fitted for a/dx of at least 2.5"
-        in msg
+        "particles.hydrodynamic_radius = fitted: delta(tau, a/dx) is fitted for a/dx of at least "
+        "2.5" in msg
     )
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+
 from conftest import REPO, channel_case, read_result, run_case
 
 DX = 0.4e-6
@@ -45,7 +46,9 @@ def test_p2_flows_blunter_than_the_clear_fluid(runs):
     u_s, u_f = suspension.profiles["velocity"][-1], fluid.profiles["velocity"][-1]
     ratio_fluid = u_f.max() / u_f.mean()
     ratio_suspension = u_s.max() / u_s.mean()
-    assert ratio_fluid == pytest.approx(1.5, rel=0.03)  # the developed parabola: u_max = 3/2 <u> (of the bins)
+    assert ratio_fluid == pytest.approx(
+        1.5, rel=0.03
+    )  # the developed parabola: u_max = 3/2 <u> (of the bins)
     assert ratio_suspension < ratio_fluid - 0.15, (ratio_suspension, ratio_fluid)
     # and slower: a higher bulk viscosity eta_s = G W^2 / (12 <u>)
     assert suspension.series["eta_s"][-1] > 1.3 * fluid.series["eta_s"][-1]

@@ -36,6 +36,8 @@ def test_bitwise_identical_on_1_to_4_ranks(tmp_path, scene):
                 continue
             assert np.array_equal(result.series[name], values), f"{name} differs on {ranks} ranks"
         for name, values in reference.profiles.items():
-            assert np.array_equal(result.profiles[name], values), f"profile {name} differs on {ranks} ranks"
+            assert np.array_equal(result.profiles[name], values), (
+                f"profile {name} differs on {ranks} ranks"
+            )
     # the flow is not trivial: the comparison means something
     assert np.max(np.abs(reference.profiles["velocity"])) > 0

@@ -21,7 +21,12 @@ def test_steps_rule_and_progress_lines(tmp_path):
     events = run.events()
     assert events[0]["event"] == "start" and events[0]["steps"] == 250 and events[0]["ranks"] == 1
     assert events[-2]["event"] == "progress" and events[-2]["step"] == 250
-    assert events[-1] == {"event": "end", "status": "completed", "step": 250, "message": events[-1]["message"]}
+    assert events[-1] == {
+        "event": "end",
+        "status": "completed",
+        "step": 250,
+        "message": events[-1]["message"],
+    }
     result = read_result(run.result)
     assert result.attrs["status"] == "completed" and result.attrs["format"] == "lbdem-result/1"
     assert list(result.series["step"]) == [50, 100, 150, 200, 250]
@@ -102,7 +107,9 @@ def test_signal_flushes_and_exits_4(tmp_path, sig):
     assert first["event"] == "start" and first["ranks"] == 2
     progress = json.loads(proc.stdout.readline())  # about one second in
     assert progress["event"] == "progress" and progress["step"] > 0
-    ranks = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    ranks = subprocess.run(
+        ["pgrep", "-P", str(proc.pid)], capture_output=True, text=True, check=False
+    ).stdout.split()
     assert len(ranks) == 2
     for pid in ranks:
         os.kill(int(pid), sig)
@@ -164,7 +171,9 @@ def test_progress_follows_the_rule_nearest_its_end(tmp_path):
 def test_seconds_left_at_the_recent_pace(tmp_path):
     """At a steady pace the seconds left are the steps left at the seconds per step so far: within
     a factor of 3 of that (a shared machine's pace varies), and 0 at the end."""
-    run = run_case(channel_case(ny=32, nx=16, nz=16, steps=3000), tmp_path, args=("-progress_interval", "0.05"))
+    run = run_case(
+        channel_case(ny=32, nx=16, nz=16, steps=3000), tmp_path, args=("-progress_interval", "0.05")
+    )
     lines = progress_lines(run)
     assert len(lines) > 5, "the run was too quick to pace"
     assert lines[-1]["seconds_left"] == 0.0

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+
 from conftest import MPI_ENV, REPO, SOLVER
 
 CASES = REPO / "cases" / "scaled"
@@ -27,6 +28,7 @@ def check(path: Path) -> dict:
         capture_output=True,
         text=True,
         timeout=120,
+        check=False,
     )
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout)
@@ -69,7 +71,11 @@ def write_bidisperse(path: Path, L_over_W, C_small, C_large, radius=(2.88e-6, 1.
     import h5py
     import numpy as np
 
-    C_j = np.column_stack([C_large, C_small]) if radius[0] > radius[1] else np.column_stack([C_small, C_large])
+    C_j = (
+        np.column_stack([C_large, C_small])
+        if radius[0] > radius[1]
+        else np.column_stack([C_small, C_large])
+    )
     with h5py.File(path, "w") as f:
         f["species/radius"] = np.asarray(radius)
         f["series/L_over_W"] = np.asarray(L_over_W, dtype=float)
@@ -120,5 +126,7 @@ def test_ensemble_refuses_a_monodisperse_run(tmp_path):
     path = tmp_path / "mono.h5"
     with h5py.File(path, "w") as f:
         f["species/radius"] = np.array([1.0e-6])
-    with pytest.raises(ValueError, match="species/radius has 1 species; the ensemble needs a bidisperse run"):
+    with pytest.raises(
+        ValueError, match="species/radius has 1 species; the ensemble needs a bidisperse run"
+    ):
         ensemble.read_run(path)

@@ -12,6 +12,7 @@ from pathlib import Path
 import h5py
 import pytest
 import yaml
+
 from conftest import MPI_ENV, SOLVER, channel_case, run_case
 
 REGRESSION = Path(__file__).resolve().parents[2] / "cases" / "regression"
@@ -125,8 +126,9 @@ def max_rss(case: dict, folder: Path) -> tuple[float, float]:
 @pytest.mark.parametrize("scene", ["clear fluid", "dry particles"])
 def test_memory_estimate_within_ten_percent(tmp_path, scene):
     """Large enough that the libraries (about 44 MB of PETSc and MPI) are a small part: a fluid
-    channel of 4e6 nodes (the populations, 216 B a node in one array, and the DMDA) and two particles in a dry
-    channel of 1.6e7 nodes (the DMDA whose decomposition they share, 22 B a node measured)."""
+    channel of 4e6 nodes (the populations, 216 B a node in one array, and the DMDA) and two
+    particles in a dry channel of 1.6e7 nodes (the DMDA whose decomposition they share, 22 B a
+    node measured)."""
     if scene == "clear fluid":
         case = channel_case(nx=2500, ny=40, nz=40, steps=2)
     else:

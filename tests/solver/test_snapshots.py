@@ -35,11 +35,22 @@ def read_xdmf(path):
     for t in times:
         reader.UpdateTimeStep(t)
         data = reader.GetOutputDataObject(0)
-        blocks = [data.GetBlock(k) for k in range(data.GetNumberOfBlocks())] if data.IsA("vtkMultiBlockDataSet") else [data]
+        blocks = (
+            [data.GetBlock(k) for k in range(data.GetNumberOfBlocks())]
+            if data.IsA("vtkMultiBlockDataSet")
+            else [data]
+        )
         out[t] = []
         for b in blocks:
-            arrays = {b.GetPointData().GetArrayName(k): vtk_to_numpy(b.GetPointData().GetArray(k)) for k in range(b.GetPointData().GetNumberOfArrays())}
-            arrays["points"] = vtk_to_numpy(b.GetPoints().GetData()) if hasattr(b, "GetPoints") and b.GetPoints() else None
+            arrays = {
+                b.GetPointData().GetArrayName(k): vtk_to_numpy(b.GetPointData().GetArray(k))
+                for k in range(b.GetPointData().GetNumberOfArrays())
+            }
+            arrays["points"] = (
+                vtk_to_numpy(b.GetPoints().GetData())
+                if hasattr(b, "GetPoints") and b.GetPoints()
+                else None
+            )
             arrays["class"] = b.GetClassName()
             out[t].append(arrays)
     return out
@@ -80,7 +91,9 @@ def test_fields_agree_with_the_profiles(channel):
 def test_fields_do_not_depend_on_the_rank_count(channel):
     with h5py.File(channel[1], "r") as a, h5py.File(channel[3], "r") as b:
         for name in ("velocity", "density"):
-            assert np.array_equal(a["snapshots/fields"][name][...], b["snapshots/fields"][name][...])
+            assert np.array_equal(
+                a["snapshots/fields"][name][...], b["snapshots/fields"][name][...]
+            )
 
 
 def test_xdmf_opens_in_vtk_with_the_fields(channel):
@@ -93,12 +106,21 @@ def test_xdmf_opens_in_vtk_with_the_fields(channel):
     for s, t in enumerate(sorted(steps)):
         (grid,) = steps[t]
         assert grid["class"] == "vtkImageData"
-        assert np.array_equal(grid["velocity"], u[s].reshape(-1, 3))  # x fastest, as VTK orders points
+        assert np.array_equal(
+            grid["velocity"], u[s].reshape(-1, 3)
+        )  # x fastest, as VTK orders points
 
 
 def test_particle_snapshots_open_in_vtk(tmp_path):
     positions = [(2e-6, 3e-6 + 4e-6 * k, 2e-6, 1.0e-6 if k % 2 else 1.4e-6) for k in range(8)]
-    case = dry_case(16 * DX, 100 * DX, 16 * DX, walls="smooth", positions=[v for p in positions for v in p], velocities=[0.01, 0, 0] * 8)
+    case = dry_case(
+        16 * DX,
+        100 * DX,
+        16 * DX,
+        walls="smooth",
+        positions=[v for p in positions for v in p],
+        velocities=[0.01, 0, 0] * 8,
+    )
     case["run"] = {"steps": 300}
     case["output"] = {"series_interval": 100, "snapshot_interval": 100}
     run = run_case(case, tmp_path)

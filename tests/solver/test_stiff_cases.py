@@ -11,11 +11,12 @@ import math
 
 import numpy as np
 import pytest
+from test_dem_collision import head_on
+from test_packing import PSDS
+
 from conftest import channel_case, read_result, run_case
 from dem_cases import dry_case, series, snapshots
 from suspension_cases import CONTACT, DX, NU, RHO
-from test_dem_collision import head_on
-from test_packing import PSDS
 
 CS = 1 / math.sqrt(3)
 P2 = PSDS["weibull"]
@@ -71,7 +72,8 @@ def test_mach_just_under_and_just_over_the_limit(tmp_path):
     code, report = check(tmp_path / "over", channel_case(gradient=gradient(0.31)))
     assert code == 2
     assert report["errors"] == [
-        f"fluid.pressure_gradient = {gradient(0.31):g}: expected Mach number 0.31 exceeds stability.max_mach = 0.3"
+        f"fluid.pressure_gradient = {gradient(0.31):g}: expected Mach number 0.31 exceeds "
+        "stability.max_mach = 0.3"
     ]
 
 
@@ -106,7 +108,8 @@ def test_stiff_contacts_need_substeps(tmp_path):
     assert code == 2 and len(report["errors"]) == 1
     message = report["errors"][0]
     assert message.startswith(
-        "dem.dt = 2.6667e-08: dt_DEM/dt_max = 2.854 with dem.substeps = 1 exceeds stability.max_dem_dt_ratio = 0.5"
+        "dem.dt = 2.6667e-08: dt_DEM/dt_max = 2.854 with dem.substeps = 1 exceeds "
+        "stability.max_dem_dt_ratio = 0.5"
     )
     assert "dem.substeps: 6 (or auto) would give 0.4757" in message
     case["dem"]["substeps"] = "auto"

@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 import yaml
+
 from conftest import MPI_ENV, SOLVER, channel_case, datasets, run_case
 
 NAMES = [
@@ -73,6 +74,7 @@ def test_check_report_and_refusals_are_json_whatever_the_name(tmp_path):
         capture_output=True,
         text=True,
         timeout=60,
+        check=False,
     )
     assert proc.returncode == 2
     report = json.loads(proc.stdout)
@@ -92,7 +94,9 @@ def test_bytes_that_are_not_utf8_become_the_replacement_character(tmp_path):
         b"-output",
         bytes(tmp_path / "r.h5"),
     ]
-    proc = subprocess.run(cmd, env={**os.environ, **MPI_ENV}, capture_output=True, timeout=60)
+    proc = subprocess.run(
+        cmd, env={**os.environ, **MPI_ENV}, capture_output=True, timeout=60, check=False
+    )
     assert proc.returncode == 0, proc.stderr
     start = json.loads(proc.stdout.decode("utf-8").splitlines()[0])
     assert start["name"] == "caf\ufffd cr\ufffdme"

@@ -4,11 +4,11 @@ at which the error falls. About 7 minutes on one idle core, 4 on two (two rungs 
 
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
 import pytest
+
 from conftest import REPO
 
 sys.path.insert(0, str(REPO / "cases" / "verification"))
