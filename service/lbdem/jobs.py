@@ -20,12 +20,16 @@ import uuid
 from collections.abc import Callable, Iterator
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import redis
 from redis.exceptions import LockNotOwnedError
 from redis.lock import Lock
 
-from .schema import JobPublic
+from .schema import TERMINAL, JobPublic, JobStatus
+
+if TYPE_CHECKING:
+    from .config import Settings
 
 JOB_ID = re.compile(r"^[0-9a-f]{32}$")
 JOB_ID_IN_TEXT = re.compile(r"(?<![0-9a-f])[0-9a-f]{32}(?![0-9a-f])")
@@ -264,3 +268,234 @@ class Coordination:
         """True for the first of all reapers to requeue this attempt of the job."""
         key = f"lbdem:requeued:{job_id}:{attempt}"
         return bool(self.redis.set(key, "1", nx=True, ex=max(1, int(ttl))))
+
+
+# The state machine. A job's status changes only here, one function per transition; the API's
+# routes and the worker call them (as the FastAPI template's routes call crud.py):
+#
+#   (new) --enqueue--> queued --start--> running --finish--> completed | failed | unstable
+#                                                            | stopped | cancelled
+#   queued --stop--> stopped --resume--> queued        running --start--> running (next attempt)
+#   queued --cancel--> cancelled                       queued | running --fail--> failed
+#   running --stop/cancel--> running, asked to end (the solver ends: finish)
+#   (new) --reuse--> completed (a study member answered by a completed job's result)
+#
+# A transition from a state it does not leave raises IllegalTransition (409 in the API).
+
+#: Where a run ends: the statuses finish() may set (schema.TERMINAL).
+ENDS: frozenset[str] = TERMINAL
+ACTIVE: frozenset[str] = frozenset({"queued", "running"})
+
+
+class IllegalTransition(ValueError):
+    """A transition asked of a job in a state it does not leave that way."""
+
+    def __init__(self, job_id: str, status: str, message: str) -> None:
+        super().__init__(f"{message}; this one is {status}")
+        self.job_id, self.status = job_id, status
+
+
+class QueueUnavailable(RuntimeError):
+    """The broker did not take the job's message (the job is failed with the reason)."""
+
+
+def _require(record: JobRecord, allowed: frozenset[str], message: str) -> None:
+    if record.status not in allowed:
+        raise IllegalTransition(record.id, record.status, message)
+
+
+def _set(record: JobRecord, status: str) -> None:
+    record.status = cast(JobStatus, status)
+
+
+def start(record: JobRecord) -> None:
+    """queued, or running with a lost attempt behind it, to running (a new attempt)."""
+    _require(record, ACTIVE, "only a queued or running job can start an attempt")
+    _set(record, "running")
+    record.message = ""
+    record.started_at = record.started_at or now()
+    record.finished_at = None
+
+
+def finish(record: JobRecord, status: str, message: str, code: int | None = None) -> None:
+    """queued or running to one of the end states, with the solver's exit code if it ran."""
+    if status not in ENDS:
+        raise ValueError(f"status = {status!r}: not an end state ({', '.join(sorted(ENDS))})")
+    _require(record, ACTIVE, f"only a queued or running job can become {status}")
+    _set(record, status)
+    record.message, record.exit_code, record.finished_at = message, code, now()
+
+
+def fail(record: JobRecord, message: str) -> None:
+    """queued or running to failed, for a reason outside the solver (no exit code)."""
+    finish(record, "failed", message)
+
+
+def cancel(record: JobRecord) -> None:
+    """queued to cancelled; running stays running, asked to end (the worker polls the flag)."""
+    _require(record, ACTIVE, "only a queued or running job can be cancelled")
+    if record.status == "queued":
+        finish(record, "cancelled", "cancelled before it started")
+    else:
+        record.cancel_requested = True
+        record.message = "cancel requested"
+
+
+def stop(record: JobRecord) -> None:
+    """queued to stopped (resume queues it again); running stays running, asked to stop."""
+    _require(record, ACTIVE, "only a queued or running job can be stopped")
+    if record.status == "queued":
+        finish(record, "stopped", "stopped before it started; resume queues it")
+    else:
+        record.message = "stop requested"
+
+
+def resume(record: JobRecord, has_checkpoint: bool) -> None:
+    """stopped to queued, to go on from its checkpoint (or from the start without one)."""
+    _require(record, frozenset({"stopped"}), "only a stopped job can be resumed")
+    _set(record, "queued")
+    record.finished_at, record.exit_code = None, None
+    record.message = (
+        "queued to resume from its checkpoint"
+        if has_checkpoint
+        else "queued to run again from the start (it left no checkpoint)"
+    )
+
+
+def forkable(record: JobRecord) -> None:
+    """A fork starts from a checkpoint of a job that has stopped or ended (the job stays)."""
+    _require(record, ENDS, "a job can be forked once it has stopped or ended")
+
+
+def send(job_id: str, queue: str) -> None:
+    """The run task's message for a job (the only place that sends one)."""
+    from .worker.tasks import run_job  # the Celery app reads the broker URL on import
+
+    run_job.apply_async((job_id,), queue=queue)
+
+
+def _numbered(
+    coord: Coordination, store: JobStore, status: str, fields: dict[str, Any]
+) -> JobRecord:
+    """A new record with the next number in submission order (under the submit lock)."""
+    stamp = now()
+    return JobRecord(
+        id=store.new_id(),
+        seq=coord.next_seq(),
+        status=cast(JobStatus, status),
+        created_at=stamp,
+        updated_at=stamp,
+        **fields,
+    )
+
+
+def enqueue(
+    store: JobStore,
+    coord: Coordination,
+    queue: str,
+    fields: dict[str, Any],
+    files: dict[str, bytes],
+    prepare: Callable[[Path], None] | None = None,
+) -> JobRecord:
+    """A new job (jobs, study members, forks): numbered, its folder and its record written,
+    queued, its message sent, all in submission order. ``fields`` are the record's own (name,
+    ranks, owner, ...); ``prepare`` puts more files in the folder before the record is written
+    (a fork's). QueueUnavailable when the broker is away (the job is failed with the reason)."""
+    record: JobRecord | None = None
+    try:
+        with coord.submit_lock():
+            record = _numbered(coord, store, "queued", {"message": "queued", **fields})
+            store.create(record, files, prepare)
+            send(record.id, queue)
+    except Exception as exc:
+        if record is not None and store.get(record.id) is not None:
+            reason = f"could not be queued: {exc}"
+            store.update(record.id, lambda r: fail(r, reason))
+        raise QueueUnavailable(str(exc)) from exc
+    return record
+
+
+def reuse(
+    store: JobStore,
+    coord: Coordination,
+    source: JobRecord,
+    fields: dict[str, Any],
+    files: dict[str, bytes],
+    prepare: Callable[[Path], None],
+) -> JobRecord:
+    """A new job answered by a completed job's result (``prepare`` links it into the folder):
+    completed with no run, numbered in submission order as enqueue numbers."""
+    _require(source, frozenset({"completed"}), "only a completed job's result can be reused")
+    with coord.submit_lock():
+        stamp = now()
+        record = _numbered(
+            coord,
+            store,
+            "completed",
+            {
+                "message": f"reused the result of job {source.id} (the same case, solver "
+                "version and build): not run",
+                "started_at": stamp,
+                "finished_at": stamp,
+                "modules": source.modules,
+                "progress": source.progress.model_copy(),
+                "exit_code": 0,
+                "result_available": True,
+                "fingerprint": source.fingerprint,
+                "reused_from": source.reused_from or source.id,
+                **fields,
+            },
+        )
+        store.create(record, files, prepare)
+    return record
+
+
+def requeue(store: JobStore, job_id: str, queue: str) -> None:
+    """Send the message of a job already queued again (resume, the reaper); QueueUnavailable
+    fails the job when the broker is away."""
+    try:
+        send(job_id, queue)
+    except Exception as exc:
+        reason = f"could not be queued: {exc}"
+        store.update(job_id, lambda r: fail(r, reason))
+        raise QueueUnavailable(str(exc)) from exc
+
+
+# The transitions the API asks for, each under the job's lock, then what Redis must know.
+
+
+def _flag_ttl(s: Settings) -> float:
+    """How long a stop or cancel flag lives: past any run the service lets start."""
+    return s.max_wall_time + s.wall_time_slack + s.lease_ttl
+
+
+def resume_job(store: JobStore, coord: Coordination, s: Settings, job_id: str) -> JobRecord:
+    """resume, and the job's message sent again."""
+    folder = store.folder(job_id)
+    record = store.update(job_id, lambda r: resume(r, (folder / CHECKPOINT).is_file()))
+    coord.clear_stop(job_id)  # a stop asked for an earlier attempt is not this one's
+    requeue(store, job_id, s.queue)
+    return record
+
+
+def stop_job(store: JobStore, coord: Coordination, s: Settings, job_id: str) -> JobRecord:
+    """stop; a running job's worker is asked, through Redis, to stop its solver."""
+    record = store.update(job_id, stop)
+    if record.status == "running":
+        coord.request_stop(job_id, _flag_ttl(s))
+    return record
+
+
+def cancel_job(
+    store: JobStore, coord: Coordination, s: Settings, job_id: str
+) -> tuple[str, JobRecord]:
+    """cancel; returns the status the job was in, and the record."""
+    seen: dict[str, str] = {}
+
+    def change(record: JobRecord) -> None:
+        seen["status"] = record.status
+        cancel(record)
+
+    record = store.update(job_id, change)
+    coord.request_cancel(job_id, _flag_ttl(s))
+    return seen["status"], record

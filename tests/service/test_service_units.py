@@ -69,6 +69,68 @@ def record(job_id: str, seq: int) -> JobRecord:
     )
 
 
+def test_a_job_goes_through_its_states_only_by_the_transitions(tmp_path: Path) -> None:
+    """queued -stop-> stopped -resume-> queued -start-> running -finish-> completed, each
+    field as the transition's docstring in lbdem.jobs says (the record as GET /jobs shows)."""
+    from lbdem import jobs
+
+    store = JobStore(tmp_path)
+    job_id = store.new_id()
+    store.create(record(job_id, 1), {})
+    seen = [store.update(job_id, jobs.stop)]
+    seen.append(store.update(job_id, lambda r: jobs.resume(r, has_checkpoint=False)))
+    seen.append(store.update(job_id, jobs.start))
+    seen.append(store.update(job_id, lambda r: jobs.finish(r, "completed", "done", 0)))
+    assert [(r.status, r.message, r.exit_code) for r in seen] == [
+        ("stopped", "stopped before it started; resume queues it", None),
+        ("queued", "queued to run again from the start (it left no checkpoint)", None),
+        ("running", "", None),
+        ("completed", "done", 0),
+    ]
+    assert [r.finished_at is None for r in seen] == [False, True, True, False]
+
+
+def test_resuming_a_job_that_is_not_stopped_is_refused_and_changes_nothing(
+    tmp_path: Path,
+) -> None:
+    from lbdem import jobs
+
+    store = JobStore(tmp_path)
+    job_id = store.new_id()
+    store.create(record(job_id, 1), {})
+    store.update(job_id, jobs.start)
+    done = store.update(job_id, lambda r: jobs.finish(r, "completed", "done", 0))
+    with pytest.raises(jobs.IllegalTransition) as refused:
+        store.update(job_id, lambda r: jobs.resume(r, has_checkpoint=True))
+    assert str(refused.value) == "only a stopped job can be resumed; this one is completed"
+    assert (refused.value.job_id, refused.value.status) == (job_id, "completed")
+    after = store.get(job_id)
+    assert after is not None and after.model_dump() == done.model_dump()
+
+
+def test_a_cancelled_job_is_not_finished_again_by_its_worker(tmp_path: Path) -> None:
+    """The API cancels a queued job; a late delivery's end (failed, say) must not replace it."""
+    from lbdem import jobs
+
+    store = JobStore(tmp_path)
+    job_id = store.new_id()
+    store.create(record(job_id, 1), {})
+    cancelled = store.update(job_id, jobs.cancel)
+    assert (cancelled.status, cancelled.message) == ("cancelled", "cancelled before it started")
+    with pytest.raises(jobs.IllegalTransition) as refused:
+        store.update(job_id, lambda r: jobs.finish(r, "failed", "worker error", None))
+    assert (
+        str(refused.value)
+        == "only a queued or running job can become failed; this one is cancelled"
+    )
+    with pytest.raises(jobs.IllegalTransition, match="can be stopped; this one is cancelled$"):
+        store.update(job_id, jobs.stop)
+    with pytest.raises(ValueError, match=r"^status = 'running': not an end state"):
+        jobs.finish(record(job_id, 1), "running", "")
+    after = store.get(job_id)
+    assert after is not None and after.model_dump() == cancelled.model_dump()
+
+
 def test_store_is_atomic_and_serialises_updates(tmp_path: Path) -> None:
     store = JobStore(tmp_path)
     job_id = store.new_id()

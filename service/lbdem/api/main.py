@@ -5,11 +5,13 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from .. import __version__
 from ..config import Settings, settings
+from ..jobs import IllegalTransition, QueueUnavailable
 from .deps import get_settings
 from .routes import cases, health, jobs, studies, ui
 
@@ -91,6 +93,18 @@ def create_app(app_settings: Settings | None = None) -> FastAPI:
     app.include_router(ui.root_router)
     app.mount("/ui/static", ui.static, name="ui-static")
     app.add_middleware(BodyLimit, max_bytes=s.max_request_bytes)
+
+    @app.exception_handler(IllegalTransition)
+    async def illegal(_: Request, exc: IllegalTransition) -> JSONResponse:
+        """A transition the job's state does not allow (lbdem.jobs): 409 with the reason."""
+        return JSONResponse(status_code=409, content={"detail": str(exc)})
+
+    @app.exception_handler(QueueUnavailable)
+    async def unqueued(_: Request, exc: QueueUnavailable) -> JSONResponse:
+        """The broker did not take a job's message: 503 (the job was failed with it)."""
+        return JSONResponse(
+            status_code=503, content={"detail": f"the job queue is unavailable: {exc}"}
+        )
 
     def openapi() -> dict[str, Any]:
         """FastAPI's document, with the submission body's schemas (the case, typed)."""

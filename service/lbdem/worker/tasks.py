@@ -31,10 +31,15 @@ from ..jobs import (
     LOG,
     RESULT,
     Coordination,
+    IllegalTransition,
     JobRecord,
     JobStore,
+    fail,
+    finish,
     now,
     renew,
+    send,
+    start,
 )
 from ..launchers import Ended, Handle, Launcher, LaunchError, LaunchSpec, launcher_for
 from ..reuse import result_fingerprint
@@ -107,7 +112,10 @@ def run_job(self: Any, job_id: str) -> str:
         return str(skip)
     except Exception as exc:  # a bug or a broken job folder: end the job with the reason
         logger.exception("job %s: worker error", job_id)
-        return _finish(store, job_id, "failed", f"worker error: {exc!r}", None)
+        try:
+            return _finish(store, job_id, "failed", f"worker error: {exc!r}", None)
+        except IllegalTransition as ended:  # it ended meanwhile: that end stands
+            return str(ended)
     finally:
         with contextlib.suppress(LockError):  # not ours any more: nothing to give back
             lease.release()
@@ -139,8 +147,7 @@ def _lost_count(rec: JobRecord) -> int:
 def _new_attempt(rec: JobRecord, worker: str, launcher: str) -> None:
     """Append a new attempt (or fail the job when too many were lost) and mark it running."""
     if _lost_count(rec) >= settings.max_attempts:
-        rec.status, rec.finished_at = "failed", now()
-        rec.message = f"gave up: the job lost its worker {_lost_count(rec)} times"
+        fail(rec, f"gave up: the job lost its worker {_lost_count(rec)} times")
         return
     rec.attempts.append(
         Attempt(
@@ -151,9 +158,7 @@ def _new_attempt(rec: JobRecord, worker: str, launcher: str) -> None:
             launcher=launcher,
         )
     )
-    rec.status, rec.message = "running", ""
-    rec.started_at = rec.started_at or now()
-    rec.finished_at = None
+    start(rec)
     rec.progress = Progress(steps=rec.progress.steps)
     rec.solver_pid = rec.solver_create_time = rec.solver_start_ticks = None
 
@@ -166,8 +171,7 @@ def _begin(store: JobStore, job_id: str, worker: str, launcher: str = "local") -
         if rec.status in TERMINAL:
             raise _Skip(f"already {rec.status}")
         if rec.cancel_requested:
-            rec.status, rec.finished_at = "cancelled", now()
-            rec.message = "cancelled before it started"
+            finish(rec, "cancelled", "cancelled before it started")
             return
         for lost in rec.attempts:
             if lost.ended_at is None:
@@ -203,7 +207,7 @@ def _again(
             last = rec.attempts[-1]
             last.ended_at, last.outcome, last.exit_code = now(), outcome, code
         if rec.cancel_requested:
-            rec.status, rec.finished_at, rec.message = "cancelled", now(), "cancelled by request"
+            finish(rec, "cancelled", "cancelled by request")
             return
         _new_attempt(rec, worker, launcher)
 
@@ -505,8 +509,7 @@ def _finish(store: JobStore, job_id: str, status: str, message: str, code: int |
 
     def change(rec: JobRecord) -> None:
         rec.fingerprint = fingerprint
-        rec.status, rec.message, rec.exit_code = status, message, code  # type: ignore[assignment]
-        rec.finished_at = now()
+        finish(rec, status, message, code)
         rec.result_available = (store.folder(job_id) / RESULT).exists()
         if rec.attempts:
             last = rec.attempts[-1]
@@ -548,7 +551,7 @@ def reap(coord: Coordination, store: JobStore) -> list[str]:
         if (now() - record.updated_at).total_seconds() < settings.lease_ttl:
             continue
         if coord.mark_requeued(record.id, len(record.attempts), settings.lease_ttl * 4):
-            run_job.apply_async((record.id,), queue=settings.queue)
+            send(record.id, settings.queue)
             requeued.append(record.id)
             logger.warning("job %s: its worker is gone; requeued", record.id)
     stale = [
@@ -562,7 +565,7 @@ def reap(coord: Coordination, store: JobStore) -> list[str]:
             if record.id in present or coord.holder(record.id) is not None:
                 continue
             if coord.mark_requeued(record.id, len(record.attempts), settings.lease_ttl * 4):
-                run_job.apply_async((record.id,), queue=settings.queue)
+                send(record.id, settings.queue)
                 requeued.append(record.id)
                 logger.warning("job %s: queued without a message; requeued", record.id)
     return requeued

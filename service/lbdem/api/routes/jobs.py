@@ -17,8 +17,9 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, PlainTextResponse
 
 from ... import forks
+from ... import jobs as job_states
 from ...config import Settings
-from ...jobs import CASE, CHECK, CHECKPOINT, LOG, RESULT, Coordination, JobRecord, JobStore, now
+from ...jobs import CASE, CHECK, CHECKPOINT, LOG, RESULT, Coordination, JobRecord, JobStore
 from ...plots import PlotUnavailable, figure, png
 from ...results import read_profiles, read_series
 from ...schema import (
@@ -31,6 +32,7 @@ from ...schema import (
     JobPublic,
     JobsPublic,
     JobStatus,
+    Progress,
     load_yaml,
     safe_name,
     validate_case,
@@ -90,49 +92,22 @@ def queue_job(
     forked_from: ForkOrigin | None = None,
     prepare: Callable[[Path], None] | None = None,
 ) -> JobRecord:
-    """Make a checked case's job folder and record, and queue it (503 when the queue is away).
-    ``prepare`` puts more files in the folder before the record is written (a fork's)."""
-    from ...worker.tasks import run_job  # the Celery app reads the broker URL on import
-
-    job_id = store.new_id()
-    try:
-        with coord.submit_lock():
-            record = JobRecord(
-                id=job_id,
-                seq=coord.next_seq(),
-                name=submission.case.name,
-                ranks=submission.ranks,
-                status="queued",
-                message="queued",
-                created_at=now(),
-                updated_at=now(),
-                modules=submission.report.modules,
-                owner=owner,
-                study=study,
-                forked_from=forked_from,
-            )
-            record.progress.steps = submission.report.steps or 0
-            store.create(
-                record,
-                {
-                    CASE: submission.case_yaml.encode(),
-                    CHECK: submission.report.model_dump_json(indent=1).encode(),
-                },
-                prepare,
-            )
-            run_job.apply_async((job_id,), queue=s.queue)
-    except Exception as exc:
-        reason = f"could not be queued: {exc}"
-        if store.get(job_id) is not None:
-            store.update(job_id, lambda r: _fail(r, reason))
-        raise HTTPException(
-            status_code=503, detail=f"the job queue is unavailable: {exc}"
-        ) from None
-    return record
-
-
-def _fail(record: JobRecord, message: str) -> None:
-    record.status, record.message, record.finished_at = "failed", message, now()
+    """A checked case's job, through the one enqueue (jobs.enqueue; 503 when the queue is
+    away). ``prepare`` puts more files in the folder before the record is written (a fork's)."""
+    fields = {
+        "name": submission.case.name,
+        "ranks": submission.ranks,
+        "modules": submission.report.modules,
+        "owner": owner,
+        "study": study,
+        "forked_from": forked_from,
+        "progress": Progress(steps=submission.report.steps or 0),
+    }
+    files = {
+        CASE: submission.case_yaml.encode(),
+        CHECK: submission.report.model_dump_json(indent=1).encode(),
+    }
+    return job_states.enqueue(store, coord, s.queue, fields, files, prepare)
 
 
 @router.get("", response_model=JobsPublic)
@@ -287,66 +262,14 @@ def get_log(
 @router.post("/{job_id}/resume", status_code=202, response_model=JobPublic)
 def resume_job(job: JobDep, store: StoreDep, coord: CoordDep, s: SettingsDep) -> JobPublic:
     """Queue a stopped job again: it goes on from its checkpoint, in the same result file."""
-    return resume(job.id, store, coord, s).public()
-
-
-def resume(job_id: str, store: JobStore, coord: Coordination, s: Settings) -> JobRecord:
-    """The resume transition: stopped to queued (409 from any other state)."""
-    from ...worker.tasks import run_job
-
-    def change(record: JobRecord) -> None:
-        if record.status != "stopped":
-            raise HTTPException(
-                status_code=409,
-                detail=f"only a stopped job can be resumed; this one is {record.status}",
-            )
-        record.status, record.finished_at, record.exit_code = "queued", None, None
-        has_checkpoint = (store.folder(record.id) / CHECKPOINT).is_file()
-        record.message = (
-            "queued to resume from its checkpoint"
-            if has_checkpoint
-            else "queued to run again from the start (it left no checkpoint)"
-        )
-
-    record = store.update(job_id, change)
-    coord.clear_stop(job_id)  # a stop asked for an earlier attempt is not this one's
-    try:
-        run_job.apply_async((job_id,), queue=s.queue)
-    except Exception as exc:
-        reason = f"could not be queued: {exc}"
-        store.update(job_id, lambda r: _fail(r, reason))
-        raise HTTPException(
-            status_code=503, detail=f"the job queue is unavailable: {exc}"
-        ) from None
-    return record
+    return job_states.resume_job(store, coord, s, job.id).public()
 
 
 @router.post("/{job_id}/stop", status_code=202, response_model=JobPublic)
 def stop_job(job: JobDep, store: StoreDep, coord: CoordDep, s: SettingsDep) -> JobPublic:
     """Stop a queued job (it becomes stopped at once) or a running one (its solver writes a
     checkpoint and ends, exit 4): either can be resumed. 409 for a job that has ended."""
-    return stop(job.id, store, coord, s).public()
-
-
-def stop(job_id: str, store: JobStore, coord: Coordination, s: Settings) -> JobRecord:
-    """The stop transition: queued to stopped, running to stop requested (409 otherwise)."""
-
-    def change(record: JobRecord) -> None:
-        if record.status == "queued":
-            record.status, record.finished_at = "stopped", now()
-            record.message = "stopped before it started; resume queues it"
-        elif record.status == "running":
-            record.message = "stop requested"
-        else:
-            raise HTTPException(
-                status_code=409,
-                detail=f"only a queued or running job can be stopped; this one is {record.status}",
-            )
-
-    record = store.update(job_id, change)
-    if record.status == "running":
-        coord.request_stop(job_id, s.max_wall_time + s.wall_time_slack + s.lease_ttl)
-    return record
+    return job_states.stop_job(store, coord, s, job.id).public()
 
 
 @router.delete(
@@ -359,31 +282,11 @@ def delete_job(job: JobDep, store: StoreDep, coord: CoordDep, s: SettingsDep) ->
     if job.status in TERMINAL:
         store.remove(job.id)
         return Response(status_code=204)
-    seen, record = cancel(job.id, store, coord, s)
+    seen, record = job_states.cancel_job(store, coord, s, job.id)
     code = 202 if seen == "running" else 200
     return Response(
         content=record.public().model_dump_json(), status_code=code, media_type="application/json"
     )
-
-
-def cancel(job_id: str, store: JobStore, coord: Coordination, s: Settings) -> tuple[str, JobRecord]:
-    """The cancel transition: a queued job is cancelled, a running one asked to end; returns
-    the state it was in and the record."""
-    seen: dict[str, str] = {}
-
-    def change(record: JobRecord) -> None:
-        seen["status"] = record.status
-        if record.status == "queued":
-            record.status, record.finished_at = "cancelled", now()
-            record.message = "cancelled before it started"
-        elif record.status == "running":
-            record.cancel_requested = True
-            record.message = "cancel requested"
-
-    record = store.update(job_id, change)
-    if seen["status"] in ("queued", "running"):
-        coord.request_cancel(job_id, s.max_wall_time + s.wall_time_slack + s.lease_ttl)
-    return seen["status"], record
 
 
 @router.get("/{job_id}/checkpoints")
@@ -441,11 +344,7 @@ async def fork_job(
     changed (only the run's length: the solver's -restart refuses a checkpoint of other
     physics). With no change the child is bitwise this job's continuation. The lineage is in
     both records (``forked_from``, ``forks``) and in the child's result's root attributes."""
-    if job.status in ("queued", "running"):
-        raise HTTPException(
-            status_code=409,
-            detail=f"a job can be forked once it has stopped or ended; this one is {job.status}",
-        )
+    job_states.forkable(job)
     refused = [(key, why) for key in body.changes if (why := forks.refusal(key)) is not None]
     if refused:
         raise HTTPException(

@@ -22,7 +22,18 @@ from fastapi import APIRouter, Depends, HTTPException, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse
 
-from ...jobs import CASE, CHECK, RESULT, Coordination, JobRecord, JobStore, atomic_write, now
+from ... import jobs as job_states
+from ...jobs import (
+    CASE,
+    CHECK,
+    RESULT,
+    Coordination,
+    IllegalTransition,
+    JobRecord,
+    JobStore,
+    QueueUnavailable,
+    now,
+)
 from ...plots import PlotUnavailable, png
 from ...reuse import fingerprint
 from ...schema import CaseError, load_yaml, read_case_file, safe_name
@@ -186,37 +197,17 @@ def _reuse(
     ranks: int,
     study_id: str,
 ) -> JobRecord:
-    """A member's job answered from a completed job's result: completed, with no run."""
+    """A member's job answered from a completed job's result (jobs.reuse): no run."""
     assert member.report is not None
-    with coord.submit_lock():
-        record = JobRecord(
-            id=store.new_id(),
-            seq=coord.next_seq(),
-            name=member.case.name,
-            ranks=ranks,
-            status="completed",
-            message=f"reused the result of job {source.id} (the same case, solver version "
-            "and build): not run",
-            created_at=now(),
-            updated_at=now(),
-            started_at=now(),
-            finished_at=now(),
-            modules=source.modules,
-            owner=owner,
-            progress=source.progress.model_copy(),
-            exit_code=0,
-            result_available=True,
-            fingerprint=source.fingerprint,
-            reused_from=source.reused_from or source.id,
-            study=study_id,
-        )
-        folder = store.folder(record.id)
-        folder.mkdir(parents=True)
-        atomic_write(folder / CASE, member.case_yaml.encode())
-        atomic_write(folder / CHECK, member.report.model_dump_json(indent=1).encode())
-        _link_or_copy(store.folder(source.id) / RESULT, folder / RESULT)
-        store.save(record)
-    return record
+    fields = {"name": member.case.name, "ranks": ranks, "owner": owner, "study": study_id}
+    files = {
+        CASE: member.case_yaml.encode(),
+        CHECK: member.report.model_dump_json(indent=1).encode(),
+    }
+    result = store.folder(source.id) / RESULT
+    return job_states.reuse(
+        store, coord, source, fields, files, lambda folder: _link_or_copy(result, folder / RESULT)
+    )
 
 
 @router.post("", status_code=201, response_model=StudyView, openapi_extra=_BODY_DOC)
@@ -353,7 +344,8 @@ def _apply(study: StudyRecord, store: JobStore, applies: set[str], transition: A
     applied = []
     for m in study.members:
         if m.job_id in jobs and jobs[m.job_id].status in applies:
-            with contextlib.suppress(HTTPException):  # the member moved on meanwhile
+            # the member moved on meanwhile, or (resume) the queue is away: it is failed
+            with contextlib.suppress(IllegalTransition, QueueUnavailable):
                 transition(m.job_id)
                 applied.append(m.job_id)
     view = _view(study, store)
@@ -365,21 +357,21 @@ def _apply(study: StudyRecord, store: JobStore, applies: set[str], transition: A
 def stop_study(study: StudyDep, store: StoreDep, coord: CoordDep, s: SettingsDep) -> StudyView:
     """Stop every queued or running member (POST /jobs/{id}/stop on each): resumable."""
     return _apply(
-        study, store, {"queued", "running"}, lambda j: job_routes.stop(j, store, coord, s)
+        study, store, {"queued", "running"}, lambda j: job_states.stop_job(store, coord, s, j)
     )
 
 
 @router.post("/{study_id}/resume", status_code=202, response_model=StudyView)
 def resume_study(study: StudyDep, store: StoreDep, coord: CoordDep, s: SettingsDep) -> StudyView:
     """Queue every stopped member again (POST /jobs/{id}/resume on each)."""
-    return _apply(study, store, {"stopped"}, lambda j: job_routes.resume(j, store, coord, s))
+    return _apply(study, store, {"stopped"}, lambda j: job_states.resume_job(store, coord, s, j))
 
 
 @router.post("/{study_id}/cancel", status_code=202, response_model=StudyView)
 def cancel_study(study: StudyDep, store: StoreDep, coord: CoordDep, s: SettingsDep) -> StudyView:
     """Cancel every queued or running member (what DELETE /jobs/{id} does to each)."""
     return _apply(
-        study, store, {"queued", "running"}, lambda j: job_routes.cancel(j, store, coord, s)
+        study, store, {"queued", "running"}, lambda j: job_states.cancel_job(store, coord, s, j)
     )
 
 
