@@ -11,12 +11,14 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 VENV_BIN = Path(sys.executable).parent
@@ -75,6 +77,28 @@ def tiny_case(steps: int = 200, name: str = "tiny", **sections: Any) -> dict[str
         else:
             case[key] = value
     return case
+
+
+def suspension_channel(
+    name: str, particles: dict[str, Any], steps: int, profile_interval: int
+) -> dict[str, Any]:
+    """Particles in a 20 x 24 x 20 node channel of water between smooth walls (dx = 0.4 um,
+    tau = 1, G = 2 MPa/m), a series row every 10 steps, profiles in 6 bins."""
+    dx = 0.4e-6
+    return {
+        "name": name,
+        "domain": {"length": 20 * dx, "width": 24 * dx, "depth": 20 * dx},
+        "lattice": {"dx": dx, "tau": 1.0},
+        "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e6},
+        "walls": {"type": "smooth"},
+        "particles": particles,
+        "run": {"steps": steps},
+        "output": {
+            "series_interval": 10,
+            "profile_interval": profile_interval,
+            "profile_bins": 6,
+        },
+    }
 
 
 #: Steps of a job that runs for a few seconds (a small grid at about 10 MLUPS).
@@ -161,3 +185,58 @@ def direct_run(case_yaml: Path, folder: Path, ranks: int = 1) -> Path:
 
 def job_folder(job_id: str) -> Path:
     return BASE / "data" / "jobs" / job_id
+
+
+def reference_run(case: dict[str, Any], name: str) -> Path:
+    """The case run once directly with mpirun in BASE/name, as the service runs it: with the
+    service's wall-time limit (120 s) added, which the physics does not depend on."""
+    folder = BASE / name
+    folder.mkdir()
+    served = {**case, "run": {**case["run"], "max_wall_time": 120.0}}
+    (folder / "in.yaml").write_text(yaml.safe_dump(served))
+    return direct_run(folder / "in.yaml", folder / "run")
+
+
+def session_of(pid: int) -> set[str]:
+    """The session id of a process (one mpirun tree, one session); empty once it is gone."""
+    try:
+        return {Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[3]}
+    except OSError:
+        return set()
+
+
+def slurm_job_of(pid: int) -> set[bytes]:
+    """The SLURM_JOB_ID of a process's environment (none outside Slurm, or once it is gone)."""
+    try:
+        environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    except OSError:
+        return set()
+    return {e for e in environ if e.startswith(b"SLURM_JOB_ID=")}
+
+
+class FolderSampler:
+    """Counts, every 20 ms, how many distinct marks (``mark(pid)``: a session, a Slurm job)
+    the processes running in a job's folder carry: ``most`` is the largest count seen (at most
+    one attempt may be alive at any time), ``samples`` how many samples it took."""
+
+    def __init__(self, folder: Path, mark: Callable[[int], set[Any]]) -> None:
+        self.folder, self.mark, self.most, self.samples = folder, mark, 0, 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            marks: set[Any] = set()
+            for pid in processes_in(self.folder):
+                marks |= self.mark(pid)
+            self.most = max(self.most, len(marks))
+            self.samples += 1
+            self._stop.wait(0.02)
+
+    def __enter__(self) -> FolderSampler:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()

@@ -16,11 +16,10 @@ import yaml
 from lbdem.results import compare_results
 
 from service_helpers import (
-    BASE,
-    direct_run,
     job_folder,
     needs_solver,
     processes_in,
+    reference_run,
     tiny_case,
     wait_job,
     wait_running,
@@ -34,12 +33,7 @@ CASE = tiny_case(steps=60_000, name="resumable", output={"series_interval": 500}
 
 @pytest.fixture(scope="module")
 def reference() -> Path:
-    folder = BASE / "direct-resume"
-    folder.mkdir()
-    (folder / "in.yaml").write_text(
-        yaml.safe_dump({**CASE, "run": {**CASE["run"], "max_wall_time": 120.0}})
-    )
-    return direct_run(folder / "in.yaml", folder / "run")
+    return reference_run(CASE, "direct-resume")
 
 
 def stop_with_sigterm(client: Any) -> dict[str, Any]:

@@ -8,7 +8,6 @@ import json
 import os
 import signal
 import subprocess
-import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,7 +15,6 @@ from typing import Any
 
 import h5py
 import pytest
-import yaml
 
 from lbdem.launchers import srun_has_pmix
 from lbdem.results import compare_results
@@ -26,10 +24,12 @@ from service_helpers import (
     ENV,
     LONG_STEPS,
     VENV_BIN,
-    direct_run,
+    FolderSampler,
     free_port,
     needs_solver,
     processes_in,
+    reference_run,
+    slurm_job_of,
     tiny_case,
     wait_job,
     wait_running,
@@ -122,37 +122,6 @@ def slurm_api(slurm_worker: Any, slurm_cluster: dict[str, str]) -> Iterator[Any]
     os.killpg(proc.pid, signal.SIGTERM)
     proc.wait(timeout=15)
     log.close()
-
-
-class SlurmSampler:
-    """Counts, every 20 ms, the Slurm jobs whose processes run in a job's folder (from each
-    process's SLURM_JOB_ID): at most one attempt may be alive at any time."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder, self.max_jobs, self.samples = folder, 0, 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            ids = set()
-            for pid in processes_in(self.folder):
-                try:
-                    environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-                except OSError:
-                    continue
-                ids.update(e for e in environ if e.startswith(b"SLURM_JOB_ID="))
-            self.max_jobs = max(self.max_jobs, len(ids))
-            self.samples += 1
-            self._stop.wait(0.02)
-
-    def __enter__(self) -> SlurmSampler:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self._stop.set()
-        self._thread.join()
 
 
 def first_progress_after(log: str, mark: str = "resuming from") -> int:
@@ -254,7 +223,7 @@ def test_killed_worker_attempt_is_ended_by_its_slurm_id_and_resumed(
     case["output"]["checkpoint_interval"] = 10_000
     job_id = slurm_api.post("/jobs", json={"case": case}).json()["id"]
     folder = folder_of(job_id)
-    with SlurmSampler(folder) as sampler:
+    with FolderSampler(folder, slurm_job_of) as sampler:
         job = wait_until(
             lambda: (
                 (j := slurm_api.get(f"/jobs/{job_id}").json())["progress"]["step"] > 25_000 and j
@@ -272,18 +241,13 @@ def test_killed_worker_attempt_is_ended_by_its_slurm_id_and_resumed(
     assert [a["outcome"] for a in job["attempts"]] == ["worker lost", "completed"]
     second = job["attempts"][1]["launcher_id"]
     assert first != second and second.isdigit()
-    assert sampler.samples > 50 and sampler.max_jobs == 1
+    assert sampler.samples > 50 and sampler.most == 1
     log = (folder / "solver.log").read_text()
     assert f"ended the Slurm job left by a lost attempt: {first}: True" in log
     assert "attempt 2: resuming from result.h5.checkpoint.h5" in log
     assert first_progress_after(log) > 20_000  # from a checkpoint, not from step 0
     assert processes_in(folder) == [] and slurm_jobs_of(job_id) == []
-    reference = BASE / "slurm-direct-kill"
-    reference.mkdir()
-    (reference / "in.yaml").write_text(
-        yaml.safe_dump({**case, "run": {**case["run"], "max_wall_time": 120.0}})
-    )
-    direct = direct_run(reference / "in.yaml", reference / "run")
+    direct = reference_run(case, "slurm-direct-kill")
     assert compare_results(folder / "result.h5", direct) == []  # whole, and bitwise
 
 
@@ -381,12 +345,7 @@ def test_node_failure_runs_the_attempt_again_from_its_checkpoint(slurm_api: Any)
     assert "attempt 2: resuming from result.h5.checkpoint.h5" in log
     assert first_progress_after(log) > 20_000  # from a checkpoint, not from step 0
     assert processes_in(folder) == [] and slurm_jobs_of(job_id) == []
-    reference = BASE / "slurm-direct-nodefail"
-    reference.mkdir()
-    (reference / "in.yaml").write_text(
-        yaml.safe_dump({**case, "run": {**case["run"], "max_wall_time": 120.0}})
-    )
-    direct = direct_run(reference / "in.yaml", reference / "run")
+    direct = reference_run(case, "slurm-direct-nodefail")
     assert compare_results(folder / "result.h5", direct) == []
 
 

@@ -31,11 +31,18 @@ from lbdem.studies import (
     t_quantile,
 )
 
-from service_helpers import API_KEYS, BASE, direct_run, job_folder, needs_solver, wait_until
+from service_helpers import (
+    API_KEYS,
+    BASE,
+    direct_run,
+    job_folder,
+    needs_solver,
+    suspension_channel,
+    wait_until,
+)
 
 pytestmark = needs_solver
 
-DX = 0.4e-6
 GRADIENTS = [2.0e6, 3.0e6]
 SEEDS = 3
 
@@ -43,28 +50,20 @@ SEEDS = 3
 def suspension(steps: int = 300) -> dict[str, Any]:
     """About 14 particles of two sizes, packed at random (particles.seed), in a 20 x 24 x 20
     node channel between smooth walls: 300 steps take about 0.4 s on one rank."""
-    return {
-        "name": "study-base",
-        "domain": {"length": 20 * DX, "width": 24 * DX, "depth": 20 * DX},
-        "lattice": {"dx": DX, "tau": 1.0},
-        "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e6},
-        "walls": {"type": "smooth"},
-        "particles": {
-            "volume_fraction": 0.1,
-            "density": 1000.0,
-            "seed": 1,
-            "psd": {
-                "type": "bidisperse",
-                "small_radius": 0.8e-6,
-                "large_radius": 1.2e-6,
-                "small_number_fraction": 0.6,
-            },
-            "contact": {"young_modulus": 1.0e7, "restitution": 0.8, "friction": 0.5},
-            "hydrodynamic_radius": "contact",  # a_min / dx = 2, below the fitted radius's 2.5
+    particles = {
+        "volume_fraction": 0.1,
+        "density": 1000.0,
+        "seed": 1,
+        "psd": {
+            "type": "bidisperse",
+            "small_radius": 0.8e-6,
+            "large_radius": 1.2e-6,
+            "small_number_fraction": 0.6,
         },
-        "run": {"steps": steps},
-        "output": {"series_interval": 10, "profile_interval": 100, "profile_bins": 6},
+        "contact": {"young_modulus": 1.0e7, "restitution": 0.8, "friction": 0.5},
+        "hydrodynamic_radius": "contact",  # a_min / dx = 2, below the fitted radius's 2.5
     }
+    return suspension_channel("study-base", particles, steps=steps, profile_interval=100)
 
 
 def study(**changes: Any) -> dict[str, Any]:

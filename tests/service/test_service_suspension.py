@@ -11,11 +11,9 @@ import yaml
 
 from lbdem.results import compare_results
 
-from service_helpers import BASE, direct_run, job_folder, needs_solver, wait_job
+from service_helpers import BASE, direct_run, job_folder, needs_solver, suspension_channel, wait_job
 
 pytestmark = needs_solver
-
-DX = 0.4e-6
 
 
 def suspension() -> dict[str, Any]:
@@ -25,25 +23,17 @@ def suspension() -> dict[str, Any]:
         6.0e-6, 6.0e-6, 4.0e-6, 1.2e-6,
         4.0e-6, 4.8e-6, 6.4e-6, 1.6e-6,
     ]  # fmt: skip
-    return {
-        "name": "service-suspension",
-        "domain": {"length": 20 * DX, "width": 24 * DX, "depth": 20 * DX},
-        "lattice": {"dx": DX, "tau": 1.0},
-        "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e6},
-        "walls": {"type": "smooth"},
-        "particles": {
-            "density": 1000.0,
-            "positions": positions,
-            "contact": {
-                "young_modulus": 1.0e7,
-                "poisson_ratio": 0.3,
-                "restitution": 0.8,
-                "friction": 0.5,
-            },
+    particles = {
+        "density": 1000.0,
+        "positions": positions,
+        "contact": {
+            "young_modulus": 1.0e7,
+            "poisson_ratio": 0.3,
+            "restitution": 0.8,
+            "friction": 0.5,
         },
-        "run": {"steps": 150},
-        "output": {"series_interval": 10, "profile_interval": 50, "profile_bins": 6},
     }
+    return suspension_channel("service-suspension", particles, steps=150, profile_interval=50)
 
 
 @pytest.fixture(scope="module")

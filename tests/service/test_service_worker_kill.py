@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -18,10 +17,12 @@ from lbdem.results import compare_results, read_attributes
 
 from service_helpers import (
     BASE,
-    direct_run,
+    FolderSampler,
     job_folder,
     needs_solver,
     processes_in,
+    reference_run,
+    session_of,
     tiny_case,
     wait_job,
     wait_running,
@@ -37,51 +38,16 @@ CASE = tiny_case(steps=250_000, name="killme", output={"series_interval": 500})
 @pytest.fixture(scope="module")
 def reference() -> Path:
     """The case run once directly with mpirun."""
-    folder = BASE / "direct-kill"
-    folder.mkdir()
-    # The service adds the wall-time limit to the case; the physics does not depend on it.
-    case = {**CASE, "run": {**CASE["run"], "max_wall_time": 120.0}}
-    (folder / "in.yaml").write_text(yaml.safe_dump(case))
-    return direct_run(folder / "in.yaml", folder / "run")
+    return reference_run(CASE, "direct-kill")
 
 
-class SessionSampler:
-    """Counts, every 20 ms, how many solver sessions (mpirun trees) run in a job's folder."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder, self.max_sessions, self.samples = folder, 0, 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            sessions = set()
-            for pid in processes_in(self.folder):
-                try:
-                    stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-                except OSError:
-                    continue
-                sessions.add(stat[3])  # the session id
-            self.max_sessions = max(self.max_sessions, len(sessions))
-            self.samples += 1
-            self._stop.wait(0.02)
-
-    def __enter__(self) -> SessionSampler:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self._stop.set()
-        self._thread.join()
-
-
-def check_recovered(job: dict[str, Any], reference: Path, sampler: SessionSampler) -> None:
+def check_recovered(job: dict[str, Any], reference: Path, sampler: FolderSampler) -> None:
     assert job["status"] == "completed", job
     assert [a["attempt"] for a in job["attempts"]] == [1, 2]
     assert [a["outcome"] for a in job["attempts"]] == ["worker lost", "completed"]
     first, second = job["attempts"]
     assert first["ended_at"] <= second["started_at"]
-    assert sampler.samples > 50 and sampler.max_sessions == 1
+    assert sampler.samples > 50 and sampler.most == 1
     folder = job_folder(job["id"])
     log = (folder / "solver.log").read_text()
     # The lost attempt's solver either ended by itself (mpirun aborts once the pipe to its dead
@@ -96,7 +62,7 @@ def check_recovered(job: dict[str, Any], reference: Path, sampler: SessionSample
 
 def test_pool_process_killed_mid_job(client: Any, reference: Path) -> None:
     job_id = client.post("/jobs", json={"case": CASE}).json()["id"]
-    with SessionSampler(job_folder(job_id)) as sampler:
+    with FolderSampler(job_folder(job_id), session_of) as sampler:
         job = wait_running(client, job_id)
         os.kill(job["attempts"][0]["pid"], signal.SIGKILL)
         job = wait_job(client, job_id, timeout=90)
@@ -107,7 +73,7 @@ def test_killed_mid_job_resumes_from_its_checkpoint(client: Any, reference: Path
     case = {**CASE, "output": {**CASE["output"], "checkpoint_interval": 10_000}}
     job_id = client.post("/jobs", json={"case": case}).json()["id"]
     folder = job_folder(job_id)
-    with SessionSampler(folder) as sampler:
+    with FolderSampler(folder, session_of) as sampler:
         job = wait_until(
             lambda: (j := client.get(f"/jobs/{job_id}").json())["progress"]["step"] > 25_000 and j,
             60,
@@ -137,7 +103,7 @@ def restartable(worker: Any) -> Iterator[Any]:
 def test_whole_worker_killed_mid_job(client: Any, restartable: Any, reference: Path) -> None:
     job_id = client.post("/jobs", json={"case": CASE}).json()["id"]
     folder = job_folder(job_id)
-    with SessionSampler(folder) as sampler:
+    with FolderSampler(folder, session_of) as sampler:
         wait_running(client, job_id)
         restartable.kill()
         assert processes_in(folder), "the solver outlives its worker (own session)"

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
+import signal
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -72,6 +74,50 @@ def run_case(
         cmd, cwd=workdir, env=env, capture_output=True, text=True, timeout=timeout, check=False
     )
     return Run(proc.returncode, proc.stdout, proc.stderr, output)
+
+
+def start_run(workdir: Path, case: dict[str, Any], *args: str, progress: bool = True) -> Any:
+    """lbdem on one rank in the background, in workdir, its result workdir/case.h5: with
+    progress, its JSON lines (a progress line every 0.02 s) on a text stdout pipe, else no
+    stdout at all. The kill tests below end it."""
+    path = write_case(case, workdir / "case.yaml")
+    cmd = [str(SOLVER), str(path), "-output", str(workdir / "case.h5")]
+    if progress:
+        cmd += ["-progress_interval", "0.02"]
+    return subprocess.Popen(
+        [*cmd, *args],
+        cwd=workdir,
+        env={**os.environ, **MPI_ENV},
+        stdout=subprocess.PIPE if progress else subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=progress,
+    )
+
+
+def stop_after_first_progress(proc: Any) -> dict[str, Any]:
+    """SIGTERM a start_run once it has printed its first progress line; it must stop with a
+    checkpoint (exit 4, DESIGN.md 6); its end line."""
+    assert proc.stdout is not None
+    while json.loads(proc.stdout.readline())["event"] != "progress":
+        pass
+    proc.send_signal(signal.SIGTERM)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 4
+    return dict(json.loads(out.splitlines()[-1]))
+
+
+def sigkill(proc: Any) -> tuple[str, bool]:
+    """Kill -9 a start_run: what it printed still unread, and whether the kill ended it (not
+    its own end first)."""
+    proc.send_signal(signal.SIGKILL)
+    out, _ = proc.communicate(timeout=60)
+    return out or "", proc.returncode == -signal.SIGKILL
+
+
+def last_progress_step(lines: list[str]) -> int:
+    """The step of the last progress line (each printed after its row was flushed); 0 if none."""
+    progress = [json.loads(line) for line in lines if '"progress"' in line]
+    return int(progress[-1]["step"]) if progress else 0
 
 
 def datasets(path: Path) -> dict[str, np.ndarray]:

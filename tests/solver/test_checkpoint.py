@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
-import json
 import os
 import random
-import signal
-import subprocess
 import time
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import MPI_ENV, SOLVER, channel_case, read_result, run_case, write_case
+from conftest import (
+    channel_case,
+    last_progress_step,
+    read_result,
+    run_case,
+    sigkill,
+    start_run,
+    stop_after_first_progress,
+)
 
 STEPS = 12000  # about a second of stepping on one core
 
@@ -68,36 +73,8 @@ def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first,
     assert np.all(np.diff(result.series["wall_time"]) >= 0)  # the clock runs on across the restart
 
 
-def start(tmp_path, case, *args):
-    path = write_case(case, tmp_path / "case.yaml")
-    cmd = [
-        str(SOLVER),
-        str(path),
-        "-output",
-        str(tmp_path / "case.h5"),
-        "-progress_interval",
-        "0.02",
-        *args,
-    ]
-    return subprocess.Popen(
-        cmd,
-        cwd=tmp_path,
-        env={**os.environ, **MPI_ENV},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-
-
 def test_signal_writes_a_checkpoint_to_continue_from(tmp_path, reference):
-    proc = start(tmp_path, case_for())
-    assert proc.stdout is not None
-    while json.loads(proc.stdout.readline())["event"] != "progress":
-        pass
-    proc.send_signal(signal.SIGTERM)
-    out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 4
-    end = json.loads(out.splitlines()[-1])
+    end = stop_after_first_progress(start_run(tmp_path, case_for()))
     assert end["status"] == "stopped" and "checkpoint" in end["message"]
     if end["step"] >= STEPS:
         pytest.skip("the run finished before the signal arrived")
@@ -118,13 +95,11 @@ def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference)
     for trial in range(12):
         work = tmp_path / f"kill{trial}"
         work.mkdir()
-        proc = start(work, case_for(checkpoint_interval=300))
+        proc = start_run(work, case_for(checkpoint_interval=300))
         time.sleep(rng.uniform(0.2, 1.2))  # start-up takes about half a second
-        proc.send_signal(signal.SIGKILL)
-        out, _ = proc.communicate(timeout=60)
-        killed += proc.returncode == -signal.SIGKILL
-        progress = [json.loads(line) for line in out.splitlines() if '"progress"' in line]
-        flushed = progress[-1]["step"] if progress else 0
+        out, hit = sigkill(proc)
+        killed += hit
+        flushed = last_progress_step(out.splitlines())
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue
@@ -206,12 +181,11 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
     # The start-up's length on this machine now (it grows under load): the kills land in twice it.
     probe = tmp_path / "probe"
     probe.mkdir()
-    proc, began = start(probe, case_for()), time.monotonic()
+    proc, began = start_run(probe, case_for()), time.monotonic()
     while not (probe / "case.h5").exists() and time.monotonic() - began < 60:
         time.sleep(0.005)
     startup = time.monotonic() - began
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate(timeout=60)
+    sigkill(proc)
     # A staircase about the moment the file appears, which varies from run to run (the singleton
     # MPI start): a kill that finds no file aims later next time, one that finds it earlier.
     window, opened, trials = startup, 0, 0
@@ -219,10 +193,9 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
         trials += 1
         work = tmp_path / f"early{trials}"
         work.mkdir()
-        proc = start(work, case_for())
+        proc = start_run(work, case_for())
         time.sleep(rng.uniform(0.0, 2.0 * window))
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate(timeout=60)
+        sigkill(proc)
         if (work / "case.h5").exists():
             with h5py.File(work / "case.h5", "r", swmr=True) as f:
                 assert f.attrs["format"] == "lbdem-result/1"

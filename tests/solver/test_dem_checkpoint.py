@@ -7,15 +7,21 @@ from __future__ import annotations
 import json
 import os
 import random
-import signal
-import subprocess
 from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import MPI_ENV, SOLVER, channel_case, datasets, run_case, write_case
+from conftest import (
+    channel_case,
+    datasets,
+    last_progress_step,
+    run_case,
+    sigkill,
+    start_run,
+    stop_after_first_progress,
+)
 from dem_cases import DX, dry_case
 from dem_cases import falling_case as shared_falling_case
 
@@ -112,36 +118,8 @@ def test_restart_continues_bitwise_on_another_rank_count(tmp_path, reference, fi
     assert xdmf.count("<Grid Name=") - 1 == 7 and "case.h5:/snapshots/particles/position" in xdmf
 
 
-def start(workdir: Path, case, *args):
-    path = write_case(case, workdir / "case.yaml")
-    cmd = [
-        str(SOLVER),
-        str(path),
-        "-output",
-        str(workdir / "case.h5"),
-        "-progress_interval",
-        "0.02",
-        *args,
-    ]
-    return subprocess.Popen(
-        cmd,
-        cwd=workdir,
-        env={**os.environ, **MPI_ENV},
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-
-
 def test_sigterm_writes_a_checkpoint_that_continues_bitwise(tmp_path, long_reference):
-    proc = start(tmp_path, falling_case(LONG))
-    assert proc.stdout is not None
-    while json.loads(proc.stdout.readline())["event"] != "progress":
-        pass
-    proc.send_signal(signal.SIGTERM)
-    out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 4
-    end = json.loads(out.splitlines()[-1])
+    end = stop_after_first_progress(start_run(tmp_path, falling_case(LONG)))
     assert end["status"] == "stopped" and end["message"].endswith(
         "checkpoint " + str(tmp_path / "case.h5.checkpoint.h5")
     )
@@ -175,19 +153,16 @@ def test_sigkill_at_random_moments_leaves_a_readable_result_and_a_whole_checkpoi
     for trial in range(6):
         work = tmp_path / f"kill{trial}"
         work.mkdir()
-        proc = start(work, falling_case(LONG, checkpoint_interval=1000))
+        proc = start_run(work, falling_case(LONG, checkpoint_interval=1000))
         assert proc.stdout is not None
         target, seen = rng.randrange(200, LONG - 4000), []
         for line in proc.stdout:  # a progress line every 0.02 s
             seen.append(line)
             if '"progress"' in line and json.loads(line)["step"] >= target:
                 break
-        proc.send_signal(signal.SIGKILL)
-        out, _ = proc.communicate(timeout=60)
-        killed += proc.returncode == -signal.SIGKILL
-        lines = "".join(seen).splitlines() + out.splitlines()
-        progress = [json.loads(line) for line in lines if '"progress"' in line]
-        flushed = progress[-1]["step"] if progress else 0
+        out, hit = sigkill(proc)
+        killed += hit
+        flushed = last_progress_step("".join(seen).splitlines() + out.splitlines())
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import random
-import signal
 import subprocess
 import time
 import xml.etree.ElementTree as ET
@@ -16,7 +15,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import MPI_ENV, SOLVER, channel_case, run_case, write_case
+from conftest import MPI_ENV, SOLVER, channel_case, run_case, sigkill, start_run, write_case
 from dem_cases import DX, dry_case
 from suspension_cases import suspension_case
 
@@ -227,14 +226,6 @@ def test_a_snapshot_costs_the_same_at_any_count(tmp_path):
     assert np.median(rows[-quarter:]) < 3 * np.median(rows[:quarter])  # loose: a loaded machine
 
 
-def start(workdir, case, *args):
-    path = write_case(case, workdir / "case.yaml")
-    cmd = [str(SOLVER), str(path), "-output", str(workdir / "case.h5"), *args]
-    env = {**os.environ, **MPI_ENV}
-    out = subprocess.DEVNULL
-    return subprocess.Popen(cmd, cwd=workdir, env=env, stdout=out, stderr=subprocess.PIPE)
-
-
 def test_xdmf_is_whole_after_sigkill_at_random_moments(tmp_path):
     """Kill -9 at 10 random moments of a run that takes a snapshot every 5 steps (4001 in all),
     once its XDMF is there: each time the XDMF parses as XML and describes the snapshots of the
@@ -252,15 +243,13 @@ def test_xdmf_is_whole_after_sigkill_at_random_moments(tmp_path):
     for trial in range(10):
         work = tmp_path / f"kill{trial}"
         work.mkdir()
-        proc = start(work, case)
+        proc = start_run(work, case, progress=False)
         xdmf = work / "case.xdmf"
         deadline = time.monotonic() + 60
         while not xdmf.exists() and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.001)  # the first snapshot is taken
         time.sleep(rng.uniform(0, stepping))
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate(timeout=60)
-        killed += proc.returncode == -signal.SIGKILL
+        killed += sigkill(proc)[1]
         times, grids = snapshot_times(work / "case.h5"), xdmf_times(xdmf)
         assert len(times) - len(grids) in (0, 1), (trial, len(times), len(grids))
         assert grids == times[: len(grids)], trial
@@ -291,7 +280,7 @@ def test_xdmf_parses_while_the_run_appends(tmp_path):
     about 4 s here; a read of the grown file takes up to a second under load): every read is a
     whole document, with as many grids as the last read or more."""
     case = two_particles(3200000, 800, series_interval=8000)
-    proc = start(tmp_path, case)
+    proc = start_run(tmp_path, case, progress=False)
     xdmf, seen = tmp_path / "case.xdmf", []
     while proc.poll() is None:
         if xdmf.exists():
