@@ -1,3 +1,9 @@
+/* decomposition.h: the process grid (DESIGN.md 3) and the DMDA on it.
+
+   From the lattice's size, the rank count and the particles' halo alone: which grids are
+   workable, the best one, the most ranks, and DecompositionCreateDMDA's DMDA on a grid; x splits
+   only at chunk edges (exactint.h), so the fluid's sums are the same bits on any grid. */
+
 #ifndef LBDEM_DECOMPOSITION_H
 #define LBDEM_DECOMPOSITION_H
 

@@ -1,11 +1,12 @@
+/* emit.h: the one writer of every string the solver prints or stores (JSON, YAML scalars). */
+
 #ifndef LBDEM_EMIT_H
 #define LBDEM_EMIT_H
 
 #include <stdio.h>
 #include <petscsys.h>
 
-/* The one writer of every string the solver prints or stores (events, the -check report, the
-   case kept in a result): JSON after RFC 8259 and YAML double-quoted scalars. A string may hold
+/* Events, the -check report and the case kept in a result all go through it: JSON after RFC 8259 and YAML double-quoted scalars. A string may hold
    any bytes: quotes, backslashes and control characters are escaped, and bytes that are not
    UTF-8 become U+FFFD, so that the text is valid whatever a case's name or file name holds.
    Numbers that are not finite are JSON null. The JSON members after an object's first are

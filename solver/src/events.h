@@ -1,12 +1,13 @@
+/* events.h: the run's JSON event lines on stdout (DESIGN.md 6): start, progress, end. */
+
 #ifndef LBDEM_EVENTS_H
 #define LBDEM_EVENTS_H
 
 #include "scene.h"
 #include "progress.h"
 
-/* The run's event lines on stdout (DESIGN.md 6; one JSON object a line, rank 0, log.h), in the
-   order a run gives them: start, progress (at most every -progress_interval seconds, and once
-   at the end), end. */
+/* One JSON object a line, rank 0 only (log.h), in the order a run gives them: start, progress
+   (at most every -progress_interval seconds, and once at the end), end. */
 
 /* What the run is: its case, stop rule (at step, a restart's start), ranks, modules, nodes and,
    with particles, their number, substeps and packing. */

@@ -1,13 +1,16 @@
+/* exactint.h: order-free sums in 128-bit fixed point (DESIGN.md principle 3).
+
+   Every total that crosses rows or ranks is an ExactInt: fixed to units of 2^-64 and added as
+   integers, so any order and any split over ranks give the same bits. Free of MPI and PETSc (the
+   kernels use it); exactsum.h adds them over ranks. */
+
 #ifndef LBDEM_EXACTINT_H
 #define LBDEM_EXACTINT_H
 
 #include <math.h>
 #include <stdint.h>
 
-/* Order-free sums (DESIGN.md principle 3), free of MPI and PETSc so that the kernels use them
-   too: each double is fixed to a 128-bit integer in units of 2^-64 and integers are added, so
-   any split over ranks gives the same bits. Values below 2^-64 are dropped; magnitudes up to
-   2^63 are held. */
+/* Values below 2^-64 are dropped; magnitudes up to 2^63 are held. */
 typedef __int128 ExactInt;
 
 /* Sums along x add doubles within chunks of EXACT_CHUNK nodes that start at global multiples of

@@ -1,3 +1,5 @@
+/* exactsum.h: ExactAllreduce, the exact sums (exactint.h) of every rank, on every rank. */
+
 #ifndef LBDEM_EXACTSUM_H
 #define LBDEM_EXACTSUM_H
 
@@ -5,7 +7,6 @@
 
 #include "exactint.h"
 
-/* The exact sums of every rank, added on every rank. */
 PetscErrorCode ExactAllreduce(MPI_Comm, ExactInt[], PetscMPIInt);
 
 #endif

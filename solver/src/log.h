@@ -1,3 +1,8 @@
+/* log.h: PETSc log events and stages of every phase, the traffic counters, the event line.
+
+   LogRegister once; the timings and the traffic go to the result's /timing (solver/RESULT.md);
+   LogEventOpen/LogEventPrint make the one-line JSON events (events.h) on rank 0. */
+
 #ifndef LBDEM_LOG_H
 #define LBDEM_LOG_H
 

@@ -1,7 +1,9 @@
+/* progress.h: a run's progress in the unit it stops on, and the time left (DESIGN.md 6). */
+
 #pragma once
-/* A run's progress in the unit it stops on (DESIGN.md 6): of the stop rules a case gives
-   (run.steps, run.time, run.length_over_width; the first reached ends the run), the one nearest
-   its end, what it has reached of what it asks, and the seconds left at the recent pace. */
+/* Of the stop rules a case gives (run.steps, run.time, run.length_over_width; the first reached
+   ends the run), the one nearest its end, what it has reached of what it asks, and the seconds
+   left at the recent pace. */
 
 #include "case/case.h"
 

@@ -1,7 +1,8 @@
+/* provenance.h: where a result comes from (its version, commit, build, libraries, host). */
+
 #pragma once
-/* Where a result comes from: the solver's version and commit, how it was built, the libraries it
-   runs on and the host. Written as the result's root attributes (RESULT.md) and
-   printed by `lbdem -version` as one JSON line. */
+/* Written as the result's root attributes (solver/RESULT.md "Root attributes") and printed by
+   `lbdem -version` as one JSON line. */
 
 #include <petscsys.h>
 #include <stdio.h>

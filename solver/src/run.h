@@ -1,3 +1,8 @@
+/* run.h: Run, the one step loop every scene runs, and the solver's exit codes (DESIGN.md 6).
+
+   Collective; builds the scene from the case, steps it until a stop rule, a guard, a signal or
+   the wall-time limit, writes the result, and says how it ended in *code. */
+
 #ifndef LBDEM_RUN_H
 #define LBDEM_RUN_H
 

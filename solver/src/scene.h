@@ -1,3 +1,9 @@
+/* scene.h: a scene, built from only the modules its case needs (DESIGN.md principle 2).
+
+   SceneStart and SceneBuild make it (or refuse, with the reason), SceneStep advances every part
+   one step in the order of DESIGN.md 3 (solver/PSM.md "One step"), SceneWriteCheckpoint saves
+   it; collective over the run's communicator. */
+
 #ifndef LBDEM_SCENE_H
 #define LBDEM_SCENE_H
 
@@ -9,9 +15,8 @@
 #include "results/diagnostics.h"
 #include "results/checkpoint.h"
 
-/* A scene, built from only the modules its case needs (DESIGN.md principle 2): a fluid (clear
-   fluid), particles (a dry DEM scene), or both with the PSM coupling (a suspension). One step
-   runs them in the order of DESIGN.md 3:
+/* A fluid (clear fluid), particles (a dry DEM scene), or both with the PSM coupling (a
+   suspension). One step runs them in the order of DESIGN.md 3:
      coverage of the nodes by the spheres -> collide and stream (BGK, forcing, PSM) and walls ->
      hydrodynamic force and torque onto the owning particles -> DEM step (half kick, drift,
      migration and ghosts, contact forces, half kick; substeps hold the fluid's force) ->

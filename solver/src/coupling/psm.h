@@ -1,3 +1,10 @@
+/* psm.h: the partially saturated method (the paper's 2.1, 2.8-2.11; solver/PSM.md).
+
+   CouplingCreate joins a Fluid and a DEM, which know nothing of each other; each step
+   CouplingMap fills the fluid's FluidSolids, FluidStep collides with them, and CouplingForces
+   hands each owned particle the force and torque its solids took, summed exactly (the same bits
+   on any rank count). The momentum balance of a suspension: CouplingHeldMomentum. */
+
 #ifndef LBDEM_PSM_H
 #define LBDEM_PSM_H
 
@@ -11,7 +18,7 @@
      reaches it (owned particles, ghosts, wall spheres), the weighting B (2.8) of each node from
      its summed coverage (capped at 1), each solid's share B_n = B eps_n / sum eps and its
      rigid-body velocity u_s = v + w x r at the node. Solids of a node are sorted by key, so
-     every sum over them runs in one order on any rank count.
+     every sum over them runs in one order on any rank count (solver/PSM.md "One step").
    - FluidStep then collides the covered nodes with (2.9) and (2.10) and gives each solid the
      momentum it took from the fluid.
    - CouplingForces: F = sum over nodes of that momentum (and T = sum r x it), summed exactly
@@ -59,17 +66,9 @@ typedef struct {
 static inline PetscReal CouplingHydrodynamicRadius(const Coupling *cp, PetscReal a) { return a + (cp->radius_q + cp->radius_r / a) / a; }
 
 /* The volume of the fluid a particle of radius a (lattice spacings) carries inside it, as the
-   internal mass counts it: that of its own radius a, for particles at least as dense as the
-   fluid. Its coverage sums to the volume of its hydrodynamic radius (coverage.h); the fluid of
-   the shell between the two follows the particle and stays in its inertia, as the fluid next to
-   a real particle's surface does, so that the suspension's mass is rho_f (V - V_p) + rho_p V_p
-   with any hydrodynamic radius (the shell's volume taken out instead, a neutrally buoyant
-   suspension at phi = 0.065, a/dx = 3 accelerated 2.3% faster than G / rho with the fitted
-   radius, 2.7% with calibrated; solver/PSM.md). The correction is explicit (the
-   last step's change of velocity), and the fluid at the nodes a sphere only partly covers
-   follows it only in part, so a full correction would amplify itself by up to rho_f / rho_p each
-   step: for lighter particles it is taken at rho_p / rho_f of the volume, their own mass, which
-   keeps that gain what it is at neutral buoyancy (solver/PSM.md). */
+   internal mass counts it: that of its own radius a (not its hydrodynamic radius), and for
+   particles lighter than the fluid rho_p / rho_f of it, which keeps the explicit correction
+   stable (solver/PSM.md "What a suspension accelerates at: the internal mass"). */
 static inline PetscReal CouplingInternalVolume(const Coupling *cp, PetscReal a)
 {
   const PetscReal share = cp->to_dem > 1 ? 1 / cp->to_dem : 1; // to_dem = rho_f / rho_p

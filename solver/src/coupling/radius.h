@@ -1,21 +1,19 @@
+/* radius.h: the hydrodynamic radius a particle covers the lattice with, and the fitted delta.
+
+   Constants and one pure function; the drag errors they correct and how delta was fitted:
+   solver/PSM.md "The smallest particles and any tau: the fitted radius". */
+
 #ifndef LBDEM_RADIUS_H
 #define LBDEM_RADIUS_H
 
 #include <petscsys.h>
 
-/* The hydrodynamic radius: the radius a particle covers the lattice with (its contacts keep a).
-   The PSM's drag of a sphere of radius a is that of a slightly different sphere, by an amount
-   that depends on a/dx and, as a bounce-back wall's place does with BGK, on tau: at the contact
-   radius -38% at a/dx = 2.5 and -5.5% at 8 with tau = 1, -57% and -13% with tau = 1.5, -12% and
-   +0.4% with tau = 0.6 (a simple cubic array at c = 0.122; solver/PSM.md). Covering
-   a + delta dx^2 / a brings it back:
+/* A particle of radius a (its contacts keep a) covers a + delta dx^2 / a:
    - calibrated: delta = 1.07, fitted at tau = 1 and a/dx = 12 and 16;
-   - fitted: delta(tau, a/dx) = q(tau) + r(tau) dx / a, q and r quadratic in tau - 1, fitted to
-     the array at c = 0.122 over tau = 0.6 to 1.5 and a/dx = 2.5 to 8
-     (cases/verification/small_particles.py) and checked on the array at c = 0.065, the sphere
-     settling between walls and tau between the fitted ones; for a/dx beyond 8 delta tends to
-     q(tau), the form calibrated has. Outside tau in [COUPLING_FIT_TAU_MIN, COUPLING_FIT_TAU_MAX]
-     or below a/dx = COUPLING_FIT_A_MIN the case is refused. */
+   - fitted: delta(tau, a/dx) = q(tau) + r(tau) dx / a, q and r quadratic in tau - 1, fitted over
+     tau = 0.6 to 1.5 and a/dx = 2.5 to 8 (cases/verification/small_particles.py). Outside tau in
+     [COUPLING_FIT_TAU_MIN, COUPLING_FIT_TAU_MAX] or below a/dx = COUPLING_FIT_A_MIN the case is
+     refused. */
 #define COUPLING_RADIUS_K    1.07
 #define COUPLING_FIT_TAU_MIN 0.6
 #define COUPLING_FIT_TAU_MAX 1.5

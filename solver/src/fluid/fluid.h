@@ -1,3 +1,11 @@
+/* fluid.h: the lattice Boltzmann fluid, D3Q27 BGK with Guo's forcing (the paper's 2.2).
+
+   FluidCreate builds it on a DMDA from a FluidParams in lattice units (the scene fills it from
+   the case); FluidStep advances it one step in place; FluidTotals, FluidNodeMoments and
+   FluidGatherFields read what the last step left (FluidPost says where). Every total is summed
+   exactly, the same bits on any rank count. Solids enter only through FluidSolids, which
+   coupling/ fills (their collision: solver/PSM.md "Collision (2.8)-(2.10)"). */
+
 #ifndef LBDEM_FLUID_H
 #define LBDEM_FLUID_H
 
@@ -6,8 +14,7 @@
 #include "lattice.h"
 #include "../exactsum.h"
 
-/* The lattice Boltzmann fluid on a DMDA. The DMDA owns the decomposition; the populations are
-   stored here as structure of arrays (one contiguous block per population, each with a ghost
+/* Storage: the DMDA owns the decomposition; the populations are stored here as structure of arrays (one contiguous block per population, each with a ghost
    layer), in one array that each step updates in place (the AA pattern, fluid.c; STYLE.md
    rule 5). */
 

@@ -1,12 +1,16 @@
+/* kernels.h: the per-node lattice Boltzmann maths (2.2, 2.9, 2.10), one row of nodes a call.
+
+   Free of MPI, PETSc objects and I/O (STYLE.md rule 10): the driver in fluid.c owns the arrays,
+   halos and timers. A row kernel streams and collides n nodes in place at the offsets the
+   caller gives (one half of the AA pattern), fills the row's exact moment sums, and for the
+   PSM gives each solid the momentum it took. Populations are deviations f_i - w_i. */
+
 #ifndef LBDEM_KERNELS_H
 #define LBDEM_KERNELS_H
 
 #include <stddef.h>
 #include <stdbool.h>
 #include "../exactint.h"
-
-/* Per-node lattice Boltzmann maths, free of MPI, PETSc objects and I/O (STYLE.md rule 10).
-   The driver in fluid.c owns the arrays, halos and timers and calls one row at a time. */
 
 typedef struct {
   double omega;    // 1 / tau
@@ -83,13 +87,10 @@ typedef struct {
    the same populations, with the BGK relaxation weighted by 1 - B plus each solid's
    non-equilibrium bounce-back operator (2.10)
      Omega^s_i = f_-i - f_i + f^eq_i(rho, u_s) - f^eq_-i(rho, u)
-   weighted by its share B_n, so that each keeps its own operator. The body force is split the
-   same way (peer notes, pitfall 4): the fluid takes (1 - B) F, in Guo's velocity shift and in his
-   source, whose prefactor 1 - (1 - B) omega / 2 is that of the relaxation the node really has,
-   so the fluid gains exactly (1 - B) F; each solid takes B_n F. A covered node thus passes on the
-   whole force F every step, and the fluid inside a particle feels none. Each solid's dp gets the
-   momentum it took, -sum_i c_i B_n Omega^s_i = B_n (2 j - rho u - rho u_s) from the moments,
-   plus B_n F; the row's u_x sum takes the covered nodes' (j_x + (1 - B) F_x / 2) / rho. */
+   weighted by its share B_n, so that each keeps its own operator. The body force is split by B:
+   the fluid takes (1 - B) F, each solid B_n F (solver/PSM.md "Collision (2.8)-(2.10)" derives
+   it). Each solid's dp gets the momentum it took, B_n (2 j - rho u - rho u_s) + B_n F; the
+   row's u_x sum takes the covered nodes' (j_x + (1 - B) F_x / 2) / rho. */
 void KernelCollideStreamRow_PSM(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
 void KernelCollideStreamRow_PSMForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
 

@@ -1,8 +1,10 @@
+/* lattice.h: the D3Q27 velocity set (the paper's 2.2): directions, weights, opposites. */
+
 #ifndef LBDEM_LATTICE_H
 #define LBDEM_LATTICE_H
 
-/* The D3Q27 velocity set: rest, 6 faces, 12 edges, 8 corners; c_s^2 = 1/3.
-   Direction i and LATTICE_OPP[i] point opposite ways. */
+/* Rest, 6 faces, 12 edges, 8 corners; c_s^2 = 1/3. Direction i and LATTICE_OPP[i] point
+   opposite ways. */
 #define LATTICE_Q 27
 #define LATTICE_CS2 (1.0 / 3.0)
 

@@ -1,3 +1,10 @@
+/* checkpoint.h: what a run needs to go on bitwise as if it had never stopped, on any rank count.
+
+   CheckpointWrite (and CheckpointWriteDEM for a dry scene) writes the fluid's populations and
+   the particles' records to a temporary file renamed into place, so a crash while writing
+   leaves the previous checkpoint whole; the Read/Load calls check a checkpoint against the case
+   and say why one does not fit. The file's layout: solver/RESULT.md "Checkpoints". */
+
 #ifndef LBDEM_CHECKPOINT_H
 #define LBDEM_CHECKPOINT_H
 
@@ -5,12 +12,6 @@
 #include "../fluid/fluid.h"
 #include "diagnostics.h"
 #include "../particles/exchange.h"
-
-/* Checkpoints: everything a run needs to go on bitwise as if it had never stopped. The
-   populations go through a 27-field DMDA vector in natural order (PETSc's HDF5 viewer), so a
-   checkpoint restarts on any rank count; the run's scalars and exact sums are attributes.
-   Written to a temporary file and renamed, so a crash while writing leaves the previous
-   checkpoint whole. */
 
 #define CHECKPOINT_FORMAT "lbdem-checkpoint/1"
 
@@ -25,14 +26,9 @@ typedef struct {
 PetscErrorCode CheckpointReadState(MPI_Comm, const Case *, const char *path, CheckpointState *, char *why, size_t len);
 PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *);
 
-/* Dry DEM scenes (particles, no fluid): the same file format with the attribute scene = "dry"
-   (a suspension's checkpoint holds both: scene = "suspension").
-   Every particle in DEM units (length dx, time dem.dt, mass rho_p dx^3), bits as the run held
-   them, ordered by id: id, species, radius, mass, inertia, position, velocity, angular_velocity,
-   force and torque of the last force pass (the first half kick of the next step uses them), and
-   its contact history (partner keys and tangential displacements, `contacts` per particle).
-   Gathered on rank 0 and written there; read on rank 0, checked against the case, and each
-   rank keeps the particles its subdomain owns, so a restart works on any rank count. */
+/* Dry DEM scenes and suspensions: every particle in DEM units, bits as the run held them, with
+   its contact history, gathered and read on rank 0 (solver/RESULT.md "Checkpoints of a dry DEM
+   scene and of a suspension"). */
 typedef struct {
   PetscInt  step;
   PetscReal wall_time;   // seconds of stepping before this checkpoint

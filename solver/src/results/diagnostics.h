@@ -1,10 +1,13 @@
+/* diagnostics.h: what a fluid reports about itself and the guards that stop a run.
+
+   DiagnosticsAfterStep every step (<u>, the largest |u|^2, NaN or Inf); DiagnosticsSeries and
+   DiagnosticsProfile when a row is due (the columns: solver/RESULT.md "/series"). Every sum that
+   crosses ranks is exact (exactsum.h), so the rows are the same bits on any rank count. */
+
 #ifndef LBDEM_DIAGNOSTICS_H
 #define LBDEM_DIAGNOSTICS_H
 
 #include "../fluid/fluid.h"
-
-/* What a run reports about itself: the series of DESIGN.md 4b, the profiles across y, and the
-   run-time guards. Every sum that crosses ranks is exact (exactsum.h). */
 
 typedef enum {
   SERIES_TIME,

@@ -1,12 +1,13 @@
+/* dispersion.h: dispersion C_j (3.1), C (3.2), segregation C_Sigma (3.3) and the solid fraction.
+
+   Collective over the communicator; sums over particles are exact (exactsum.h), so the results
+   do not depend on the rank count. The columns: solver/RESULT.md "Particle scenes: dispersion,
+   segregation, solid fraction". */
+
 #ifndef LBDEM_DISPERSION_H
 #define LBDEM_DISPERSION_H
 
 #include <petscsys.h>
-
-/* How the particles spread across the channel and segregate by size: the dispersion C_j of
-   each species (3.1), the bulk dispersion C (3.2), the segregation C_Sigma (3.3), and the
-   solid fraction across y from the exact volume of each sphere inside each slab. Sums over
-   particles are exact (exactsum.h), so the results do not depend on the rank count. */
 
 typedef struct {
   PetscInt         species;   // K

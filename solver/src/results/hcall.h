@@ -1,3 +1,5 @@
+/* hcall.h: HCALL, the check of an HDF5 call, as PetscCall is of PETSc's. */
+
 #ifndef LBDEM_HCALL_H
 #define LBDEM_HCALL_H
 

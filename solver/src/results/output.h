@@ -1,3 +1,9 @@
+/* output.h: the result file (DESIGN.md 4b; its layout: solver/RESULT.md).
+
+   ResultCreate makes it (or a restart takes the old one up to its checkpoint); the row writers
+   append and flush; rank 0 writes, in HDF5's single-writer/multiple-reader mode, so readers may
+   open it while the run goes on and a killed run leaves every flushed row readable. */
+
 #ifndef LBDEM_OUTPUT_H
 #define LBDEM_OUTPUT_H
 
@@ -5,10 +11,6 @@
 #include "../case/case.h" // the result keeps the case it ran (its resolved YAML)
 #include "diagnostics.h"
 #include "xdmf.h"
-
-/* The result file (DESIGN.md 4b; the layout is documented in solver/RESULT.md). Rank 0 writes
-   it with the HDF5 API in single-writer/multiple-reader mode: every row is flushed, readers may
-   open it while the run goes on, and a killed run leaves every flushed row readable. */
 
 #define RESULT_FORMAT "lbdem-result/1"
 

@@ -1,12 +1,13 @@
+/* series.h: the result's rows from the scene as it stands (DESIGN.md 4b, solver/RESULT.md).
+
+   Each writer gathers over the ranks what it needs, converts it to SI and appends it to the
+   result file; collective. The run loop says when (run.c); these say what. */
+
 #ifndef LBDEM_SERIES_H
 #define LBDEM_SERIES_H
 
 #include "../scene.h"
 #include "output.h"
-
-/* The rows of the result from the scene as it stands (DESIGN.md 4b, solver/RESULT.md): each
-   gathers over the ranks what it needs, converts it to SI and appends it to the result file. The
-   run loop says when (run.c); these say what. */
 
 /* A series row at step: the particles' totals (*t, for the guards), dispersion and segregation
    and, in a suspension, the momentum the particles hold for the fluid's balance; then the fluid's

@@ -1,3 +1,9 @@
+/* xdmf.h: the XDMF description of a result's snapshots, for ParaView (solver/RESULT.md).
+
+   XdmfSetUp, then XdmfAppend once per snapshot whose datasets are whole, then XdmfClose; rank 0
+   only. The file is a whole XML document at every moment, to a reader while the run goes on and
+   after a kill -9 (the top of xdmf.c says how). */
+
 #ifndef LBDEM_XDMF_H
 #define LBDEM_XDMF_H
 
@@ -9,9 +15,7 @@
    collections of the two; each a hyperslab of the growing datasets under /snapshots.
 
    The first snapshot writes the file whole (to a temporary file, renamed); each later one is
-   appended in place, at a cost in proportion to its own text, and the file is a whole XML
-   document at every moment, after a kill -9 and to a reader while the run goes on (the top of
-   xdmf.c says how). */
+   appended in place, at a cost in proportion to its own text. */
 
 typedef struct {
   PetscInt  nx, ny, nz; // fields: lattice nodes (0: no fields)
