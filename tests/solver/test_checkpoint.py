@@ -5,15 +5,21 @@ from __future__ import annotations
 import json
 import os
 import random
-import signal
-import subprocess
 import time
 
 import h5py
 import numpy as np
 import pytest
 
-from conftest import MPI_ENV, SOLVER, channel_case, read_result, run_case, write_case
+from conftest import (
+    channel_case,
+    last_progress_step,
+    read_result,
+    run_case,
+    sigkill,
+    start_run,
+    stop_after_first_progress,
+)
 
 STEPS = 12000  # about a second of stepping on one core
 
@@ -41,7 +47,9 @@ def reference(tmp_path_factory):
     return read_result(run.result)
 
 
-@pytest.mark.parametrize(("first", "second", "interval"), [(1, 1, 500), (2, 3, 500), (4, 1, 500), (2, 1, 333)])
+@pytest.mark.parametrize(
+    ("first", "second", "interval"), [(1, 1, 500), (2, 3, 500), (4, 1, 500), (2, 1, 333)]
+)
 def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first, second, interval):
     """Stop at 1700 with checkpoints every 500, continue from the one at 1500 on another rank
     count: the same series as the run that never stopped (rows after 1500 are dropped). With
@@ -52,8 +60,13 @@ def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first,
     assert stopped.returncode == 0, stopped.stderr
     checkpoint = tmp_path / "case.h5.checkpoint.h5"
     with h5py.File(checkpoint, "r") as f:
-        assert f.attrs["step"] == 1700 // interval * interval and f.attrs["format"] == "lbdem-checkpoint/1"
-    resumed = run_case(case, tmp_path, ranks=second, args=("-restart", str(checkpoint)), mpirun=True)
+        assert (
+            f.attrs["step"] == 1700 // interval * interval
+            and f.attrs["format"] == "lbdem-checkpoint/1"
+        )
+    resumed = run_case(
+        case, tmp_path, ranks=second, args=("-restart", str(checkpoint)), mpirun=True
+    )
     assert resumed.returncode == 0, resumed.stderr
     result = read_result(resumed.result)
     assert result.attrs["status"] == "completed" and result.attrs["ranks"] == second
@@ -61,25 +74,14 @@ def test_restart_continues_bitwise_on_any_rank_count(tmp_path, reference, first,
     assert np.all(np.diff(result.series["wall_time"]) >= 0)  # the clock runs on across the restart
 
 
-def start(tmp_path, case, *args):
-    path = write_case(case, tmp_path / "case.yaml")
-    cmd = [str(SOLVER), str(path), "-output", str(tmp_path / "case.h5"), "-progress_interval", "0.02", *args]
-    return subprocess.Popen(cmd, cwd=tmp_path, env={**os.environ, **MPI_ENV}, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
 def test_signal_writes_a_checkpoint_to_continue_from(tmp_path, reference):
-    proc = start(tmp_path, case_for())
-    assert proc.stdout is not None
-    while json.loads(proc.stdout.readline())["event"] != "progress":
-        pass
-    proc.send_signal(signal.SIGTERM)
-    out, _ = proc.communicate(timeout=60)
-    assert proc.returncode == 4
-    end = json.loads(out.splitlines()[-1])
+    end = stop_after_first_progress(start_run(tmp_path, case_for()))
     assert end["status"] == "stopped" and "checkpoint" in end["message"]
     if end["step"] >= STEPS:
         pytest.skip("the run finished before the signal arrived")
-    resumed = run_case(case_for(), tmp_path, args=("-restart", str(tmp_path / "case.h5.checkpoint.h5")))
+    resumed = run_case(
+        case_for(), tmp_path, args=("-restart", str(tmp_path / "case.h5.checkpoint.h5"))
+    )
     assert resumed.returncode == 0, resumed.stderr
     assert_same_run(reference, read_result(resumed.result))
 
@@ -98,19 +100,16 @@ def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference)
     for trial in range(12):
         work = tmp_path / f"kill{trial}"
         work.mkdir()
-        proc = start(work, case_for(checkpoint_interval=300))
+        proc = start_run(work, case_for(checkpoint_interval=300))
         assert proc.stdout is not None
         target, seen = rng.randrange(10, STEPS - 2000), []
         for line in proc.stdout:  # a progress line every 0.02 s
             seen.append(line)
             if '"progress"' in line and json.loads(line)["step"] >= target:
                 break
-        proc.send_signal(signal.SIGKILL)
-        out, _ = proc.communicate(timeout=60)
-        killed += proc.returncode == -signal.SIGKILL
-        lines = "".join(seen).splitlines() + out.splitlines()
-        progress = [json.loads(line) for line in lines if '"progress"' in line]
-        flushed = progress[-1]["step"] if progress else 0
+        out, hit = sigkill(proc)
+        killed += hit
+        flushed = last_progress_step("".join(seen).splitlines() + out.splitlines())
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue
@@ -134,7 +133,9 @@ def refused_restart(tmp_path, checkpoint, case=None):
     before = result.read_bytes() if result.exists() else None
     run = run_case(case or case_for(), tmp_path, args=("-restart", str(checkpoint)))
     assert run.returncode == 2, run.stderr
-    assert (result.read_bytes() if result.exists() else None) == before, "a refused restart touches nothing"
+    assert (result.read_bytes() if result.exists() else None) == before, (
+        "a refused restart touches nothing"
+    )
     return run.stderr
 
 
@@ -144,17 +145,23 @@ def test_restart_refuses_damaged_and_foreign_checkpoints(tmp_path):
     checkpoint = tmp_path / "case.h5.checkpoint.h5"
     damaged = tmp_path / "damaged.h5"
     damaged.write_bytes(checkpoint.read_bytes()[:2000])
-    assert "-restart " + str(damaged) + ": not an HDF5 file, or damaged" in refused_restart(tmp_path, damaged)
+    assert "-restart " + str(damaged) + ": not an HDF5 file, or damaged" in refused_restart(
+        tmp_path, damaged
+    )
     noise = tmp_path / "noise.h5"
     noise.write_bytes(os.urandom(4096))
     assert "not an HDF5 file, or damaged" in refused_restart(tmp_path, noise)
-    assert "not an lbdem checkpoint (format lbdem-result/1" in refused_restart(tmp_path, tmp_path / "case.h5")
+    assert "not an lbdem checkpoint (format lbdem-result/1" in refused_restart(
+        tmp_path, tmp_path / "case.h5"
+    )
     other = case_for()
     other["lattice"]["tau"] = 0.8
     assert "belongs to another case" in refused_restart(tmp_path, checkpoint, other)
     wider = case_for()
     wider["domain"]["width"] = 20 * 0.4e-6
-    assert "lattice 4 x 16 x 4, this case has 4 x 20 x 4" in refused_restart(tmp_path, checkpoint, wider)
+    assert "lattice 4 x 16 x 4, this case has 4 x 20 x 4" in refused_restart(
+        tmp_path, checkpoint, wider
+    )
     assert "cannot be read" in refused_restart(tmp_path, tmp_path / "absent.h5")
 
 
@@ -164,12 +171,16 @@ def test_restart_keeps_the_snapshots_taken_before(tmp_path):
     assert whole.returncode == 0, whole.stderr
     part = tmp_path / "part"
     assert run_case(case, part, args=("-run_steps", "1300")).returncode == 0
-    resumed = run_case(case, part, ranks=2, mpirun=True, args=("-restart", str(part / "case.h5.checkpoint.h5")))
+    resumed = run_case(
+        case, part, ranks=2, mpirun=True, args=("-restart", str(part / "case.h5.checkpoint.h5"))
+    )
     assert resumed.returncode == 0, resumed.stderr
     with h5py.File(whole.result, "r") as a, h5py.File(resumed.result, "r") as b:
         assert list(b["snapshots/step"][...]) == [0, 400, 800, 1200, 1600, 2000]
         for name in ("velocity", "density"):
-            assert np.array_equal(a["snapshots/fields"][name][...], b["snapshots/fields"][name][...])
+            assert np.array_equal(
+                a["snapshots/fields"][name][...], b["snapshots/fields"][name][...]
+            )
     assert "case.h5:/snapshots/fields/velocity" in (part / "case.xdmf").read_text()
 
 
@@ -180,12 +191,11 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
     # The start-up's length on this machine now (it grows under load): the kills land in twice it.
     probe = tmp_path / "probe"
     probe.mkdir()
-    proc, began = start(probe, case_for()), time.monotonic()
+    proc, began = start_run(probe, case_for()), time.monotonic()
     while not (probe / "case.h5").exists() and time.monotonic() - began < 60:
         time.sleep(0.005)
     startup = time.monotonic() - began
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate(timeout=60)
+    sigkill(proc)
     # A staircase about the moment the file appears, which varies from run to run (the singleton
     # MPI start): a kill that finds no file aims later next time, one that finds it earlier.
     window, opened, trials = startup, 0, 0
@@ -193,14 +203,16 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
         trials += 1
         work = tmp_path / f"early{trials}"
         work.mkdir()
-        proc = start(work, case_for())
+        proc = start_run(work, case_for())
         time.sleep(rng.uniform(0.0, 2.0 * window))
-        proc.send_signal(signal.SIGKILL)
-        proc.communicate(timeout=60)
+        sigkill(proc)
         if (work / "case.h5").exists():
             with h5py.File(work / "case.h5", "r", swmr=True) as f:
                 assert f.attrs["format"] == "lbdem-result/1"
-                assert f["series/time"].shape[0] - f["series/step"].shape[0] in (0, 1)  # step is written last
+                assert f["series/time"].shape[0] - f["series/step"].shape[0] in (
+                    0,
+                    1,
+                )  # step is written last
             opened += 1
             window *= 0.8
         else:

@@ -12,6 +12,7 @@ from pathlib import Path
 import h5py
 import pytest
 import yaml
+
 from conftest import MPI_ENV, REPO, SOLVER
 
 CASES = REPO / "cases"
@@ -69,17 +70,13 @@ def test_every_key_once_with_its_parts(table):
 def bases(tmp_path_factory) -> dict[str, Path]:
     """A case of each scene the table names, each -check ok as it is."""
     folder = tmp_path_factory.mktemp("bases")
-    demo = yaml.safe_load(
-        (CASES / "demo.yaml").read_text()
-    )  # a suspension: rough walls, a Weibull
+    demo = yaml.safe_load((CASES / "demo.yaml").read_text())  # a suspension: rough walls, a Weibull
     bidisperse = yaml.safe_load((CASES / "regression" / "suspension.yaml").read_text())
     files = {
         "suspension": demo,
         "bidisperse": bidisperse,
         "dry": yaml.safe_load((CASES / "regression" / "dry_packing.yaml").read_text()),
-        "shear_wave": yaml.safe_load(
-            (CASES / "verification" / "shear_wave.yaml").read_text()
-        ),
+        "shear_wave": yaml.safe_load((CASES / "verification" / "shear_wave.yaml").read_text()),
     }
     paths = {}
     for name, case in files.items():
@@ -127,7 +124,8 @@ def text(k: dict, v: float) -> str:
 
 
 def bound_words(k: dict) -> list[tuple[str, ...]]:
-    """What the limit's words must hold: each bound's number, or positive / negative for a 0 minimum."""
+    """What the limit's words must hold: each bound's number, or positive / negative for a 0
+    minimum."""
     words = []
     if k["min"] is not None:
         words.append(
@@ -156,17 +154,11 @@ def test_each_bound_refuses_beyond_it_and_takes_what_is_within(table, bases):
             report = check(base, option, text(k, v))
             want = f"{k['key']} = {text(k, v)}: {k['limit']}"
             assert want in report["errors"], (want, report["errors"])
-            assert all(any(w in k["limit"] for w in alt) for alt in bound_words(k)), k[
-                "limit"
-            ]
+            assert all(any(w in k["limit"] for w in alt) for alt in bound_words(k)), k["limit"]
             tried += 1
         for v in inside(k):
             report = check(base, option, text(k, v))
-            mine = [
-                e
-                for e in report["errors"]
-                if e.startswith(f"{k['key']} = {text(k, v)}: must")
-            ]
+            mine = [e for e in report["errors"] if e.startswith(f"{k['key']} = {text(k, v)}: must")]
             assert not mine, mine
     assert tried > 35
 
@@ -213,9 +205,7 @@ def test_the_stored_case_is_the_checked_inputs(tmp_path, table, bases):
     assert proc.returncode == 0, proc.stderr
     with h5py.File(result) as f:
         stored = flat(yaml.safe_load(f.attrs["case"]))
-    inputs = check(bases["bidisperse"], "-output", str(result), "-run_steps", "2")[
-        "inputs"
-    ]
+    inputs = check(bases["bidisperse"], "-output", str(result), "-run_steps", "2")["inputs"]
     psd = {k for k in stored if k.startswith("particles.psd.")}
     assert psd == {
         "particles.psd.type",
@@ -223,8 +213,7 @@ def test_the_stored_case_is_the_checked_inputs(tmp_path, table, bases):
         "particles.psd.number_fraction",
     }
     assert (
-        stored["particles.psd.type"] == "species"
-        and inputs["particles.psd.type"] == "bidisperse"
+        stored["particles.psd.type"] == "species" and inputs["particles.psd.type"] == "bidisperse"
     )
     assert stored["particles.psd.radius"] == [1.0e-6, 1.6e-6]
     assert stored["particles.psd.number_fraction"] == [0.6, 0.4]
@@ -251,9 +240,7 @@ def test_the_stored_case_is_the_checked_inputs(tmp_path, table, bases):
     want = {
         k["key"]
         for k in table
-        if k["stored"]
-        and k["scene"] in scenes
-        and not k["key"].startswith("particles.psd.")
+        if k["stored"] and k["scene"] in scenes and not k["key"].startswith("particles.psd.")
     }
     assert want - absent == set(rest)
 
