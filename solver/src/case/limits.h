@@ -12,7 +12,7 @@
    reals and 4 per contact, up to LIMITS_CONTACTS contacts each) within one MPI int count on
    rank 0. LIMITS_RECORD_FIXED is RECORD_FIXED of particles/record.h (results/checkpoint.c
    asserts it). */
-#define LIMITS_RECORD_FIXED 30
+#define LIMITS_RECORD_FIXED 33
 #define LIMITS_CONTACTS     16
 
 /* After the lattice is derived, before the stability criteria: dt, force, node counts. */

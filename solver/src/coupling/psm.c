@@ -296,7 +296,7 @@ PetscErrorCode CouplingForces(Coupling *cp)
     for (int d = 0; d < 6; d++) ExactToPieces(cp->acc[6 * k + d], &cp->chunks[18 * k + 3 * d]);
   PetscCall(DEMReverseSum(&dem->dom, p, cp->chunks, 18));
   for (PetscInt i = 0; i < p->nlocal; i++) {
-    const PetscReal Vp = CouplingInternalVolume(cp, p->radius[i]);
+    const PetscReal Vp = CouplingInternalVolume(cp, p->radius[i]), Ip = CouplingInternalInertia(cp, p->radius[i]);
     ExactInt        F[6];
     for (int d = 0; d < 6; d++) F[d] = ExactFromPieces(&cp->chunks[18 * i + 3 * d]);
     for (int d = 0; d < 3; d++) {
@@ -305,7 +305,12 @@ PetscErrorCode CouplingForces(Coupling *cp)
       const ExactInt K = dem->fixed ? 0 : ExactFromDouble(Vp * (p->v[3 * i + d] - p->vc[3 * i + d]));
       p->vc[3 * i + d] = p->v[3 * i + d];
       p->fh[3 * i + d] = dem->fixed ? 0 : ExactToDouble(F[d] + K) * cp->to_dem;
-      p->th[3 * i + d] = dem->fixed || !cp->torque ? 0 : ExactToDouble(F[3 + d]) * cp->to_dem;
+      if (dem->fixed || !cp->torque) p->th[3 * i + d] = 0;
+      else { // the internal inertia: the angular momentum the fluid inside took to follow the particle's spin
+        const ExactInt Kw = ExactFromDouble(Ip * (p->w[3 * i + d] - p->wc[3 * i + d]));
+        p->wc[3 * i + d]  = p->w[3 * i + d];
+        p->th[3 * i + d]  = ExactToDouble(F[3 + d] + Kw) * cp->to_dem;
+      }
       tot[d] += F[d] + K;
       tot[6 + d] += F[d];
       if (dem->fixed) fl->wall_impulse[d] -= F[d]; // held in place: a wall

@@ -77,13 +77,23 @@ static inline PetscReal CouplingInternalVolume(const Coupling *cp, PetscReal a)
   return share * 4.0 / 3.0 * PETSC_PI * a * a * a;
 }
 
+/* The moment of inertia of that fluid about the particle's centre, 2/5 V a^2: the internal
+   inertia, the internal mass's counterpart for the torque. Without it the explicit torque
+   coupling spins the fluid of the whole covered ball each step and gives its angular momentum
+   to a sphere of inertia 2/5 m a^2; with a hydrodynamic radius a_h > a the ball's inertia,
+   growing as a_h^5, exceeds the particle's for a neutrally buoyant one, and the spin grows by
+   about 1.3 a step (a dense suspension between rough walls, fitted radius at a/dx 2.5:
+   unstable at step 51; solver/PSM.md). */
+static inline PetscReal CouplingInternalInertia(const Coupling *cp, PetscReal a) { return 0.4 * CouplingInternalVolume(cp, a) * a * a; }
+
 PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, PetscReal radius_q, PetscReal radius_r, Coupling *);
 PetscErrorCode CouplingMap(Coupling *);
 /* The force and torque of each owned particle from the momentum its solids took this step, plus
    the internal mass: the fluid inside a particle (the PSM keeps fluid at every node) moves with
    it, and the momentum it took to follow the particle since the last step, rho_f V_p (v - v_c),
    is given back, so that a suspension under G accelerates at G / rho as DESIGN.md 4 asks (the
-   paper's section 2.1 leaves it out). In steady motion it is zero. */
+   paper's section 2.1 leaves it out); and with the torque, the internal inertia's angular
+   momentum I_f (w - w_c) the same way. In steady motion both are zero. */
 PetscErrorCode CouplingForces(Coupling *);
 /* sum rho_f V_p v_c over the particles that move, all ranks: the momentum of the fluid inside
    them as the internal mass counts it, which the momentum balance takes off the particles'. */

@@ -53,6 +53,7 @@ PetscErrorCode ParticlesReserve(Particles *p, PetscInt cap)
   GROW(p->fh, PetscReal, 3);
   GROW(p->th, PetscReal, 3);
   GROW(p->vc, PetscReal, 3);
+  GROW(p->wc, PetscReal, 3);
   GROW(p->nhist, PetscInt, 1);
   GROW(p->hkey, PetscInt64, PARTICLES_MAX_CONTACTS);
   GROW(p->hs, PetscReal, 3 * PARTICLES_MAX_CONTACTS);
@@ -79,6 +80,7 @@ PetscErrorCode ParticlesDestroy(Particles *p)
   PetscCall(PetscFree(p->fh));
   PetscCall(PetscFree(p->th));
   PetscCall(PetscFree(p->vc));
+  PetscCall(PetscFree(p->wc));
   PetscCall(PetscFree(p->nhist));
   PetscCall(PetscFree(p->hkey));
   PetscCall(PetscFree(p->hs));
@@ -110,6 +112,7 @@ PetscErrorCode ParticlesAddOwned(Particles *p, PetscInt64 id, PetscInt species, 
     p->fh[3 * i + d] = 0;
     p->th[3 * i + d] = 0;
     p->vc[3 * i + d] = v[d];
+    p->wc[3 * i + d] = 0;
   }
   p->nhist[i] = 0;
   p->nlocal++;
@@ -137,6 +140,7 @@ void ParticlesCopy(Particles *p, PetscInt dst, PetscInt src)
     p->fh[3 * dst + d] = p->fh[3 * src + d];
     p->th[3 * dst + d] = p->th[3 * src + d];
     p->vc[3 * dst + d] = p->vc[3 * src + d];
+    p->wc[3 * dst + d] = p->wc[3 * src + d];
   }
   p->nhist[dst] = p->nhist[src];
   for (PetscInt k = 0; k < p->nhist[src]; k++) {

@@ -31,6 +31,7 @@ typedef struct {
   PetscReal  *v, *w, *f, *t; // velocity, angular velocity, contact force and torque
   PetscReal  *fh, *th;       // force and torque from outside the DEM (the fluid), held over a step
   PetscReal  *vc;            // velocity the coupling last moved the fluid inside with (coupling/psm.c), owned
+  PetscReal  *wc;            // angular velocity it last spun that fluid with, owned
   /* history of owned particles */
   PetscInt   *nhist;
   PetscInt64 *hkey; // [PARTICLES_MAX_CONTACTS i + k]

@@ -16,8 +16,9 @@ void ParticleRecordPack(const Particles *p, PetscInt i, PetscReal *b)
     b[14 + e] = p->f[3 * i + e];
     b[17 + e] = p->t[3 * i + e];
     b[20 + e] = p->vc[3 * i + e];
-    b[23 + e] = p->fh[3 * i + e];
-    b[26 + e] = p->th[3 * i + e];
+    b[23 + e] = p->wc[3 * i + e];
+    b[26 + e] = p->fh[3 * i + e];
+    b[29 + e] = p->th[3 * i + e];
   }
   b[RECORD_NHIST] = p->nhist[i];
   for (PetscInt h = 0; h < p->nhist[i]; h++) {
@@ -48,8 +49,9 @@ PetscErrorCode ParticleRecordUnpack(Particles *p, const PetscReal *b)
     p->f[3 * i + e]  = b[14 + e];
     p->t[3 * i + e]  = b[17 + e];
     p->vc[3 * i + e] = b[20 + e];
-    p->fh[3 * i + e] = b[23 + e];
-    p->th[3 * i + e] = b[26 + e];
+    p->wc[3 * i + e] = b[23 + e];
+    p->fh[3 * i + e] = b[26 + e];
+    p->th[3 * i + e] = b[29 + e];
   }
   p->nhist[i] = (PetscInt)b[RECORD_NHIST];
   PetscCheck(p->nhist[i] >= 0 && p->nhist[i] <= MC, PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT ": a record with %" PetscInt_FMT " contacts", p->id[i], p->nhist[i]);

@@ -5,10 +5,10 @@
 
 /* One particle as a flat record of doubles, the one layout that migration (exchange.c) and
    checkpoints (results/checkpoint.c) share: id, species, radius, mass, inertia, position,
-   velocity, angular velocity, contact force and torque, the velocity the coupling last moved the
-   fluid inside with, held force and torque, the number of contacts in its history, then
+   velocity, angular velocity, contact force and torque, the velocity and angular velocity the
+   coupling last moved the fluid inside with, held force and torque, the number of contacts in its history, then
    (key, s_t) for each of them. Integers travel exactly (|id| and keys below 2^53). */
-#define RECORD_FIXED 30
+#define RECORD_FIXED 33
 #define RECORD_NHIST (RECORD_FIXED - 1)
 
 static inline PetscInt RecordLength(const PetscReal *b) { return RECORD_FIXED + 4 * (PetscInt)b[RECORD_NHIST]; }

@@ -284,7 +284,7 @@ PetscErrorCode CheckpointLoadFluid(const char *path, Fluid *fl)
 }
 
 /* Dry DEM scenes. One record per particle while it travels (gather, broadcast), DEM units. */
-#define DEM_RECORD 24 // the file's columns: the record's first 23 (record.h), then its contacts
+#define DEM_RECORD 27 // the file's columns: the record's first 26 (record.h), then its contacts
 #define DEM_NHIST (DEM_RECORD - 1)
 #define DEM_DOUBLE_N 13
 
@@ -350,7 +350,7 @@ static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const Checkpo
   const long long   step = s->step;
   long long        *ll;
   double           *d;
-  const char *const vec[6] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque", "particles/coupling_velocity"};
+  const char *const vec[7] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque", "particles/coupling_velocity", "particles/coupling_angular_velocity"};
 
   PetscFunctionBeginUser;
   DEMCaseOf(c, &l);
@@ -404,7 +404,7 @@ static PetscErrorCode WriteParticleData(hid_t file, const Case *c, const Checkpo
     for (long long i = 0; i < N; i++) d[i] = rec[DEM_RECORD * i + 2 + k];
     PetscCall(WriteDataset(file, k == 0 ? "particles/radius" : k == 1 ? "particles/mass" : "particles/inertia", H5T_NATIVE_DOUBLE, (hsize_t)N, 0, d));
   }
-  for (int k = 0; k < 6; k++) {
+  for (int k = 0; k < 7; k++) {
     for (long long i = 0; i < N; i++)
       for (int e = 0; e < 3; e++) d[3 * i + e] = rec[DEM_RECORD * i + 5 + 3 * k + e];
     PetscCall(WriteDataset(file, vec[k], H5T_NATIVE_DOUBLE, (hsize_t)N, 3, d));
@@ -462,7 +462,7 @@ static PetscErrorCode GatherParticles(MPI_Comm comm, const Particles *p, long lo
       PetscCheck(id >= 0 && id < N && at[id] < 0, PETSC_COMM_SELF, PETSC_ERR_PLIB, "checkpoint: particle id %lld out of 0 .. %lld or twice", id, N - 1);
       at[id] = q;
     }
-    /* ordered by id (ids are 0 .. N-1), in the file's columns: the record's first 23, and its contacts */
+    /* ordered by id (ids are 0 .. N-1), in the file's columns: the record's first 26, and its contacts */
     PetscCall(PetscMalloc2(DEM_RECORD * N + 1, &byid, 4 * H + 1, &histid));
     for (long long i = 0; i < N; i++) {
       const PetscReal *b  = all + at[i];
@@ -584,7 +584,7 @@ static void ReadDEMHeader(hid_t file, const Case *c, CheckpointDEMState *s, long
    all *H) from an open checkpoint; a negative return where a part is missing or unreadable. */
 static herr_t ReadDEMRecords(hid_t file, long long n, PetscReal *rec, long long *nh, long long *H)
 {
-  const char *const vec[6] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque", "particles/coupling_velocity"};
+  const char *const vec[7] = {"particles/position", "particles/velocity", "particles/angular_velocity", "particles/force", "particles/torque", "particles/coupling_velocity", "particles/coupling_angular_velocity"};
   long long        *ll     = malloc((n + 1) * sizeof(long long));
   double           *d      = malloc((3 * n + 1) * sizeof(double));
   herr_t            err    = 0;
@@ -602,10 +602,10 @@ static herr_t ReadDEMRecords(hid_t file, long long n, PetscReal *rec, long long 
     err |= ReadDataset(file, k == 0 ? "particles/radius" : k == 1 ? "particles/mass" : "particles/inertia", H5T_NATIVE_DOUBLE, (hsize_t)n, 0, d);
     for (long long i = 0; i < n && err >= 0; i++) rec[DEM_RECORD * i + 2 + k] = d[i];
   }
-  for (int k = 0; k < 6 && err >= 0; k++) {
-    if (k == 5 && H5Lexists(file, vec[k], H5P_DEFAULT) <= 0) { // a checkpoint from before the internal-mass correction: the fluid inside moves with the particle
+  for (int k = 0; k < 7 && err >= 0; k++) {
+    if (k >= 5 && H5Lexists(file, vec[k], H5P_DEFAULT) <= 0) { // a checkpoint from before the internal-mass (k = 5) or internal-inertia (k = 6) correction: the fluid inside moves with the particle
       for (long long i = 0; i < n; i++)
-        for (int e = 0; e < 3; e++) rec[DEM_RECORD * i + 5 + 3 * k + e] = rec[DEM_RECORD * i + 8 + e];
+        for (int e = 0; e < 3; e++) rec[DEM_RECORD * i + 5 + 3 * k + e] = rec[DEM_RECORD * i + (k == 5 ? 8 : 11) + e];
       continue;
     }
     err |= ReadDataset(file, vec[k], H5T_NATIVE_DOUBLE, (hsize_t)n, 3, d);
