@@ -139,7 +139,7 @@ def test_particle_count_beyond_a_checkpoints_gather(tmp_path):
         1.0e-3, 1.0e-3, 1.0e-3, psd={"type": "monodisperse", "radius": 1.0e-6}, volume_fraction=0.3
     )
     message, _ = refusal(tmp_path, case)
-    most = (2**31 - 1) // (30 + 4 * 16)  # RECORD_FIXED reals and 16 contacts of 4 per particle
+    most = (2**31 - 1) // (33 + 4 * 16)  # RECORD_FIXED reals (record.h) and 16 contacts of 4 per particle
     assert (
         "particles.volume_fraction = 0.3: fills the 0.001 x 0.001 x 0.001 m box with 7.162e+07 particles"
         in message
@@ -148,9 +148,10 @@ def test_particle_count_beyond_a_checkpoints_gather(tmp_path):
 
 
 def test_dry_scene_memory_against_the_machine(tmp_path):
-    """A dry scene's particles are weighed against the machine's memory too (3456 B each)."""
+    """A dry scene's particles are weighed against the machine's memory too (3480 B each: 17
+    vectors of 3 doubles and the history of 96 contacts)."""
     total = machine_memory()
-    n = 1.2 * 0.9 * total / 3456  # particles beyond 90 % of memory, but within the gather limit
+    n = 1.2 * 0.9 * total / 3480  # particles beyond 90 % of memory, but within the gather limit
     if n > (2**31 - 1) // 92:
         pytest.skip("this machine's memory holds more particles than a checkpoint gathers")
     a = 1.0e-6

@@ -197,7 +197,7 @@ static void StabilityPSM(Case *c, PetscMPIInt size)
     touched += 2 * per * 2.0 / 3.0 * PETSC_PI * pow(aw + 0.87, 3);
   }
   c->covered_fraction = nodes > 0 ? PetscMin(1.0, touched / nodes) : 0;
-  c->coupling_memory_bytes = touched * PSM_BYTES_PER_ENTRY + (PetscReal)c->psd.N * (3.0 * 8 * 22 + 96.0 * 32);
+  c->coupling_memory_bytes = touched * PSM_BYTES_PER_ENTRY + (PetscReal)c->psd.N * (3.0 * 8 * 23 + 96.0 * 32);
   c->memory_bytes += c->coupling_memory_bytes;
 }
 
@@ -223,7 +223,7 @@ PetscErrorCode StabilityCheck(Case *c, PetscMPIInt size)
     StabilityDEM(c, size);
     /* A dry scene allocates no populations: the particles with their contact history, and the
        DMDA whose decomposition the particles share. */
-    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 16 + 96.0 * 32) + DMDA_BYTES_PER_NODE * c->nx * c->ny * c->nz;
+    c->memory_bytes = (PetscReal)c->psd.N * (3.0 * 8 * 17 + 96.0 * 32) + DMDA_BYTES_PER_NODE * c->nx * c->ny * c->nz;
     if (c->memory_bytes > 0.9 * PhysicalMemory()) CaseError(c, "domain: the %" PetscInt_FMT " particles and the decomposition of %" PetscInt_FMT " x %" PetscInt_FMT " x %" PetscInt_FMT " nodes they share need %.3g GB, more than the %.3g GB of this machine", c->psd.N, c->nx, c->ny, c->nz, (double)c->memory_bytes / 1e9, (double)PhysicalMemory() / 1e9);
     PetscFunctionReturn(0);
   }
