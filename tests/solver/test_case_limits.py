@@ -140,7 +140,9 @@ def test_particle_count_beyond_a_checkpoints_gather(tmp_path):
         1.0e-3, 1.0e-3, 1.0e-3, psd={"type": "monodisperse", "radius": 1.0e-6}, volume_fraction=0.3
     )
     message, _ = refusal(tmp_path, case)
-    most = (2**31 - 1) // (33 + 4 * 16)  # RECORD_FIXED reals (record.h) and 16 contacts of 4 per particle
+    most = (2**31 - 1) // (
+        33 + 4 * 16
+    )  # RECORD_FIXED reals (record.h) and 16 contacts of 4 per particle
     assert (
         "particles.volume_fraction = 0.3: fills the 0.001 x 0.001 x 0.001 m box with 7.162e+07 "
         "particles" in message

@@ -8,9 +8,9 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+from test_process_grid import dense_suspension
 
 from conftest import run_case
-from test_process_grid import dense_suspension
 
 DX = 0.5e-6
 NY, NXZ, A = 48, 24, 4  # nodes across, along and through the channel; sphere radius in dx
@@ -46,7 +46,10 @@ def clear_shear(t: float, y: float, terms: int = 400) -> float:
     nu = MU / RHO
     steady = G / (2 * MU) * (W - 2 * y)
     transient = np.sum(
-        4 * G * W**2 / (MU * np.pi**3 * k**3)
+        4
+        * G
+        * W**2
+        / (MU * np.pi**3 * k**3)
         * (k * np.pi / W)
         * np.cos(k * np.pi * y / W)
         * np.exp(-((k * np.pi / W) ** 2) * nu * t)
@@ -71,7 +74,9 @@ def test_a_free_sphere_spins_at_half_the_vorticity(tmp_path, radius):
         w = f["snapshots/particles/angular_velocity"][:, 0, :]
         y = f["snapshots/particles/position"][:, 0, 1]
     later = steps >= 1000
-    ratio = np.array([w[i, 2] / (-0.5 * clear_shear(steps[i] * dt, y[i])) for i in np.flatnonzero(later)])
+    ratio = np.array(
+        [w[i, 2] / (-0.5 * clear_shear(steps[i] * dt, y[i])) for i in np.flatnonzero(later)]
+    )
     assert np.all(np.abs(ratio - 1) < 0.03), ratio
     assert np.all(np.abs(w[later, :2]) < 1e-9 * np.abs(w[later, 2:])), w[later]
 
