@@ -155,6 +155,65 @@ PetscErrorCode SceneStart(MPI_Comm comm, const Case *c, Scene *s, char *refusal,
   PetscFunctionReturn(0);
 }
 
+/* The particles' state at the first step: a restart's as the checkpoint left it (the ghosts too,
+   where the coverage of the first step needs them), else set up; and the mass of those that move. */
+static PetscErrorCode StartParticles(Scene *s)
+{
+  const MPI_Comm            comm = s->comm;
+  DEM                      *dem  = &s->dem;
+  const CheckpointDEMState *r    = &s->particle_state;
+  ExactInt                  m    = 0;
+
+  PetscFunctionBeginUser;
+  if (s->restarted) { // the state after the checkpoint's step: forces, torques and history as the run left them
+    if (s->coupled) { // the coverage of the first step needs the ghosts
+      PetscCall(DEMMigrate(&dem->dom, &dem->p));
+      PetscCall(DEMBorders(&dem->dom, &dem->p));
+    }
+    dem->stats.max_overlap = s->rank ? 0 : r->max_overlap; // rank 0 carries the totals, the others add nothing
+    dem->stats.contacts    = s->rank ? 0 : r->contacts;
+    dem->stats.elastic     = s->rank ? 0 : r->elastic;
+    dem->dom.outside       = s->rank ? 0 : r->outside;
+    for (int e = 0; e < 3; e++) dem->wall_impulse[e] = s->rank ? 0 : r->wall_impulse[e];
+  } else PetscCall(DEMSetUp(dem));
+  for (PetscInt i = 0; i < dem->p.nlocal && !dem->fixed; i++) m += ExactFromDouble(dem->p.mass[i]);
+  PetscCall(ExactAllreduce(comm, &m, 1));
+  s->mass = ExactToDouble(m);
+  PetscFunctionReturn(0);
+}
+
+/* The fluid's state at the first step: a restart's populations and balance, else (coupled) the
+   fluid inside the particles moving with them and the balance of fluid and particles together. */
+static PetscErrorCode StartFluid(Scene *s)
+{
+  const Case *c = s->c;
+
+  PetscFunctionBeginUser;
+  if (s->restarted) { // continue where the checkpoint left off (rank 0 carries the wall impulse so far)
+    const CheckpointState *r = &s->fluid_state;
+    PetscCall(CheckpointLoadFluid(c->restart, &s->fl));
+    s->d.length = r->length;
+    s->d.mass0  = r->mass0;
+    for (int e = 0; e < 3; e++) {
+      s->d.momentum0[e]     = r->momentum0[e];
+      s->fl.wall_impulse[e] = s->rank ? 0 : r->wall_impulse[e];
+    }
+    if (r->force != c->force) { // a fork's new gradient: its balance counts the old force's steps at the old force
+      const double nodes = (double)s->fl.nx * s->fl.ny * s->fl.nz;
+      s->d.momentum0[0] += ExactFromDouble((double)r->step * (r->force - c->force) * nodes);
+    }
+  } else if (s->coupled) { // the fluid inside the particles moves with them; the balance holds for fluid and particles together
+    ExactInt P[3], inside[3];
+    PetscCall(CouplingMap(&s->cp));
+    PetscCall(CouplingInitialFluid(&s->cp));
+    PetscCall(DiagnosticsStartBalance(&s->d));
+    PetscCall(SceneParticleMomentum(s, P));
+    PetscCall(CouplingInternalMomentum(&s->cp, inside)); // as the balance counts it (CouplingHeldMomentum)
+    for (int e = 0; e < 3; e++) s->d.momentum0[e] += P[e] - inside[e];
+  }
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode SceneBuild(Scene *s, char *refusal, size_t len)
 {
   const Case    *c    = s->c;
@@ -192,49 +251,8 @@ PetscErrorCode SceneBuild(Scene *s, char *refusal, size_t len)
     PetscCall(CouplingCreate(&s->fl, &s->dem, c->lattice_offset, c->tau, c->density / c->particle_density, c->hydrodynamic_torque, q, r, &s->cp));
   }
 
-  if (s->has_particles) {
-    DEM                     *dem = &s->dem;
-    const CheckpointDEMState *r  = &s->particle_state;
-    ExactInt                 m   = 0;
-    if (s->restarted) { // the state after the checkpoint's step: forces, torques and history as the run left them
-      if (s->coupled) { // the coverage of the first step needs the ghosts
-        PetscCall(DEMMigrate(&dem->dom, &dem->p));
-        PetscCall(DEMBorders(&dem->dom, &dem->p));
-      }
-      dem->stats.max_overlap = s->rank ? 0 : r->max_overlap; // rank 0 carries the totals, the others add nothing
-      dem->stats.contacts    = s->rank ? 0 : r->contacts;
-      dem->stats.elastic     = s->rank ? 0 : r->elastic;
-      dem->dom.outside       = s->rank ? 0 : r->outside;
-      for (int e = 0; e < 3; e++) dem->wall_impulse[e] = s->rank ? 0 : r->wall_impulse[e];
-    } else PetscCall(DEMSetUp(dem));
-    for (PetscInt i = 0; i < dem->p.nlocal && !dem->fixed; i++) m += ExactFromDouble(dem->p.mass[i]);
-    PetscCall(ExactAllreduce(comm, &m, 1));
-    s->mass = ExactToDouble(m);
-  }
-  if (s->has_fluid) {
-    if (s->restarted) { // continue where the checkpoint left off (rank 0 carries the wall impulse so far)
-      const CheckpointState *r = &s->fluid_state;
-      PetscCall(CheckpointLoadFluid(c->restart, &s->fl));
-      s->d.length = r->length;
-      s->d.mass0  = r->mass0;
-      for (int e = 0; e < 3; e++) {
-        s->d.momentum0[e]     = r->momentum0[e];
-        s->fl.wall_impulse[e] = s->rank ? 0 : r->wall_impulse[e];
-      }
-      if (r->force != c->force) { // a fork's new gradient: its balance counts the old force's steps at the old force
-        const double nodes = (double)s->fl.nx * s->fl.ny * s->fl.nz;
-        s->d.momentum0[0] += ExactFromDouble((double)r->step * (r->force - c->force) * nodes);
-      }
-    } else if (s->coupled) { // the fluid inside the particles moves with them; the balance holds for fluid and particles together
-      ExactInt P[3], inside[3];
-      PetscCall(CouplingMap(&s->cp));
-      PetscCall(CouplingInitialFluid(&s->cp));
-      PetscCall(DiagnosticsStartBalance(&s->d));
-      PetscCall(SceneParticleMomentum(s, P));
-      PetscCall(CouplingInternalMomentum(&s->cp, inside)); // as the balance counts it (CouplingHeldMomentum)
-      for (int e = 0; e < 3; e++) s->d.momentum0[e] += P[e] - inside[e];
-    }
-  }
+  if (s->has_particles) PetscCall(StartParticles(s));
+  if (s->has_fluid) PetscCall(StartFluid(s));
   PetscFunctionReturn(0);
 }
 

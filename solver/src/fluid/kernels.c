@@ -102,25 +102,11 @@ static inline double Quad(const int c[3], double mxx, double myy, double mzz, do
   return s;
 }
 
-/* The covered nodes c .. c + m - 1 of the block that starts at x0, all within the window of
-   PSM_LANES nodes from w = x[c], collided again with (2.9) into the block buffer, side by side in
-   vector lanes: lane k is node w + k, whose populations and moments (from the row pass: the same
-   populations) load as vectors; lanes no solid covers are computed and not stored. The solids of
-   a node enter the fluid's update only through their sum
-     sum_n B_n f^eq_i(rho, u_n) = w_i (d sum_n B_n + rho (3 c_i.U + 9/2 c_i.T.c_i - 3/2 tr T)),
-   U = sum_n B_n u_n, T = sum_n B_n u_n u_n, so a node pays the same whatever number of solids
-   cover it. Each solid's momentum is its own, B_n (F + 2 j - rho u - rho u_n), as kernels.h. */
-static inline __attribute__((always_inline)) void CollideWindowPSM(const double *lattice, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
+/* The lanes of the window from w that the covered nodes c .. c + m - 1 fill (on), their B, and
+   their solids' sums in the solids' order: sum B_n, U = sum B_n u_n, T = sum B_n u_n u_n (diagonal
+   Td, doubled off-diagonal To) and tr T. */
+static inline __attribute__((always_inline)) void GatherSolids(const KernelCover *cover, size_t c, size_t m, size_t w, int64_t on[], double B[], double Bs[], double U[3][PSM_LANES], double Td[3][PSM_LANES], double To[3][PSM_LANES], double tr[])
 {
-  const double omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
-  const size_t w = (size_t)cover->x[c];
-  double       f[LATTICE_Q][PSM_LANES], B[PSM_LANES], Bs[PSM_LANES], U[3][PSM_LANES], Td[3][PSM_LANES], To[3][PSM_LANES], tr[PSM_LANES], v[3][PSM_LANES];
-  int64_t      on[PSM_LANES]; // as wide as a double, so the lanes stay PSM_LANES
-  double *restrict out = row + (w - x0); // lane k's place in the block buffer
-  const double *restrict dr = s->rho + w, *restrict jx = s->j[0] + w, *restrict jy = s->j[1] + w, *restrict jz = s->j[2] + w;
-
-  for (int i = 0; i < LATTICE_Q; i++)
-    for (size_t k = 0; k < PSM_LANES; k++) f[i][k] = lattice[in[i] + (ptrdiff_t)(w + k)];
   for (size_t k = 0; k < PSM_LANES; k++) {
     on[k] = 0;
     B[k] = Bs[k] = tr[k] = 0;
@@ -151,6 +137,44 @@ static inline __attribute__((always_inline)) void CollideWindowPSM(const double 
       To[e][k] = to[e];
     }
   }
+}
+
+/* Each solid's momentum at the covered nodes c .. c + m - 1 of the window from w, B_n (F + 2 j -
+   rho u - rho u_n) with the fluid's velocity v of the window's lanes, and where forced the
+   plain kernel's u_x of the node corrected for the fluid's share of the force. */
+static inline __attribute__((always_inline)) void SolidMomenta(const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, size_t w, const double v[3][PSM_LANES], const KernelScratch *s)
+{
+  for (size_t q = c; q < c + m; q++) { // each solid's momentum
+    const size_t k = (size_t)cover->x[q] - w, x = (size_t)cover->x[q];
+    const double rho = 1.0 + s->rho[x], j[3] = {s->j[0][x], s->j[1][x], s->j[2][x]};
+    for (int n = cover->first[q]; n < cover->first[q + 1]; n++) {
+      KernelSolid *o = &cover->solid[n];
+      for (int e = 0; e < 3; e++) o->dp[e] = o->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (v[e][k] + o->u[e]));
+    }
+    if (forced) s->ux[x] += -0.5 * cover->B[q] * p->force[0] / rho; // u_x here less u_x of the plain kernel
+  }
+}
+
+/* The covered nodes c .. c + m - 1 of the block that starts at x0, all within the window of
+   PSM_LANES nodes from w = x[c], collided again with (2.9) into the block buffer, side by side in
+   vector lanes: lane k is node w + k, whose populations and moments (from the row pass: the same
+   populations) load as vectors; lanes no solid covers are computed and not stored. The solids of
+   a node enter the fluid's update only through their sum
+     sum_n B_n f^eq_i(rho, u_n) = w_i (d sum_n B_n + rho (3 c_i.U + 9/2 c_i.T.c_i - 3/2 tr T)),
+   U = sum_n B_n u_n, T = sum_n B_n u_n u_n, so a node pays the same whatever number of solids
+   cover it. Each solid's momentum is its own, B_n (F + 2 j - rho u - rho u_n), as kernels.h. */
+static inline __attribute__((always_inline)) void CollideWindowPSM(const double *lattice, const ptrdiff_t in[], double *restrict row, size_t x0, const KernelParams *p, bool forced, const KernelCover *cover, size_t c, size_t m, const KernelScratch *s)
+{
+  const double omega = p->omega, fx = forced ? p->force[0] : 0.0, fy = forced ? p->force[1] : 0.0, fz = forced ? p->force[2] : 0.0;
+  const size_t w = (size_t)cover->x[c];
+  double       f[LATTICE_Q][PSM_LANES], B[PSM_LANES], Bs[PSM_LANES], U[3][PSM_LANES], Td[3][PSM_LANES], To[3][PSM_LANES], tr[PSM_LANES], v[3][PSM_LANES];
+  int64_t      on[PSM_LANES]; // as wide as a double, so the lanes stay PSM_LANES
+  double *restrict out = row + (w - x0); // lane k's place in the block buffer
+  const double *restrict dr = s->rho + w, *restrict jx = s->j[0] + w, *restrict jy = s->j[1] + w, *restrict jz = s->j[2] + w;
+
+  for (int i = 0; i < LATTICE_Q; i++)
+    for (size_t k = 0; k < PSM_LANES; k++) f[i][k] = lattice[in[i] + (ptrdiff_t)(w + k)];
+  GatherSolids(cover, c, m, w, on, B, Bs, U, Td, To, tr);
   for (size_t k = 0; k < PSM_LANES; k++) { // in vector lanes
     const double dd = dr[k], a = 1.0 + dd, Bk = B[k], wf = 1.0 - Bk, wo = wf * omega; // the fluid's share of the node and its relaxation
     const double Fx = wf * fx, Fy = wf * fy, Fz = wf * fz, source = 1.0 - 0.5 * wo;           // its share of the force; Guo's prefactor for wo
@@ -187,15 +211,7 @@ static inline __attribute__((always_inline)) void CollideWindowPSM(const double 
     v[1][k] = vy;
     v[2][k] = vz;
   }
-  for (size_t q = c; q < c + m; q++) { // each solid's momentum
-    const size_t k = (size_t)cover->x[q] - w, x = (size_t)cover->x[q];
-    const double rho = 1.0 + s->rho[x], j[3] = {s->j[0][x], s->j[1][x], s->j[2][x]};
-    for (int n = cover->first[q]; n < cover->first[q + 1]; n++) {
-      KernelSolid *o = &cover->solid[n];
-      for (int e = 0; e < 3; e++) o->dp[e] = o->B * ((forced ? p->force[e] : 0.0) + 2.0 * j[e] - rho * (v[e][k] + o->u[e]));
-    }
-    if (forced) s->ux[x] += -0.5 * cover->B[q] * p->force[0] / rho; // u_x here less u_x of the plain kernel
-  }
+  SolidMomenta(p, forced, cover, c, m, w, v, s);
 }
 #endif
 

@@ -4,7 +4,6 @@
 #include "../log.h"
 #include "../decomposition.h"
 
-#define BORDER_WIDTH  20 // id, species, radius, mass, inertia, x[3], xb[3], v[3], w[3], shift[3]
 #define FORWARD_WIDTH 12 // x[3], v[3], w[3], and with the frames shift[3]
 
 PetscErrorCode DEMDomainCreate(DM da, PetscBool walls, PetscReal offset, DEMDomain *dom)
@@ -242,22 +241,7 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
         if (side == 0 ? xb < dom->lo[d] + dom->halo : xb >= dom->hi[d] - dom->halo) PetscCall(ListAppend(sw, i));
       }
     PetscCall(Reserve(&dom->sendbuf, &dom->sendcap, (size_t)sw->nlist * BORDER_WIDTH + 1));
-    for (PetscInt k = 0; k < sw->nlist; k++) {
-      const PetscInt i = sw->list[k];
-      PetscReal     *b = dom->sendbuf + (size_t)k * BORDER_WIDTH;
-      b[0]             = (PetscReal)p->id[i];
-      b[1]             = p->species[i];
-      b[2]             = p->radius[i];
-      b[3]             = p->mass[i];
-      b[4]             = p->inertia[i];
-      for (int e = 0; e < 3; e++) {
-        b[5 + e]  = p->x[3 * i + e];
-        b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
-        b[11 + e] = p->v[3 * i + e];
-        b[14 + e] = p->w[3 * i + e];
-        b[17 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
-      }
-    }
+    for (PetscInt k = 0; k < sw->nlist; k++) ParticleBorderPack(p, sw->list[k], d, shift, dom->sendbuf + (size_t)k * BORDER_WIDTH);
     PetscCall(Swap(dom, dom->nb[d][side], dom->nb[d][1 - side], sw->nlist * BORDER_WIDTH, &m, 200 + 2 * (2 * d + side)));
     m /= BORDER_WIDTH;
     PetscCall(ParticlesReserve(p, p->n + m));
@@ -270,23 +254,7 @@ PetscErrorCode DEMBorders(DEMDomain *dom, Particles *p)
         const PetscInt src = sw->list[k];
         p->image_of[i]     = src < p->nlocal ? src : p->image_of[src];
       } else p->image_of[i] = -1;
-      p->id[i]      = (PetscInt64)b[0];
-      p->species[i] = (PetscInt)b[1];
-      p->radius[i]  = b[2];
-      p->mass[i]    = b[3];
-      p->inertia[i] = b[4];
-      p->nhist[i]   = 0;
-      for (int e = 0; e < 3; e++) {
-        p->x[3 * i + e]     = b[5 + e];
-        p->xb[3 * i + e]    = b[8 + e];
-        p->v[3 * i + e]     = b[11 + e];
-        p->w[3 * i + e]     = b[14 + e];
-        p->shift[3 * i + e] = b[17 + e];
-        p->f[3 * i + e]     = 0;
-        p->t[3 * i + e]     = 0;
-        p->fh[3 * i + e]    = 0;
-        p->th[3 * i + e]    = 0;
-      }
+      ParticleBorderUnpack(p, i, b);
     }
   }
   /* Which ghosts the contacts need refreshed between rebuilds: those of other ranks, and the

@@ -195,87 +195,86 @@ static PetscErrorCode SortEntries(DEMLists *l, PetscInt n)
   PetscFunctionReturn(0);
 }
 
-PetscErrorCode DEMListsBuild_Private(DEM *dem)
+/* The partners owned particle i can come to touch before the next rebuild, from the cells within
+   its reach: pairs into l->ent (*nent of them), wall spheres into l->wh (*nwh). */
+static PetscErrorCode SearchPartners(DEM *dem, PetscInt i, PetscInt *nent, PetscInt *nwh)
 {
-  Particles       *p   = &dem->p;
-  DEMLists        *l   = &dem->lists;
-  const PetscReal  skin = l->skin;
-  const PetscInt   nlocal = p->nlocal, nstored = p->n, nitems = p->n + dem->nwall;
-  const PetscReal *restrict sorted = NULL, *restrict xb = p->xb, *restrict radius = p->radius;
+  Particles                 *p   = &dem->p;
+  DEMLists                  *l   = &dem->lists;
+  const PetscReal            skin = l->skin;
+  const PetscInt             nlocal = p->nlocal, nstored = p->n;
+  const PetscReal *restrict  sorted = dem->sorted, *restrict radius = p->radius;
   const PetscInt64 *restrict id = p->id;
   const PetscInt *restrict   image_of = p->image_of;
-  PetscInt                   nent = 0, nwh = 0;
+  const PetscReal            ai = radius[i], *xbi = &p->xb[3 * i];
+  const PetscInt64           idi = id[i];
+  const PetscReal            reach = ai + dem->amax + skin + CONTACT_MARGIN; // the farthest centre that can come to touch i
+  PetscInt                   clo[3], chi[3];
 
   PetscFunctionBeginUser;
-  PetscCall(PetscLogEventBegin(LOG_DEM_NEIGHBOR, 0, 0, 0, 0));
-  PetscCall(BuildCells(dem));
-  PetscCall(ReserveOwned(l, nlocal));
-  sorted = dem->sorted;
-  /* the owned particles in the order of the cells, so that the rows they search are near in memory */
-  for (PetscInt item = 0; item < nitems; item++) {
-    const PetscInt i = dem->order[item];
-    if (i >= nlocal) continue;
-    {
-      const PetscReal  ai = radius[i], *xbi = &xb[3 * i];
-      const PetscInt64 idi = id[i];
-      const PetscReal  reach = ai + dem->amax + skin + CONTACT_MARGIN; // the farthest centre that can come to touch i
-      PetscInt         clo[3], chi[3];
-      for (int e = 0; e < 3; e++) {
-        clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-        chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
-      }
-      for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
-        for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
-          const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0], end = dem->start[row + chi[0] + 1];
-          for (PetscInt k = dem->start[row + clo[0]]; k < end; k++) {
-            const PetscReal *q = &sorted[4 * k];
-            const PetscReal  db0 = q[0] - xbi[0], db1 = q[1] - xbi[1], db2 = q[2] - xbi[2], cut = ai + q[3] + skin + CONTACT_MARGIN;
-            const PetscInt   j   = dem->order[k];
-            PetscInt         t;
-            PairEntry       *e;
-            if (db0 * db0 + db1 * db1 + db2 * db2 >= cut * cut) continue;
-            if (j >= nstored) { // a wall sphere
-              PetscCall(Grow((void **)&l->wh, &l->capwh, 2 * (nwh + 1), sizeof(*l->wh), 2 * nwh));
-              l->wh[2 * nwh]     = i;
-              l->wh[2 * nwh + 1] = j - nstored;
-              nwh++;
-              continue;
-            }
-            t = j < nlocal ? j : image_of[j] >= 0 ? image_of[j] : j; // an image of an owned particle is that particle
-            if (t == i) continue;                                      // itself, or its own image
-            if (t < nlocal && id[t] < idi) continue;                   // two owned particles: met from the one with the smaller id
-            PetscCall(Grow((void **)&l->ent, &l->capent, nent + 1, sizeof(*l->ent), nent));
-            e = &l->ent[nent++];
-            if (idi < id[t]) {
-              e->ida    = idi;
-              e->idb    = id[t];
-              e->pair.a = i;
-              e->pair.b = t;
-            } else {
-              e->ida    = id[t];
-              e->idb    = idi;
-              e->pair.a = t;
-              e->pair.b = i;
-            }
-            e->pair.cut2 = (radius[e->pair.a] + radius[e->pair.b]) * (radius[e->pair.a] + radius[e->pair.b]);
-          }
-        }
-    }
+  for (int e = 0; e < 3; e++) {
+    clo[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] - reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
+    chi[e] = PetscMin(PetscMax((PetscInt)floor((xbi[e] + reach - dem->cell_lo[e]) / dem->cell_size[e]), 0), dem->nc[e] - 1);
   }
-  /* each owned particle's wall spheres by key, each once, with their history; its planes' */
+  for (PetscInt cz = clo[2]; cz <= chi[2]; cz++)
+    for (PetscInt cy = clo[1]; cy <= chi[1]; cy++) {
+      const PetscInt row = (cz * dem->nc[1] + cy) * dem->nc[0], end = dem->start[row + chi[0] + 1];
+      for (PetscInt k = dem->start[row + clo[0]]; k < end; k++) {
+        const PetscReal *q = &sorted[4 * k];
+        const PetscReal  db0 = q[0] - xbi[0], db1 = q[1] - xbi[1], db2 = q[2] - xbi[2], cut = ai + q[3] + skin + CONTACT_MARGIN;
+        const PetscInt   j   = dem->order[k];
+        PetscInt         t;
+        PairEntry       *e;
+        if (db0 * db0 + db1 * db1 + db2 * db2 >= cut * cut) continue;
+        if (j >= nstored) { // a wall sphere
+          PetscCall(Grow((void **)&l->wh, &l->capwh, 2 * (*nwh + 1), sizeof(*l->wh), 2 * *nwh));
+          l->wh[2 * *nwh]     = i;
+          l->wh[2 * *nwh + 1] = j - nstored;
+          (*nwh)++;
+          continue;
+        }
+        t = j < nlocal ? j : image_of[j] >= 0 ? image_of[j] : j; // an image of an owned particle is that particle
+        if (t == i) continue;                                      // itself, or its own image
+        if (t < nlocal && id[t] < idi) continue;                   // two owned particles: met from the one with the smaller id
+        PetscCall(Grow((void **)&l->ent, &l->capent, *nent + 1, sizeof(*l->ent), *nent));
+        e = &l->ent[(*nent)++];
+        if (idi < id[t]) {
+          e->ida    = idi;
+          e->idb    = id[t];
+          e->pair.a = i;
+          e->pair.b = t;
+        } else {
+          e->ida    = id[t];
+          e->idb    = idi;
+          e->pair.a = t;
+          e->pair.b = i;
+        }
+        e->pair.cut2 = (radius[e->pair.a] + radius[e->pair.b]) * (radius[e->pair.a] + radius[e->pair.b]);
+      }
+    }
+  PetscFunctionReturn(0);
+}
+
+/* Each owned particle's nwh wall spheres (l->wh) by key, each once, with their history; its
+   planes' history; and what the step reads of it (its place at the rebuild, 1/m, 1/I). */
+static PetscErrorCode WallLists(DEM *dem, PetscInt nwh)
+{
+  Particles     *p      = &dem->p;
+  DEMLists      *l      = &dem->lists;
+  const PetscInt nlocal = p->nlocal;
+  PetscInt      *fill;
+
+  PetscFunctionBeginUser;
   l->nwc = 0;
   PetscCall(ReserveWalls(l, nwh));
   for (PetscInt i = 0; i <= nlocal; i++) l->wfirst[i] = 0;
   for (PetscInt h = 0; h < nwh; h++) l->wfirst[l->wh[2 * h] + 1]++;
   for (PetscInt i = 0; i < nlocal; i++) l->wfirst[i + 1] += l->wfirst[i];
   l->nwc = nwh;
-  {
-    PetscInt *fill;
-    PetscCall(PetscMalloc1(nlocal + 1, &fill));
-    PetscCall(PetscArraycpy(fill, l->wfirst, nlocal + 1));
-    for (PetscInt h = 0; h < nwh; h++) l->wj[fill[l->wh[2 * h]]++] = l->wh[2 * h + 1];
-    PetscCall(PetscFree(fill));
-  }
+  PetscCall(PetscMalloc1(nlocal + 1, &fill));
+  PetscCall(PetscArraycpy(fill, l->wfirst, nlocal + 1));
+  for (PetscInt h = 0; h < nwh; h++) l->wj[fill[l->wh[2 * h]]++] = l->wh[2 * h + 1];
+  PetscCall(PetscFree(fill));
   for (PetscInt i = 0; i < nlocal; i++) {
     PetscInt *w = &l->wj[l->wfirst[i]], nw = l->wfirst[i + 1] - l->wfirst[i];
     for (PetscInt a = 1; a < nw; a++) {
@@ -288,7 +287,7 @@ PetscErrorCode DEMListsBuild_Private(DEM *dem)
       w[b + 1] = t;
     }
     for (PetscInt a = 0; a < nw; a++) {
-      PetscCheck(!a || dem->wall_key[w[a - 1]] != dem->wall_key[w[a]], PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets wall sphere %" PetscInt64_FMT " twice: the box is too small for its halo", id[i], -3 - dem->wall_key[w[a]]);
+      PetscCheck(!a || dem->wall_key[w[a - 1]] != dem->wall_key[w[a]], PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets wall sphere %" PetscInt64_FMT " twice: the box is too small for its halo", p->id[i], -3 - dem->wall_key[w[a]]);
       l->wtouch[l->wfirst[i] + a] = (unsigned char)FindHistory(p, i, dem->wall_key[w[a]], &l->ws[3 * (l->wfirst[i] + a)]);
     }
     l->plane_touch[2 * i]     = (unsigned char)FindHistory(p, i, KEY_PLANE_UPPER, &l->plane_s[6 * i]);
@@ -297,8 +296,19 @@ PetscErrorCode DEMListsBuild_Private(DEM *dem)
     l->im[i] = 1.0 / p->mass[i];
     l->iI[i] = 1.0 / p->inertia[i];
   }
+  PetscFunctionReturn(0);
+}
 
-  /* the pairs in the order of (id A, id B), each once; their history from the owned one's record */
+/* The nent pairs (l->ent) in the order of (id A, id B), each once, with their history from the
+   owned one's record and the contact law's constants. */
+static PetscErrorCode PairList(DEM *dem, PetscInt nent)
+{
+  Particles      *p      = &dem->p;
+  DEMLists       *l      = &dem->lists;
+  const PetscInt  nlocal = p->nlocal;
+  const PetscReal *radius = p->radius;
+
+  PetscFunctionBeginUser;
   PetscCall(SortEntries(l, nent));
   PetscCall(ReservePairs(l, nent));
   for (PetscInt q = 0; q < nent; q++) {
@@ -306,12 +316,31 @@ PetscErrorCode DEMListsBuild_Private(DEM *dem)
     const PetscInt own = e->a < nlocal ? e->a : e->b, other = own == e->a ? e->b : e->a;
     PetscCheck(!q || PairEntryCompare(&l->ent[q - 1], &l->ent[q]), PETSC_COMM_SELF, PETSC_ERR_PLIB, "particle %" PetscInt64_FMT " meets partner %" PetscInt64_FMT " twice: the box is too small for its halo", l->ent[q].ida, l->ent[q].idb);
     l->pair[q]       = *e;
-    l->touch[q]      = (unsigned char)FindHistory(p, own, id[other], &l->s[3 * q]);
+    l->touch[q]      = (unsigned char)FindHistory(p, own, p->id[other], &l->s[3 * q]);
     l->pc[3 * q]     = radius[e->a];
     l->pc[3 * q + 1] = radius[e->b];
     l->pc[3 * q + 2] = p->mass[e->a] * p->mass[e->b] / (p->mass[e->a] + p->mass[e->b]);
   }
   l->npair = nent;
+  PetscFunctionReturn(0);
+}
+
+PetscErrorCode DEMListsBuild_Private(DEM *dem)
+{
+  DEMLists      *l      = &dem->lists;
+  const PetscInt nlocal = dem->p.nlocal, nitems = dem->p.n + dem->nwall;
+  PetscInt       nent = 0, nwh = 0;
+
+  PetscFunctionBeginUser;
+  PetscCall(PetscLogEventBegin(LOG_DEM_NEIGHBOR, 0, 0, 0, 0));
+  PetscCall(BuildCells(dem));
+  PetscCall(ReserveOwned(l, nlocal));
+  for (PetscInt item = 0; item < nitems; item++) { // the owned particles in the order of the cells, so that the rows they search are near in memory
+    const PetscInt i = dem->order[item];
+    if (i < nlocal) PetscCall(SearchPartners(dem, i, &nent, &nwh));
+  }
+  PetscCall(WallLists(dem, nwh));
+  PetscCall(PairList(dem, nent));
   l->valid = PETSC_TRUE;
   l->rebuilds++;
   PetscCall(PetscLogEventEnd(LOG_DEM_NEIGHBOR, 0, 0, 0, 0));

@@ -175,6 +175,45 @@ static void Forces(const Packer *k, const PetscReal *x, PetscReal *F, PetscReal 
 #define FIRE_ALPHA0 0.1
 #define FIRE_FALPHA 0.99
 
+/* One FIRE velocity update of the n values v under the forces F (Bitzek et al. 2006): the
+   velocity turned towards F, the step grown while the power F.v stays positive, else stopped. */
+static void FireStep(PetscInt n, PetscReal *v, const PetscReal *F, PetscReal *dt, PetscReal dtmax, PetscReal *alpha, PetscInt *npos)
+{
+  PetscReal P = 0, vv = 0, ff = 0;
+
+  for (PetscInt q = 0; q < n; q++) {
+    v[q] += *dt * F[q];
+    P += F[q] * v[q];
+    vv += v[q] * v[q];
+    ff += F[q] * F[q];
+  }
+  if (P > 0) {
+    const PetscReal mix = ff > 0 ? *alpha * sqrt(vv / ff) : 0;
+    for (PetscInt q = 0; q < n; q++) v[q] = (1 - *alpha) * v[q] + mix * F[q];
+    if (++*npos > FIRE_NMIN) {
+      *dt = PetscMin(*dt * FIRE_FINC, dtmax);
+      *alpha *= FIRE_FALPHA;
+    }
+  } else {
+    for (PetscInt q = 0; q < n; q++) v[q] = 0;
+    *dt *= FIRE_FDEC;
+    *alpha = FIRE_ALPHA0;
+    *npos  = 0;
+  }
+}
+
+/* Wrap into the box; keep the whole sphere inside the walls. */
+static void WrapIntoBox(const Packer *k, const PetscReal a[], PetscReal x[])
+{
+  for (PetscInt i = 0; i < k->n; i++)
+    for (int e = 0; e < 3; e++) {
+      if (k->periodic[e]) {
+        x[3 * i + e] -= k->L[e] * floor(x[3 * i + e] / k->L[e]);
+        if (x[3 * i + e] >= k->L[e]) x[3 * i + e] = 0;
+      } else x[3 * i + e] = PetscMin(PetscMax(x[3 * i + e], a[i]), k->L[e] - a[i]);
+    }
+}
+
 static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, const PetscReal a[], PetscInt64 seed, PetscReal tol, PetscInt max_iterations, PetscReal x[], PackingInfo *info)
 {
   Packer     k;
@@ -214,26 +253,8 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
   Forces(&k, x, F, &U, &worst);
   /* to a quarter of the bound: the final clamp into the channel may add up to the wall overlap */
   for (it = 0; it < max_iterations && worst >= 0.25 * tol; it++) {
-    PetscReal P = 0, vv = 0, ff = 0, moved = 0;
-    for (PetscInt q = 0; q < 3 * n; q++) {
-      v[q] += dt * F[q];
-      P += F[q] * v[q];
-      vv += v[q] * v[q];
-      ff += F[q] * F[q];
-    }
-    if (P > 0) {
-      const PetscReal mix = ff > 0 ? alpha * sqrt(vv / ff) : 0;
-      for (PetscInt q = 0; q < 3 * n; q++) v[q] = (1 - alpha) * v[q] + mix * F[q];
-      if (++npos > FIRE_NMIN) {
-        dt = PetscMin(dt * FIRE_FINC, dtmax);
-        alpha *= FIRE_FALPHA;
-      }
-    } else {
-      for (PetscInt q = 0; q < 3 * n; q++) v[q] = 0;
-      dt *= FIRE_FDEC;
-      alpha = FIRE_ALPHA0;
-      npos  = 0;
-    }
+    PetscReal moved = 0;
+    FireStep(3 * n, v, F, &dt, dtmax, &alpha, &npos);
     for (PetscInt q = 0; q < 3 * n; q++) x[q] += dt * v[q];
     for (PetscInt i = 0; i < n; i++) {
       PetscReal d[3];
@@ -243,14 +264,7 @@ static PetscErrorCode Pack(const PetscReal L[3], PetscBool walls, PetscInt n, co
     if (sqrt(moved) > 0.5 * k.skin) PetscCall(BuildList(&k, x));
     Forces(&k, x, F, &U, &worst);
   }
-  /* Wrap into the box; keep the whole sphere inside the walls. */
-  for (PetscInt i = 0; i < n; i++)
-    for (int e = 0; e < 3; e++) {
-      if (k.periodic[e]) {
-        x[3 * i + e] -= L[e] * floor(x[3 * i + e] / L[e]);
-        if (x[3 * i + e] >= L[e]) x[3 * i + e] = 0;
-      } else x[3 * i + e] = PetscMin(PetscMax(x[3 * i + e], a[i]), L[e] - a[i]);
-    }
+  WrapIntoBox(&k, a, x);
   PetscCall(BuildList(&k, x));
   Forces(&k, x, F, &U, &worst);
   info->iterations  = it;

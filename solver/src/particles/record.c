@@ -1,5 +1,42 @@
 #include "record.h"
 
+void ParticleBorderPack(const Particles *p, PetscInt i, int d, PetscReal shift, PetscReal *b)
+{
+  b[0] = (PetscReal)p->id[i];
+  b[1] = p->species[i];
+  b[2] = p->radius[i];
+  b[3] = p->mass[i];
+  b[4] = p->inertia[i];
+  for (int e = 0; e < 3; e++) {
+    b[5 + e]  = p->x[3 * i + e];
+    b[8 + e]  = p->xb[3 * i + e] + (e == d ? shift : 0);
+    b[11 + e] = p->v[3 * i + e];
+    b[14 + e] = p->w[3 * i + e];
+    b[17 + e] = p->shift[3 * i + e] + (e == d ? shift : 0);
+  }
+}
+
+void ParticleBorderUnpack(Particles *p, PetscInt g, const PetscReal *b)
+{
+  p->id[g]      = (PetscInt64)b[0];
+  p->species[g] = (PetscInt)b[1];
+  p->radius[g]  = b[2];
+  p->mass[g]    = b[3];
+  p->inertia[g] = b[4];
+  p->nhist[g]   = 0;
+  for (int e = 0; e < 3; e++) {
+    p->x[3 * g + e]     = b[5 + e];
+    p->xb[3 * g + e]    = b[8 + e];
+    p->v[3 * g + e]     = b[11 + e];
+    p->w[3 * g + e]     = b[14 + e];
+    p->shift[3 * g + e] = b[17 + e];
+    p->f[3 * g + e]     = 0;
+    p->t[3 * g + e]     = 0;
+    p->fh[3 * g + e]    = 0;
+    p->th[3 * g + e]    = 0;
+  }
+}
+
 void ParticleRecordPack(const Particles *p, PetscInt i, PetscReal *b)
 {
   const PetscInt MC = PARTICLES_MAX_CONTACTS;

@@ -13,6 +13,14 @@
 
 static inline PetscInt RecordLength(const PetscReal *b) { return RECORD_FIXED + 4 * (PetscInt)b[RECORD_NHIST]; }
 
+/* A ghost's share of a particle (LAMMPS AtomVec::pack_border with its pbc argument): id, species,
+   radius, mass, inertia, x, the frame position xb and the frame shift (both moved by shift along
+   d: a period where the swap crosses the box's face), v, w. BORDER_WIDTH doubles. */
+#define BORDER_WIDTH 20
+void ParticleBorderPack(const Particles *, PetscInt i, int d, PetscReal shift, PetscReal *b);
+/* b as the stored ghost g: no history, no forces. */
+void ParticleBorderUnpack(Particles *, PetscInt g, const PetscReal *b);
+
 /* Particle i into b (RecordLength of it doubles). */
 void ParticleRecordPack(const Particles *, PetscInt i, PetscReal *b);
 /* The record b as a new owned particle (after the owned ones, before any ghost). */
