@@ -59,7 +59,8 @@ def function_lengths(path: Path) -> dict[str, int]:
     head = name = start = None
     for i, line in enumerate(path.read_text().splitlines()):
         if re.match(r"[A-Za-z_].*\(", line) and not line.rstrip().endswith(";"):
-            head = (i, re.search(r"(\w+)\s*\(", line).group(1))
+            bare = re.sub(r"__attribute__\s*\(\(.*?\)\)", "", line)  # always_inline kernels
+            head = (i, re.search(r"(\w+)\s*\(", bare).group(1))
         elif line.startswith("{") and head is not None:
             (start, name), head = head, None
         elif line.startswith("}") and start is not None:
@@ -72,3 +73,15 @@ def test_the_run_loop_is_the_size_of_its_anchor():
     lengths = function_lengths(SRC / "run.c")
     assert 20 < lengths["Run"] < 60, lengths["Run"]
     assert max(lengths.values()) <= 80, lengths
+
+
+def test_no_function_of_the_solver_over_80_lines():
+    """Issue 25's bound for every part, not the loop alone: the kernel's window, the neighbour
+    lists, the borders, the packing and the scene's build were split by phase to meet it."""
+    lengths = {
+        f"{path.relative_to(SRC).as_posix()}:{name}": n
+        for path in sorted(SRC.rglob("*.c"))
+        for name, n in function_lengths(path).items()
+    }
+    assert len(lengths) > 200  # every file's functions were found
+    assert {k: n for k, n in lengths.items() if n > 80} == {}
