@@ -46,6 +46,11 @@ SLURM_ENV = {
     "LBDEM_QUEUE": "lbdem-slurm",
     "LBDEM_LAUNCHER": "slurm",
     "LBDEM_SLURM_POLL_INTERVAL": "0.3",
+    # The one-host cluster's ranks share two cores with the rest of the suite. mpirun's
+    # --oversubscribe makes Open MPI's waiting ranks yield; ranks srun starts are not told, and
+    # spin: a loaded host (load 11-13) stretched the 3-s two-rank run past the service's 120 s
+    # limit (test_submit_progress_result_bitwise_the_local_launchers, stopped, not completed).
+    "OMPI_MCA_mpi_yield_when_idle": "1",
 }
 #: About 3 s of solver time on 2 ranks.
 SHORT = tiny_case(steps=60_000, name="slurmed", output={"series_interval": 500})
@@ -153,8 +158,9 @@ def test_submit_progress_result_bitwise_the_local_launchers(
     assert info["WorkDir"] == str(folder_of(slurm_id))
     # run.max_wall_time (the service's 120 s here) plus the 10 s slack, in whole minutes.
     assert info["TimeLimit"] == "00:03:00"
-    # With three niced processes on the two cores this took 60.2 s, against 8.7 s for the local
-    # launcher's mpirun (whose oversubscribed ranks yield). The service's 120 s limit bounds it.
+    # Its ranks spinning (before SLURM_ENV's yield_when_idle), three niced processes on the two
+    # cores made this 60.2 s and a load of 11-13 over 120 s; yielding, 8.3 s beside a CI run and
+    # a study (local launcher 14.0 s). The service's 120 s limit bounds it.
     job = wait_job(slurm_api, slurm_id, timeout=150)
     slurm_latency = time.monotonic() - t0
     assert job["status"] == "completed", job
