@@ -10,9 +10,12 @@ A run killed with SIGKILL leaves a file that opens the same way, with status ``r
 
 from __future__ import annotations
 
+import ctypes
+import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -55,10 +58,62 @@ def _plain(value: Any) -> Any:
     return value
 
 
+#: HDF5 reads a checksummed metadata block of an SWMR file up to 100 times by default, waiting
+#: between attempts from 1 ns doubling up to an hour each. A SIGKILL can tear an object header
+#: the writer was updating (the kernel ends a write short at a page boundary once a fatal signal
+#: is pending); its checksum then never comes right and the reader waited for hours (a dataset
+#: of a killed run, 2026-12-21). 16 attempts wait about 65 us in all; a read that still fails
+#: raises, and _mid_flush reads it again 0.1 s later, then lets the error stand.
+SWMR_READ_ATTEMPTS = 16
+
+
+@lru_cache(maxsize=1)
+def _hdf5() -> ctypes.CDLL | None:
+    """The HDF5 library h5py runs on (already loaded, so its property-list ids are valid), for
+    the one call h5py does not wrap; None where it cannot be found."""
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "/libhdf5" in line and "_hl" not in line}
+        for path in sorted(paths):
+            lib = ctypes.CDLL(path)
+            lib.H5Pset_metadata_read_attempts.argtypes = [ctypes.c_int64, ctypes.c_uint]
+            lib.H5Pset_metadata_read_attempts.restype = ctypes.c_int
+            return lib
+    except (OSError, AttributeError):
+        pass
+    return None
+
+
+def _swmr_file(path: str | Path) -> h5py.File:
+    """path as an SWMR reader without file locking, its metadata read SWMR_READ_ATTEMPTS times."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_EARLIEST, h5py.h5f.LIBVER_LATEST)
+    fapl.set_file_locking(False, True)
+    lib = _hdf5()
+    if lib is not None:
+        lib.H5Pset_metadata_read_attempts(fapl.id, SWMR_READ_ATTEMPTS)
+    flags = h5py.h5f.ACC_RDONLY | h5py.h5f.ACC_SWMR_READ
+    return h5py.File(h5py.h5f.open(os.fsencode(str(path)), flags, fapl=fapl))
+
+
+def torn(error: BaseException) -> bool:
+    """Whether a read failed on a metadata block whose checksum never came right: an object
+    header a SIGKILL tore (SWMR_READ_ATTEMPTS), not a read that met the writer mid-flush."""
+    return "incorrect metadata checksum" in str(error)
+
+
+def open_swmr(path: str | Path) -> h5py.File:
+    """A result file as h5py.File, as this module reads it (SWMR, no locking, HDF5's metadata
+    reads bounded): for callers that read datasets this module does not."""
+    return _open(path)
+
+
 def _open(path: str | Path) -> h5py.File:
     """Open as an SWMR reader, or plainly where the file was not written for SWMR."""
+    if not Path(path).exists():
+        raise FileNotFoundError(f"no such result file: {path}")
     try:
-        return h5py.File(path, "r", swmr=True, locking=False)
+        return _swmr_file(path)
     except FileNotFoundError:
         raise
     except OSError:

@@ -18,6 +18,7 @@ import pytest
 from lbdem.results import (
     WALL_CLOCK_SERIES,
     Result,
+    open_swmr,
     read_case,
     read_particle_snapshot,
     read_profile_units,
@@ -25,6 +26,7 @@ from lbdem.results import (
     read_snapshot_index,
     read_species,
     read_status,
+    torn,
 )
 
 from result_files import LAYERS, W, X, Z, dry_scene, needs_solver, solve, write_particle_result
@@ -224,7 +226,16 @@ def test_read_while_the_solver_writes_and_after_sigkill(
     assert counts and counts == sorted(counts) and counts[-1] >= kill_at
     if kill_at:
         assert counts[-1] > counts[0]  # it saw the file grow
-    killed = read_result(path)  # the writer's SWMR flag stays set: an SWMR read opens it
+    began = time.monotonic()
+    try:
+        killed = read_result(path)  # the writer's SWMR flag stays set: an SWMR read opens it
+    except (OSError, KeyError) as error:
+        # The kill tore an object header the writer was updating (a write cut short at a page
+        # boundary): one dataset's checksum never comes right. The reader must say so within
+        # its retries' second, not wait out HDF5's own retries (hours; a CI run, 2026-12-21).
+        assert torn(error), error
+        assert time.monotonic() - began < 5
+        return
     assert killed.status == "running"
     n = _consistent(killed)
     assert n >= counts[-1]
@@ -280,3 +291,17 @@ def test_a_read_that_meets_the_writer_mid_flush_is_read_again(
     with pytest.raises(FileNotFoundError):
         results.read_status(tmp_path / "not-there.h5")
     assert waits == []
+
+
+def test_a_header_the_kill_tore_is_refused_within_a_second() -> None:
+    """tests/service/data/torn-by-sigkill.h5: the result of a dry run killed at row 1917
+    in a CI run (2026-12-21), whose series/momentum_x header the kill tore. With HDF5's default
+    SWMR retries (100, the waits doubling up to an hour) the read never came back; bounded, the
+    reader raises the checksum error after its own second of retries, and reads the rest."""
+    path = Path(__file__).parent / "data" / "torn-by-sigkill.h5"
+    began = time.monotonic()
+    with pytest.raises(KeyError) as error:
+        read_result(path)
+    assert torn(error.value) and time.monotonic() - began < 5
+    with open_swmr(path) as f:  # the other datasets read whole
+        assert f["series/step"].shape == (1917,) and f["series/kinetic_energy"][-1] > 0

@@ -11,6 +11,8 @@ import h5py
 import numpy as np
 import pytest
 
+from lbdem.results import open_swmr
+
 from conftest import (
     channel_case,
     last_progress_step,
@@ -113,7 +115,7 @@ def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference)
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue
-        with h5py.File(work / "case.h5", "r", swmr=True) as f:
+        with open_swmr(work / "case.h5") as f:
             steps = f["series/step"][...]
             assert steps.size >= flushed // 10
             for name in ("time", "mean_velocity", "L_over_W", "mass_error"):
@@ -207,7 +209,7 @@ def test_sigkill_during_start_up_never_leaves_an_unreadable_result(tmp_path):
         time.sleep(rng.uniform(0.0, 2.0 * window))
         sigkill(proc)
         if (work / "case.h5").exists():
-            with h5py.File(work / "case.h5", "r", swmr=True) as f:
+            with open_swmr(work / "case.h5") as f:
                 assert f.attrs["format"] == "lbdem-result/1"
                 assert f["series/time"].shape[0] - f["series/step"].shape[0] in (
                     0,

@@ -13,6 +13,8 @@ import h5py
 import numpy as np
 import pytest
 
+from lbdem.results import open_swmr
+
 from conftest import (
     channel_case,
     datasets,
@@ -166,7 +168,7 @@ def test_sigkill_at_random_moments_leaves_a_readable_result_and_a_whole_checkpoi
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue
-        with h5py.File(work / "case.h5", "r", swmr=True) as f:
+        with open_swmr(work / "case.h5") as f:
             got = f["series/step"][...]
             assert got.size >= flushed // 70 + 1
             assert list(got) == steps[: got.size]

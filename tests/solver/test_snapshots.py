@@ -15,6 +15,8 @@ import h5py
 import numpy as np
 import pytest
 
+from lbdem.results import open_swmr
+
 from conftest import MPI_ENV, SOLVER, channel_case, run_case, sigkill, start_run, write_case
 from dem_cases import DX, dry_case
 from suspension_cases import suspension_case
@@ -178,7 +180,7 @@ def xdmf_times(path):
 def snapshot_times(result):
     """The times of the snapshots the result file holds (read as an SWMR reader, so also while
     or after the run was killed)."""
-    with h5py.File(result, "r", swmr=True) as f:
+    with open_swmr(result) as f:
         return list(f["snapshots/step"][...] * f["lattice"].attrs["dt"])
 
 
