@@ -114,6 +114,20 @@ def sigkill(proc: Any) -> tuple[str, bool]:
     return out or "", proc.returncode == -signal.SIGKILL
 
 
+def sigkill_past_step(proc: Any, target: int) -> tuple[list[str], bool]:
+    """Kill -9 a start_run after its first progress line at or past step target, so that the
+    kill lands while the run goes on however fast the machine: every line it printed, and
+    whether the kill ended it."""
+    assert proc.stdout is not None
+    seen = []
+    for line in proc.stdout:  # a progress line every 0.02 s
+        seen.append(line)
+        if '"progress"' in line and json.loads(line)["step"] >= target:
+            break
+    out, hit = sigkill(proc)
+    return "".join(seen).splitlines() + out.splitlines(), hit
+
+
 def last_progress_step(lines: list[str]) -> int:
     """The step of the last progress line (each printed after its row was flushed); 0 if none."""
     progress = [json.loads(line) for line in lines if '"progress"' in line]

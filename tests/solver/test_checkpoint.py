@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import os
 import random
 import time
@@ -19,6 +18,7 @@ from conftest import (
     read_result,
     run_case,
     sigkill,
+    sigkill_past_step,
     start_run,
     stop_after_first_progress,
 )
@@ -103,15 +103,9 @@ def test_sigkill_at_random_moments_leaves_every_flushed_row(tmp_path, reference)
         work = tmp_path / f"kill{trial}"
         work.mkdir()
         proc = start_run(work, case_for(checkpoint_interval=300))
-        assert proc.stdout is not None
-        target, seen = rng.randrange(10, STEPS - 2000), []
-        for line in proc.stdout:  # a progress line every 0.02 s
-            seen.append(line)
-            if '"progress"' in line and json.loads(line)["step"] >= target:
-                break
-        out, hit = sigkill(proc)
+        lines, hit = sigkill_past_step(proc, rng.randrange(10, STEPS - 2000))
         killed += hit
-        flushed = last_progress_step("".join(seen).splitlines() + out.splitlines())
+        flushed = last_progress_step(lines)
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue

@@ -4,7 +4,6 @@ checkpoint on another rank count, writes bitwise the result of the run that neve
 
 from __future__ import annotations
 
-import json
 import os
 import random
 from pathlib import Path
@@ -20,7 +19,7 @@ from conftest import (
     datasets,
     last_progress_step,
     run_case,
-    sigkill,
+    sigkill_past_step,
     start_run,
     stop_after_first_progress,
 )
@@ -156,15 +155,9 @@ def test_sigkill_at_random_moments_leaves_a_readable_result_and_a_whole_checkpoi
         work = tmp_path / f"kill{trial}"
         work.mkdir()
         proc = start_run(work, falling_case(LONG, checkpoint_interval=1000))
-        assert proc.stdout is not None
-        target, seen = rng.randrange(200, LONG - 4000), []
-        for line in proc.stdout:  # a progress line every 0.02 s
-            seen.append(line)
-            if '"progress"' in line and json.loads(line)["step"] >= target:
-                break
-        out, hit = sigkill(proc)
+        lines, hit = sigkill_past_step(proc, rng.randrange(200, LONG - 4000))
         killed += hit
-        flushed = last_progress_step("".join(seen).splitlines() + out.splitlines())
+        flushed = last_progress_step(lines)
         if not (work / "case.h5").exists():
             assert flushed == 0
             continue
