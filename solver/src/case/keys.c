@@ -101,7 +101,7 @@ const CaseKey CaseKeys[] = {
   {"particles.hydrodynamic_radius", KEY_REAL, "", KEY_OPTIONAL, 0, "contact", .choices = radius, .scene = IN_SUSPENSION, BY_HAND, ReadHydrodynamicRadius,
    "suspensions: the radius the coupling covers cells with: contact (a, the paper's), fitted (a + delta(tau, a/dx) dx^2 / a,"
    " tau 0.6 to 1.5, a/dx from 2.5), calibrated (a + 1.07 dx^2 / a, tau 1) or a number k (a + k dx^2 / a, |k| at most a_min / dx);"
-   " fitted's drag is within 2% from a/dx 5 but a dense rough-walled suspension goes unstable with it, so it is not the default (solver/PSM.md)"},
+   " fitted's drag is within 2% from a/dx 5; at a node two solids reach each covers its own radius a (solver/PSM.md). contact is the default"},
 
   {"dem.dt", KEY_REAL, "s", KEY_REQUIRED, POS, .scene = IN_DRY, AT(dem_dt), .help = "the step of a dry scene; refused with a fluid (the fluid's dt (2.4) is the step)"},
   {"dem.substeps", KEY_INT, "1", KEY_OPTIONAL, 1, ATLEAST1, .choices = autos, .scene = IN_PARTICLES, BY_HAND, ReadSubsteps,

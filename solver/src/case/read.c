@@ -194,7 +194,7 @@ PetscErrorCode ReadHydrodynamicRadius(Case *c, const CaseKey *k)
 
   PetscFunctionBeginUser;
   PetscCall(OptionString(k->name, s, sizeof(s), &c->hydrodynamic_radius_given));
-  c->hydrodynamic_radius = RADIUS_CONTACT; // the default; fitted is not (a dense rough-walled suspension goes unstable with it: solver/PSM.md)
+  c->hydrodynamic_radius = RADIUS_CONTACT; // the default, the paper's (solver/PSM.md: why fitted is not)
   if (!c->hydrodynamic_radius_given) PetscFunctionReturn(0);
   while (i < KeyChoiceCount(k) && strcmp(s, k->choices[i])) i++;
   if (i < KeyChoiceCount(k)) c->hydrodynamic_radius = (RadiusType)i;

@@ -80,7 +80,7 @@ static void SolidAt(const Coupling *cp, const CouplingEntry *e, PetscInt x, Pets
 }
 
 /* The owned cells a sphere of radius a covers (sphere: as CouplingEntry). */
-static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a)
+static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a, PetscReal a_core)
 {
   const Fluid   *fl = cp->fl;
   const PetscInt lo[3] = {fl->xs, fl->ys, fl->zs}, hi[3] = {fl->xs + fl->lx, fl->ys + fl->ly, fl->zs + fl->lz};
@@ -118,6 +118,7 @@ static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a)
         q->node   = ((k - fl->zs) * fl->ly + (j - fl->ys)) * fl->lx + (i - fl->xs);
         q->sphere = sphere;
         q->eps    = eps;
+        q->core   = a_core >= a || (eps == 1.0 && (fy * fy + fz * fz + PetscSqr(PetscMax(fabs(i - X[0]), fabs(i + 1 - X[0]))) <= a_core * a_core)) ? eps : CoverageCell(X[0] - i, X[1] - j, X[2] - k, a_core);
       }
     }
   PetscFunctionReturn(0);
@@ -168,6 +169,15 @@ static PetscErrorCode SortByNode(Coupling *cp, PetscInt nodes)
   PetscFunctionReturn(0);
 }
 
+/* The end of the sorted entries of the node entry q is on. */
+static inline PetscInt NodeEnd(const Coupling *cp, PetscInt q)
+{
+  PetscInt end = q;
+
+  while (end < cp->nsorted && cp->sorted[end].node == cp->sorted[q].node) end++;
+  return end;
+}
+
 /* The covered nodes of each row from the sorted entries: the summed coverage, B (2.8), each
    solid's share and its velocity at the node (what FluidStep reads). */
 static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
@@ -193,9 +203,10 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
     so->row_first[r] = so->nnodes;
     while (q < cp->nsorted && cp->sorted[q].node < (r + 1) * fl->lx) {
       const PetscInt node = cp->sorted[q].node;
-      PetscInt       end  = q;
+      const PetscInt end  = NodeEnd(cp, q);
+      const int      own  = end - q > 1; // solids share the node: each counts its own radius's coverage
       PetscReal      sum  = 0, e, B;
-      while (end < cp->nsorted && cp->sorted[end].node == node) sum += cp->sorted[end++].eps;
+      for (PetscInt m = q; m < end; m++) sum += own ? cp->sorted[m].core : cp->sorted[m].eps;
       e = PetscMin(sum, 1.0);
       B = e * th / ((1.0 - e) + th);
       so->x[so->nnodes]           = node - r * fl->lx;
@@ -204,7 +215,7 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
       for (; q < end; q++) {
         KernelSolid *s = &so->solid[so->nsolids++];
         PetscReal    arm[3];
-        s->B = B * cp->sorted[q].eps / sum;
+        s->B = sum > 0 ? B * (own ? cp->sorted[q].core : cp->sorted[q].eps) / sum : 0;
         SolidAt(cp, &cp->sorted[q], node - r * fl->lx, y, z, arm, s->u);
       }
       so->nnodes++;
@@ -230,7 +241,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
     for (PetscInt k = 0; k < dem->nwall; k++) by_id[k] = (IdSlot){dem->wall_key[k], k};
     qsort(by_id, (size_t)dem->nwall, sizeof(*by_id), CompareWallKey);
     cp->nent = 0;
-    for (PetscInt q = 0; q < dem->nwall; q++) PetscCall(AddSphere(cp, -1 - by_id[q].slot, dem->wall_radius));
+    for (PetscInt q = 0; q < dem->nwall; q++) PetscCall(AddSphere(cp, -1 - by_id[q].slot, dem->wall_radius, dem->wall_radius));
     PetscCall(PetscFree(by_id));
     cp->nwall_ent = cp->nent;
     PetscCall(PetscMalloc1(cp->nwall_ent + 1, &cp->wall_ent));
@@ -243,7 +254,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
   cp->nent = 0;
   for (PetscInt q = 0; q < p->n; q++) {
     const PetscInt k = by_id[q].slot;
-    PetscCall(AddSphere(cp, k, CouplingHydrodynamicRadius(cp, p->radius[k])));
+    PetscCall(AddSphere(cp, k, CouplingHydrodynamicRadius(cp, p->radius[k]), p->radius[k]));
   }
   PetscCall(PetscFree(by_id));
   PetscCall(SortByNode(cp, nodes));

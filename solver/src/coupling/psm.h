@@ -18,7 +18,10 @@
      reaches it (owned particles, ghosts, wall spheres), the weighting B (2.8) of each node from
      its summed coverage (capped at 1), each solid's share B_n = B eps_n / sum eps and its
      rigid-body velocity u_s = v + w x r at the node. Solids of a node are sorted by key, so
-     every sum over them runs in one order on any rank count (solver/PSM.md "One step").
+     every sum over them runs in one order on any rank count (solver/PSM.md "One step"). At a
+     node two or more solids reach, each counts its coverage by its own radius a, not by its
+     hydrodynamic radius: enlarged shells do not fill the gap between close particles
+     (solver/PSM.md "Shells at shared nodes").
    - FluidStep then collides the covered nodes with (2.9) and (2.10) and gives each solid the
      momentum it took from the fluid.
    - CouplingForces: F = sum over nodes of that momentum (and T = sum r x it), summed exactly
@@ -33,7 +36,8 @@
 typedef struct {
   PetscInt  node;   // owned node, (z ly + y) lx + x
   PetscInt  sphere; // stored particle k >= 0, or wall sphere -1 - k
-  PetscReal eps;    // coverage
+  PetscReal eps;    // coverage, by the hydrodynamic radius
+  PetscReal core;   // coverage by the particle's own radius a (eps for the contact radius and walls)
 } CouplingEntry;
 
 typedef struct {
