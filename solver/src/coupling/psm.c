@@ -15,6 +15,13 @@ PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal t
   cp->torque   = torque;
   cp->radius_q = radius_q;
   cp->radius_r = radius_r;
+  /* -psm_force_scale s (debug, default 1, not a case key): the weight B (2.8) of the nodes
+     particles cover times s, so the coupling's force on fluid (2.9) and particle (2.11) is s
+     times its own, momentum still balanced. The perturbation of tests/solver/test_viscosity.py;
+     scaling only the force on free particles would leave a Stokes suspension's steady state as
+     it is (force-free spheres). */
+  cp->force_scale = 1.0;
+  PetscCall(PetscOptionsGetReal(NULL, NULL, "-psm_force_scale", &cp->force_scale, NULL));
   PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->solids.row_first));
   PetscCall(PetscCalloc1(fl->lx * fl->ly * fl->lz + 1, &cp->count));
   fl->solids = &cp->solids;
@@ -206,9 +213,14 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
       const PetscInt end  = NodeEnd(cp, q);
       const int      own  = end - q > 1; // solids share the node: each counts its own radius's coverage
       PetscReal      sum  = 0, e, B;
-      for (PetscInt m = q; m < end; m++) sum += own ? cp->sorted[m].core : cp->sorted[m].eps;
+      PetscBool      particle = PETSC_FALSE; // a particle (not only wall spheres) covers the node
+      for (PetscInt m = q; m < end; m++) {
+        sum += own ? cp->sorted[m].core : cp->sorted[m].eps;
+        if (cp->sorted[m].sphere >= 0) particle = PETSC_TRUE;
+      }
       e = PetscMin(sum, 1.0);
       B = e * th / ((1.0 - e) + th);
+      if (particle) B *= cp->force_scale;
       so->x[so->nnodes]           = node - r * fl->lx;
       so->B[so->nnodes]           = B;
       so->solid_first[so->nnodes] = so->nsolids;

@@ -47,6 +47,7 @@ typedef struct {
   PetscReal     tau;
   PetscReal     to_dem;   // momentum, fluid lattice units (rho_f dx^4 / dt) to DEM units (rho_p ...)
   PetscBool     torque;   // particles.hydrodynamic_torque
+  PetscReal     force_scale; // -psm_force_scale (debug, default 1): B of particle nodes times it
   PetscReal     radius_q, radius_r; // the hydrodynamic radius is a + (q + r / a) / a (0, 0: contact; radius.h)
   FluidSolids   solids;   // what FluidStep reads
   PetscInt      nent, capent;
