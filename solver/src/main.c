@@ -7,6 +7,7 @@ static const char help[] = "lbdem: particle-resolved suspension flow (D3Q27 latt
 #include "case/case.h"
 #include "case/keys.h"
 #include "run.h"
+#include "coupling/psm.h"
 #include "log.h"
 #include "emit.h"
 #include "provenance.h"
@@ -80,6 +81,7 @@ static PetscErrorCode Main(int argc, char **argv, int *code)
   }
   PetscCall(LogRegister());
   PetscCall(InstallSignalHandlers());
+  PetscCall(CouplingDebugOptions());
   PetscCall(PetscNew(&c));
   PetscCall(CaseLoad(comm, argc, argv, c));
   if (c->check) {

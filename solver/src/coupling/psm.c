@@ -3,6 +3,20 @@
 #include "coverage.h"
 #include "../log.h"
 
+/* -psm_force_scale s (debug, default 1, not a case key): the weight B (2.8) of the nodes
+   particles cover times s, so the coupling's force on fluid (2.9) and particle (2.11) is s
+   times its own, momentum still balanced. The perturbation of tests/solver/test_viscosity.py;
+   scaling only the force on free particles would leave a Stokes suspension's steady state as
+   it is (force-free spheres). Read before the case, which refuses options nobody read. */
+static PetscReal psm_force_scale = 1.0;
+
+PetscErrorCode CouplingDebugOptions(void)
+{
+  PetscFunctionBeginUser;
+  PetscCall(PetscOptionsGetReal(NULL, NULL, "-psm_force_scale", &psm_force_scale, NULL));
+  PetscFunctionReturn(0);
+}
+
 PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, PetscReal radius_q, PetscReal radius_r, Coupling *cp)
 {
   PetscFunctionBeginUser;
@@ -15,13 +29,7 @@ PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal t
   cp->torque   = torque;
   cp->radius_q = radius_q;
   cp->radius_r = radius_r;
-  /* -psm_force_scale s (debug, default 1, not a case key): the weight B (2.8) of the nodes
-     particles cover times s, so the coupling's force on fluid (2.9) and particle (2.11) is s
-     times its own, momentum still balanced. The perturbation of tests/solver/test_viscosity.py;
-     scaling only the force on free particles would leave a Stokes suspension's steady state as
-     it is (force-free spheres). */
-  cp->force_scale = 1.0;
-  PetscCall(PetscOptionsGetReal(NULL, NULL, "-psm_force_scale", &cp->force_scale, NULL));
+  cp->force_scale = psm_force_scale;
   PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->solids.row_first));
   PetscCall(PetscCalloc1(fl->lx * fl->ly * fl->lz + 1, &cp->count));
   fl->solids = &cp->solids;

@@ -90,6 +90,7 @@ static inline PetscReal CouplingInternalVolume(const Coupling *cp, PetscReal a)
    unstable at step 51; solver/PSM.md). */
 static inline PetscReal CouplingInternalInertia(const Coupling *cp, PetscReal a) { return 0.4 * CouplingInternalVolume(cp, a) * a * a; }
 
+PetscErrorCode CouplingDebugOptions(void); // -psm_force_scale (psm.c)
 PetscErrorCode CouplingCreate(Fluid *, DEM *, PetscReal offset, PetscReal tau, PetscReal to_dem, PetscBool torque, PetscReal radius_q, PetscReal radius_r, Coupling *);
 PetscErrorCode CouplingMap(Coupling *);
 /* The force and torque of each owned particle from the momentum its solids took this step, plus
