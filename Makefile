@@ -28,7 +28,7 @@ BENCH_PIP := lbmpy==2.0 pystencils==2.0 py-cpuinfo==9.0.0
 SLURM_PACKAGES := slurm-wlm munge
 SLURM_DIR ?= out/slurm
 
-.PHONY: deps slurm-deps bench-deps build lint test demo scaled segregation-seeds bench fuzz keys regress verify small-particles serve slurm-up slurm-down clean
+.PHONY: deps slurm-deps bench-deps build lint test demo scaled segregation-seeds bench fuzz keys regress verify small-particles viscosity serve slurm-up slurm-down clean
 
 deps: .deps-stamp slurm-deps
 
@@ -118,6 +118,13 @@ small-particles: build
 # fails when the two differ).
 keys: build
 	$(PYTHON) cases/keys.py
+
+# Suspension viscosity (issue 22, item 1, reduced): the channel's eta_s = G W^2 / (12 <u>) of
+# monodisperse suspensions at phi = 0.05 to 0.4, W/a = 16 and 24, three seeds, against
+# Einstein-Batchelor and Krieger-Dougherty: docs/verification/viscosity.md, .csv, .json, .png
+# (about 40 CPU minutes; runs cached in out/viscosity).
+viscosity: build
+	$(PYTHON) cases/verification/viscosity.py
 
 # Many more mutated cases than CI draws, from a random seed (or LBDEM_FUZZ_SEED=N to replay one).
 LBDEM_FUZZ_EXAMPLES ?= 3000
