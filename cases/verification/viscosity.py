@@ -64,7 +64,30 @@ Issue 22, item 1, reduced to what two shared cores run in about 40 CPU minutes
 
 ![eta_s against phi](viscosity.png)
 
-NOTES
+- Pinned: a = 4 dx = 1.6 um, `hydrodynamic_radius: fitted`, tau = 1.5, rough walls of a_w = a,
+  X = Z = 8 a, G = 1e5 Pa/m (Stokes flow: Re_c = 0.14 clear at W/a = 16), packing seeds 1-3.
+- eta_s/mu is the mean of the series' G W^2 / (12 <u>) / mu over t nu / W^2 = 0.3 to 0.55;
+  `corrected` undoes, row by row, the start-up deficit of a Newtonian fluid of that viscosity
+  (it matters for the clear channel, 0.924 raw against 0.900; not at phi 0.3, where the
+  suspension's own viscosity has developed it by t nu / W^2 = 0.2). The standard error is over
+  the seeds. The trend is the corrected series' change over the window: a steady eta_s has 0.
+- The clear channel (one sphere on the mid-plane, where the shear is zero: rough walls need
+  particles) reads 0.900 at W/a = 16 and 0.932 at 24: the walls' no-slip planes lie beyond W,
+  (1/0.900)^(1/3) - 1 = 3.6% of 16 a and 2.4% of 24 a, the same 0.57 a in both, about 0.29 a
+  behind each wall's inner edge. `over clear channel` divides it out: the particles' share.
+- C did not move: its largest drift over the window is below 2e-4 against a seed scatter of C(0)
+  of about 2e-3 (column C(0) seed sd), as Re_p = 3e-3 and a strain below 1 leave migration far off.
+- NOT a measurement yet at phi 0.3: of the five packings at phi 0.3, two are steady (W/a = 16,
+  seed 1; the test's smaller box) and the others' eta_s keeps rising through the window with C
+  fixed (+28% at W/a = 16 seed 2; at W/a = 24 seed 1 from 3.6 to 12 over t nu/W^2 = 0.06 to 0.55,
+  seed 2 from 3.4 to 4.3, seed 3 +8% until its run was cut at t nu / W^2 = 0.43). The mean over
+  seeds at phi 0.3 is therefore no viscosity, and W/a = 24 tells nothing of the walls' share.
+  Not found: whether it is physical (a contact network jamming between the rough walls, in a box
+  of 8 a) or the coupling's (two solids' covered nodes between close particles, or a particle and
+  a wall sphere, where the fitted radius's shells overlap). A run with snapshots of seed 1 at
+  W/a = 24, and one with the contact radius, would tell.
+- Cut for the budget (two shared cores): phi 0.05 and 0.2 have one seed or none, phi 0.4 none,
+  W/a = 26 none, and the bulk reference without walls (a decaying shear wave) was not run.
 """
 
 
@@ -138,6 +161,19 @@ def solve(c: dict, folder: Path, args: tuple[str, ...] = ()) -> dict[str, Any]:
     )  # fmt: skip
     if proc.returncode != 0:
         raise RuntimeError(f"{folder}: lbdem exited {proc.returncode}: {proc.stderr[-2000:]}")
+    return read(c, result)
+
+
+def completed(result: Path) -> bool:
+    """A result file of a run that ended by its own rule (a run killed with its driver is not)."""
+    try:
+        with h5py.File(result, "r", swmr=True) as f:
+            return f.attrs["status"] == "completed"
+    except OSError:
+        return False
+
+
+def read(c: dict, result: Path) -> dict[str, Any]:
     W = c["domain"]["width"]
     with h5py.File(result, "r") as f:
         s = f["series"]
@@ -167,18 +203,22 @@ def window(run: dict[str, Any], t0: float = T0, t1: float = T_END) -> dict[str, 
     return out
 
 
-def run_ladder(jobs: int) -> dict[str, Any]:
+def run_ladder(jobs: int, only: list[str] | None = None) -> dict[str, Any]:
     OUT.mkdir(parents=True, exist_ok=True)
     cache = OUT / "runs.json"
     runs = json.loads(cache.read_text()) if cache.exists() else {}
     tasks = [(phi, w, seed) for phi, w in LADDER for seed in (SEEDS if phi > 0 else (1,))]
+    if only:
+        tasks = [t for t in tasks if f"{t[0]:g}/{t[1]}/{t[2]}" in only]
     tasks.sort(key=lambda t: (t[0] >= 0.4, -(t[1] ** 5) * (1 + 3 * t[0])))  # dearest first, 0.4 last
 
     def one(t: tuple[float, int, int]) -> None:
         key = f"{t[0]:g}/{t[1]}/{t[2]}"
         if key in runs:
             return
-        r = solve(case(*t), OUT / "runs" / key.replace("/", "-"))
+        folder = OUT / "runs" / key.replace("/", "-")
+        done = folder / "result.h5"
+        r = read(case(*t), done) if completed(done) else solve(case(*t), folder)
         with LOCK:
             runs[key] = r
             cache.write_text(json.dumps(runs))
@@ -206,6 +246,7 @@ def table(runs: dict[str, Any]) -> list[dict[str, Any]]:
             c0 = np.array([runs[k]["C0"] for k in keys])
             row["C0_sd"] = float(c0.std(ddof=1)) if n > 1 else 0.0
             row["C_drift_max"] = float(max(abs(x["C_drift"]) for x in ws))
+            row["per_seed"] = ", ".join(f"{x['corrected']:.2f} ({100 * x['trend']:+.0f}%)" for x in ws)
             row["phi_built"] = float(np.mean([runs[k]["phi_built"] for k in keys]))
         row["einstein_batchelor"] = einstein_batchelor(phi)
         row["krieger_dougherty"] = krieger_dougherty(phi)
@@ -222,8 +263,8 @@ def table(runs: dict[str, Any]) -> list[dict[str, Any]]:
 def markdown(rows: list[dict[str, Any]], meta: dict[str, str]) -> str:
     head = (
         "| phi | W/a | seeds | eta_s/mu raw | corrected | over clear channel | Einstein-Batchelor "
-        "| Krieger-Dougherty | C drift (max) | C(0) seed sd | CPU s |\n"
-        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n"
+        "| Krieger-Dougherty | C drift (max) | C(0) seed sd | each seed (trend over the window) | CPU s |\n"
+        "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n"
     )
     lines = []
     for r in rows:
@@ -232,7 +273,7 @@ def markdown(rows: list[dict[str, Any]], meta: dict[str, str]) -> str:
         lines.append(
             f"| {r['phi']:g} | {r['W_over_a']} | {r['seeds']} | {r['raw']:.3f} ± {r['raw_se']:.3f} "
             f"| {r['corrected']:.3f} ± {r['corrected_se']:.3f} | {r['over_clear']:.3f} ± {r['over_clear_se']:.3f} "
-            f"| {r['einstein_batchelor']:.3f} | {r['krieger_dougherty']:.3f} | {drift} | {sd} | {r['wall_time']:.0f} |"
+            f"| {r['einstein_batchelor']:.3f} | {r['krieger_dougherty']:.3f} | {drift} | {sd} | {r.get('per_seed', '')} | {r['wall_time']:.0f} |"
         )
     return TEMPLATE.format(date=meta["date"], machine=meta["machine"], table=head + "\n".join(lines))
 
@@ -286,12 +327,13 @@ def report(runs: dict[str, Any]) -> None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--only", nargs="*", help="runs to do, phi/W_over_a/seed (default: all)")
     parser.add_argument("--report", action="store_true", help="only rewrite the report from the cache")
     a = parser.parse_args()
     if a.report:
         runs = json.loads((OUT / "runs.json").read_text())
     else:
-        runs = run_ladder(a.jobs)
+        runs = run_ladder(a.jobs, a.only)
     report(runs)
     return 0
 
