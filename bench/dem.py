@@ -31,14 +31,9 @@ import h5py
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
-SOLVER = REPO / "solver" / "build" / "lbdem"
-ENV = {
-    **os.environ,
-    "OMPI_ALLOW_RUN_AS_ROOT": "1",
-    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-    "OMPI_MCA_rmaps_base_oversubscribe": "1",
-}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import ENV, REPO, SOLVER, timed_run  # noqa: E402
+
 REPEATS = int(os.environ.get("BENCH_DEM_REPEATS", "5"))
 N = 10648  # 22^3
 RADIUS = 1.0e-6
@@ -173,23 +168,8 @@ run {STEPS}
 
 
 def run_lbdem(case: dict, ranks: int, workdir: Path) -> dict:
-    path = workdir / f"dem{ranks}.yaml"
-    path.write_text(yaml.safe_dump(case))
-    output = workdir / f"dem{ranks}.h5"
-    cmd = [
-        "mpirun",
-        "--bind-to",
-        "core",
-        "-n",
-        str(ranks),
-        str(SOLVER),
-        str(path),
-        "-output",
-        str(output),
-    ]
-    subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, text=True, check=True)
-    with h5py.File(output, "r") as f:
-        t = {k: float(v) for k, v in f["timing"].attrs.items() if not isinstance(v, str | bytes)}
+    t, result = timed_run(case, ranks, workdir, output=f"dem{ranks}")
+    with h5py.File(result, "r") as f:
         s = f["series"]
         return {
             "particle_steps_per_second": t["particle_steps_per_second"],

@@ -31,16 +31,15 @@ import tempfile
 from pathlib import Path
 
 import h5py
-import yaml
 
-REPO = Path(__file__).resolve().parents[1]
-SOLVER = REPO / "solver" / "build" / "lbdem"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import REPO, SOLVER, timed_run  # noqa: E402
+
 STREAM = REPO / "solver" / "build" / "stream"
 PATTERN = REPO / "solver" / "build" / "pattern"
 FLUID_ONLY = REPO / "solver" / "build" / "fluid-only" / "lbdem"
 BYTES_PER_UPDATE = 27 * 2 * 8
 RUNS = int(os.environ.get("LBDEM_BENCH_RUNS", "5"))
-ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
 DX = 0.4e-6
 
 PERIODIC = {  # the case: 0.8 GB of populations, far beyond the caches
@@ -114,23 +113,8 @@ def stream() -> dict[str, dict[str, float]]:
 
 
 def fluid_run(case: dict, ranks: int, workdir: Path, solver: Path = SOLVER) -> dict[str, float]:
-    path = workdir / f"{case['name']}.yaml"
-    path.write_text(yaml.safe_dump(case))
-    output = workdir / f"{case['name']}-{ranks}.h5"
-    cmd = [
-        "mpirun",
-        "--bind-to",
-        "core",
-        "-n",
-        str(ranks),
-        str(solver),
-        str(path),
-        "-output",
-        str(output),
-    ]
-    subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
-    with h5py.File(output, "r") as f:
-        t = {k: float(v) for k, v in f["timing"].attrs.items() if not isinstance(v, str | bytes)}
+    t, result = timed_run(case, ranks, workdir, solver=solver)
+    with h5py.File(result, "r") as f:
         nodes = int(f["lattice"].attrs["nx"] * f["lattice"].attrs["ny"] * f["lattice"].attrs["nz"])
     return {
         "mlups": t["mlups"],

@@ -8,9 +8,7 @@ RUNS runs; writes bench/results/psm.json.
 from __future__ import annotations
 
 import json
-import os
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -18,9 +16,9 @@ from pathlib import Path
 import h5py
 import yaml
 
-REPO = Path(__file__).resolve().parents[1]
-SOLVER = REPO / "solver" / "build" / "lbdem"
-ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1"}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import REPO, timed_run  # noqa: E402
+
 DX = 0.4e-6
 NX, NY, NZ = (
     50,
@@ -59,23 +57,8 @@ PHASES = (
 
 
 def run(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
-    path = workdir / f"{case['name']}.yaml"
-    path.write_text(yaml.safe_dump(case))
-    output = workdir / f"{case['name']}-{ranks}.h5"
-    cmd = [
-        "mpirun",
-        "--bind-to",
-        "core",
-        "-n",
-        str(ranks),
-        str(SOLVER),
-        str(path),
-        "-output",
-        str(output),
-    ]
-    subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
-    with h5py.File(output, "r") as f:
-        t = {k: float(v) for k, v in f["timing"].attrs.items() if not isinstance(v, str | bytes)}
+    t, result = timed_run(case, ranks, workdir)
+    with h5py.File(result, "r") as f:
         t["particles"] = int(f["species/count"][...].sum()) if "species" in f else 0
     return t
 

@@ -38,16 +38,9 @@ import yaml
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+from common import ENV, REPO, SOLVER, timed_run  # noqa: E402
 from psm import FLUID, SUSPENSION  # noqa: E402  (the cases bench/psm.py measures)
 
-REPO = HERE.parent
-SOLVER = REPO / "solver" / "build" / "lbdem"
-ENV = {
-    **os.environ,
-    "OMPI_ALLOW_RUN_AS_ROOT": "1",
-    "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-    "OMPI_MCA_rmaps_base_oversubscribe": "1",
-}
 PAPER = REPO / "cases" / "paper" / "3.1-psd" / "p2-phi030-g2.yaml"
 NETWORK = {
     "bandwidth_bytes_per_s": 100e9 / 8,
@@ -76,13 +69,9 @@ COMPUTE = (
 
 
 def run(case: dict, ranks: int, workdir: Path, *args: str) -> dict:
-    path = workdir / "case.yaml"
-    path.write_text(yaml.safe_dump(case))
-    out = workdir / f"r{ranks}-{'-'.join(a.replace(',', 'x') for a in args)}.h5"
-    cmd = ["mpirun", "-n", str(ranks), str(SOLVER), str(path), "-output", str(out), *args]
-    subprocess.run(cmd, cwd=workdir, env=ENV, capture_output=True, check=True)
-    with h5py.File(out, "r") as f:
-        t = {k: float(v) for k, v in f["timing"].attrs.items() if not isinstance(v, str | bytes)}
+    stem = f"r{ranks}-{'-'.join(a.replace(',', 'x') for a in args)}"
+    t, result = timed_run(case, ranks, workdir, *args, output=stem, bind=False)
+    with h5py.File(result, "r") as f:
         t["nodes"] = [int(f["lattice"].attrs[k]) for k in ("nx", "ny", "nz")]
         start = f.attrs["case"]
     t["case"] = yaml.safe_load(start)
