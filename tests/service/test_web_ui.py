@@ -16,7 +16,14 @@ from typing import Any
 import httpx
 import pytest
 
-from service_helpers import API_KEYS, LONG_STEPS, needs_solver, tiny_case, wait_until
+from service_helpers import (
+    API_KEYS,
+    LONG_STEPS,
+    needs_solver,
+    suspension_channel,
+    tiny_case,
+    wait_until,
+)
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
@@ -345,21 +352,14 @@ def test_study_page_shows_members_progress_and_bands(
     """Issue 23: a study's page lists every member with its state and a link to its job, fills
     its progress bar as they run, and draws C, C_sigma and S of the aggregate (GET
     /studies/{id}/plots) once they complete."""
-    dx = 0.4e-6
-    base = tiny_case(name="ui-study")
-    base.update(
-        domain={"length": 20 * dx, "width": 24 * dx, "depth": 20 * dx},
-        particles={
-            "volume_fraction": 0.1, "density": 1000.0, "seed": 1,
-            "psd": {"type": "bidisperse", "small_radius": 0.8e-6, "large_radius": 1.2e-6,
-                    "small_number_fraction": 0.6},
-            "contact": {"young_modulus": 1.0e7, "restitution": 0.8, "friction": 0.5},
-            "hydrodynamic_radius": "contact",  # a_min / dx = 2, below the fitted radius's 2.5
-        },
-        run={"steps": 300},
-        output={"series_interval": 10, "profile_interval": 100, "profile_bins": 6},
-    )  # fmt: skip
-    base["fluid"]["pressure_gradient"] = 2.0e6
+    particles = {
+        "volume_fraction": 0.1, "density": 1000.0, "seed": 1,
+        "psd": {"type": "bidisperse", "small_radius": 0.8e-6, "large_radius": 1.2e-6,
+                "small_number_fraction": 0.6},
+        "contact": {"young_modulus": 1.0e7, "restitution": 0.8, "friction": 0.5},
+        "hydrodynamic_radius": "contact",  # a_min / dx = 2, below the fitted radius's 2.5
+    }  # fmt: skip
+    base = suspension_channel("ui-study", particles, steps=300, profile_interval=100)
     spec = {"name": "ui-sweep", "base": base, "seeds": 2, "ranks": 1,
             "axes": [{"key": "fluid.pressure_gradient", "values": [2.0e6, 3.0e6]}]}  # fmt: skip
     headers = {"X-API-Key": ALICE}
