@@ -102,10 +102,12 @@ regress: build
 
 # Error against run time over a ladder of resolutions for each verification case (issue 9):
 # out/verify/$(LADDER)/report.md with the plot, the orders and the needed-resolution table.
-# LADDER=full (about 35 minutes on one core) or reduced (about 7; tests/solver/test_verify.py).
+# LADDER=full (about 35 minutes on one core, then the viscosity ladder's 40 CPU minutes) or reduced
+# (about 7; tests/solver/test_verify.py).
 LADDER ?= full
 verify: build
 	$(PYTHON) cases/verification/verify.py --ladder $(LADDER)
+	if [ "$(LADDER)" = full ]; then $(PYTHON) cases/verification/viscosity.py; fi
 
 # The smallest particles (issue 22, items 2 and 3): the array and settling drag at a/dx = 2.5 to 8,
 # tau = 0.6 to 1.5, for each hydrodynamic radius, and the fit of the fitted radius' delta(tau,

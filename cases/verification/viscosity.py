@@ -6,7 +6,7 @@ with phi_rcp = 0.634 of monodisperse spheres ((2.13) with M2 = M3 = 0).
     .venv/bin/python cases/verification/viscosity.py          # the ladder: docs/verification/
     .venv/bin/python cases/verification/viscosity.py --report # rewrite the report from the cache
 
-Pinned: a = 4 dx (dx = 0.4 um), `hydrodynamic_radius: fitted` (the default since solver 0.7),
+Pinned: a = 4 dx (dx = 0.4 um), `hydrodynamic_radius: fitted` (an option; contact is the default),
 tau = 1.5 (the fitted radius's range ends there; it halves the steps per viscous time W^2/nu
 against tau = 1, which the 2-core budget needs), rough walls of a_w = a, X = Z = 8 a,
 G = 1e5 Pa/m (Re_c = 0.14 in clear fluid at W/a = 16, Re_p = rho gamma_wall a^2 / mu = 3e-3: Stokes
@@ -55,7 +55,7 @@ LOCK = Lock()
 LADDER = [(phi, 16) for phi in (0.0, 0.05, 0.1, 0.2, 0.3, 0.4)] + [(0.0, 24), (0.3, 24)]
 
 
-TEMPLATE = """# Suspension viscosity: the channel's eta_s against Einstein-Batchelor and Krieger-Dougherty
+TEMPLATE = """# The channel's eta_s against Einstein-Batchelor and Krieger-Dougherty
 
 Issue 22, item 1, reduced to what two shared cores run in about 40 CPU minutes
 (`cases/verification/viscosity.py`, `make viscosity`). {date}, {machine}, one rank per run.
@@ -76,18 +76,21 @@ Issue 22, item 1, reduced to what two shared cores run in about 40 CPU minutes
   (1/0.900)^(1/3) - 1 = 3.6% of 16 a and 2.4% of 24 a, the same 0.57 a in both, about 0.29 a
   behind each wall's inner edge. `over clear channel` divides it out: the particles' share.
 - C did not move: its largest drift over the window is below 2e-4 against a seed scatter of C(0)
-  of about 2e-3 (column C(0) seed sd), as Re_p = 3e-3 and a strain below 1 leave migration far off.
-- NOT a measurement yet at phi 0.3: of the five packings at phi 0.3, two are steady (W/a = 16,
-  seed 1; the test's smaller box) and the others' eta_s keeps rising through the window with C
-  fixed (+28% at W/a = 16 seed 2; at W/a = 24 seed 1 from 3.6 to 12 over t nu/W^2 = 0.06 to 0.55,
-  seed 2 from 3.4 to 4.3, seed 3 +8% until its run was cut at t nu / W^2 = 0.43). The mean over
-  seeds at phi 0.3 is therefore no viscosity, and W/a = 24 tells nothing of the walls' share.
-  Not found: whether it is physical (a contact network jamming between the rough walls, in a box
-  of 8 a) or the coupling's (two solids' covered nodes between close particles, or a particle and
-  a wall sphere, where the fitted radius's shells overlap). A run with snapshots of seed 1 at
-  W/a = 24, and one with the contact radius, would tell.
-- Cut for the budget (two shared cores): phi 0.05 and 0.2 have one seed or none, phi 0.4 none,
-  W/a = 26 none, and the bulk reference without walls (a decaying shear wave) was not run.
+  of 5e-3 to 2e-2 (column C(0) seed sd), as Re_p = 3e-3 and a strain below 1 leave migration
+  far off.
+- Every packing is steady (its trend within 1.1% over the window) since solver 0.9.0: at a node
+  two solids reach, each counts its coverage by its own radius (solver/PSM.md "Shells at shared
+  nodes"). Before it, the fitted radius's shells filled the gap of close pairs and three of six
+  packings at phi 0.3 kept rising with C fixed (W/a 24, seed 1: 3.6 to 12).
+- Against theory, over the clear channel: phi 0.05 +3.5% (Einstein-Batchelor; seed 3 alone
+  +9%), phi 0.1 +0.2%, phi 0.2 -3% (Krieger-Dougherty), phi 0.3 -15% at W/a 16 and -9% at
+  W/a 24, phi 0.4 -27%. The walls' share grows with phi and falls with W/a: at phi 0.3 the two
+  widths fit 1 - 2.6 a / W (16% at W/a 16), which extrapolates to a bulk of 2.81, +2% from
+  Krieger-Dougherty; the two widths' difference is 1.6 of its standard errors, so the 2.6 a
+  holds to about half. cases/README.md says what W/a a user needs.
+- Cut for the budget (two shared cores): one width at phi other than 0.3, no W/a = 26 (the
+  paper's W/a_max), no P2 (bidisperse) row, and the bulk reference without walls (a decaying
+  shear wave with particles) was not run.
 """
 
 
@@ -108,7 +111,8 @@ def startup_deficit(s: np.ndarray) -> np.ndarray:
 
 
 def corrected(eta_r: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """eta_inf of each row, eta_r = eta_inf / (1 - D(eta_inf s)), by fixed point (s = t nu / W^2)."""
+    """eta_inf of each row, eta_r = eta_inf / (1 - D(eta_inf s)), by fixed point
+    (s = t nu / W^2)."""
     e = eta_r.copy()
     for _ in range(60):
         e = eta_r * (1.0 - startup_deficit(e * s))
@@ -210,7 +214,9 @@ def run_ladder(jobs: int, only: list[str] | None = None) -> dict[str, Any]:
     tasks = [(phi, w, seed) for phi, w in LADDER for seed in (SEEDS if phi > 0 else (1,))]
     if only:
         tasks = [t for t in tasks if f"{t[0]:g}/{t[1]}/{t[2]}" in only]
-    tasks.sort(key=lambda t: (t[0] >= 0.4, -(t[1] ** 5) * (1 + 3 * t[0])))  # dearest first, 0.4 last
+    tasks.sort(
+        key=lambda t: (t[0] >= 0.4, -(t[1] ** 5) * (1 + 3 * t[0]))
+    )  # dearest first, 0.4 last
 
     def one(t: tuple[float, int, int]) -> None:
         key = f"{t[0]:g}/{t[1]}/{t[2]}"
@@ -222,7 +228,8 @@ def run_ladder(jobs: int, only: list[str] | None = None) -> dict[str, Any]:
         with LOCK:
             runs[key] = r
             cache.write_text(json.dumps(runs))
-        print(f"viscosity: {key}: eta_r {window(r)}, {r['wall_time']:.0f} s", flush=True)  # noqa: T201
+        line = f"viscosity: {key}: eta_r {window(r)}, {r['wall_time']:.0f} s"
+        print(line, flush=True)  # noqa: T201
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         list(pool.map(one, tasks))
@@ -246,7 +253,9 @@ def table(runs: dict[str, Any]) -> list[dict[str, Any]]:
             c0 = np.array([runs[k]["C0"] for k in keys])
             row["C0_sd"] = float(c0.std(ddof=1)) if n > 1 else 0.0
             row["C_drift_max"] = float(max(abs(x["C_drift"]) for x in ws))
-            row["per_seed"] = ", ".join(f"{x['corrected']:.2f} ({100 * x['trend']:+.0f}%)" for x in ws)
+            row["per_seed"] = ", ".join(
+                f"{x['corrected']:.2f} ({100 * x['trend']:+.0f}%)" for x in ws
+            )
             row["phi_built"] = float(np.mean([runs[k]["phi_built"] for k in keys]))
         row["einstein_batchelor"] = einstein_batchelor(phi)
         row["krieger_dougherty"] = krieger_dougherty(phi)
@@ -263,7 +272,8 @@ def table(runs: dict[str, Any]) -> list[dict[str, Any]]:
 def markdown(rows: list[dict[str, Any]], meta: dict[str, str]) -> str:
     head = (
         "| phi | W/a | seeds | eta_s/mu raw | corrected | over clear channel | Einstein-Batchelor "
-        "| Krieger-Dougherty | C drift (max) | C(0) seed sd | each seed (trend over the window) | CPU s |\n"
+        "| Krieger-Dougherty | C drift (max) | C(0) seed sd "
+        "| each seed (trend over the window) | CPU s |\n"
         "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|\n"
     )
     lines = []
@@ -271,11 +281,16 @@ def markdown(rows: list[dict[str, Any]], meta: dict[str, str]) -> str:
         drift = f"{r['C_drift_max']:.4f}" if "C_drift_max" in r else ""
         sd = f"{r['C0_sd']:.4f}" if "C0_sd" in r else ""
         lines.append(
-            f"| {r['phi']:g} | {r['W_over_a']} | {r['seeds']} | {r['raw']:.3f} ± {r['raw_se']:.3f} "
-            f"| {r['corrected']:.3f} ± {r['corrected_se']:.3f} | {r['over_clear']:.3f} ± {r['over_clear_se']:.3f} "
-            f"| {r['einstein_batchelor']:.3f} | {r['krieger_dougherty']:.3f} | {drift} | {sd} | {r.get('per_seed', '')} | {r['wall_time']:.0f} |"
+            f"| {r['phi']:g} | {r['W_over_a']} | {r['seeds']} "
+            f"| {r['raw']:.3f} ± {r['raw_se']:.3f} "
+            f"| {r['corrected']:.3f} ± {r['corrected_se']:.3f} "
+            f"| {r['over_clear']:.3f} ± {r['over_clear_se']:.3f} "
+            f"| {r['einstein_batchelor']:.3f} | {r['krieger_dougherty']:.3f} | {drift} | {sd} "
+            f"| {r.get('per_seed', '')} | {r['wall_time']:.0f} |"
         )
-    return TEMPLATE.format(date=meta["date"], machine=meta["machine"], table=head + "\n".join(lines))
+    return TEMPLATE.format(
+        date=meta["date"], machine=meta["machine"], table=head + "\n".join(lines)
+    )
 
 
 def report(runs: dict[str, Any]) -> None:
@@ -285,7 +300,11 @@ def report(runs: dict[str, Any]) -> None:
     (DOCS / "viscosity.md").write_text(markdown(rows, meta))
     (DOCS / "viscosity.json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
     with (DOCS / "viscosity.csv").open("w", newline="") as f:
-        wr = csv.DictWriter(f, fieldnames=list(rows[-1].keys()) + ["C0_sd", "C_drift_max", "phi_built"], extrasaction="ignore")
+        wr = csv.DictWriter(
+            f,
+            fieldnames=list(rows[-1].keys()) + ["C0_sd", "C_drift_max", "phi_built"],
+            extrasaction="ignore",
+        )
         wr.writeheader()
         for r in rows:
             wr.writerow(r)
@@ -300,12 +319,12 @@ def report(runs: dict[str, Any]) -> None:
     ax.plot(p[p <= 0.2], einstein_batchelor(p[p <= 0.2]), "k--", label="Einstein-Batchelor")
     for w, mk in ((16, "o"), (24, "s")):
         rr = [r for r in rows if r["W_over_a"] == w]
-        ax.errorbar([r["phi"] for r in rr], [r["corrected"] for r in rr],
-                    yerr=[r["corrected_se"] for r in rr], fmt=mk, capsize=3,
-                    label=f"lbdem, channel $\\eta_s$, W/a = {w}")  # fmt: skip
+        ax.errorbar([r["phi"] for r in rr], [r["over_clear"] for r in rr],
+                    yerr=[r["over_clear_se"] for r in rr], fmt=mk, capsize=3,
+                    label=f"lbdem, channel $\\eta_s$ over clear, W/a = {w}")  # fmt: skip
     ax.set_xlabel(r"$\bar\phi$")
-    ax.set_ylabel(r"$\bar\eta_s / \eta_f$")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(r"$\bar\eta_s / \eta_f$ (particles' share: over the clear channel's)")
+    ax.legend(fontsize=7)
     ax.set_title(f"a = {A_DX} dx, tau {TAU}, fitted radius, rough walls", fontsize=9)
     fig.tight_layout()
     fig.savefig(DOCS / "viscosity.png", dpi=120)
@@ -313,12 +332,21 @@ def report(runs: dict[str, Any]) -> None:
     colours = {0.0: "k", 0.05: "C0", 0.1: "C1", 0.2: "C2", 0.3: "C3", 0.4: "C4"}
     for key, r in sorted(runs.items()):
         phi, w, _ = key.split("/")
-        ax.plot(r["s"], r["eta_r"], "-" if w == "16" else "--", color=colours.get(float(phi), "C5"), lw=1)
+        ax.plot(
+            r["s"],
+            r["eta_r"],
+            "-" if w == "16" else "--",
+            color=colours.get(float(phi), "C5"),
+            lw=1,
+        )
     ax.axvspan(T0, T_END, color="0.9")
     ax.set_ylim(0, 6)
     ax.set_xlabel(r"$t \nu / W^2$")
     ax.set_ylabel(r"$\eta_s / \eta_f$ (series)")
-    ax.set_title("every run: solid W/a = 16, dashed 24; colour by phi (black: clear); grey: window", fontsize=8)
+    ax.set_title(
+        "every run: solid W/a = 16, dashed 24; colour by phi (black: clear); grey: window",
+        fontsize=8,
+    )
     fig.tight_layout()
     fig.savefig(DOCS / "viscosity_series.png", dpi=120)
     print(json.dumps(rows, indent=1))  # noqa: T201
@@ -328,7 +356,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--jobs", type=int, default=2)
     parser.add_argument("--only", nargs="*", help="runs to do, phi/W_over_a/seed (default: all)")
-    parser.add_argument("--report", action="store_true", help="only rewrite the report from the cache")
+    parser.add_argument(
+        "--report", action="store_true", help="only rewrite the report from the cache"
+    )
     a = parser.parse_args()
     if a.report:
         runs = json.loads((OUT / "runs.json").read_text())
