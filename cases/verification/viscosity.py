@@ -302,7 +302,7 @@ def report(runs: dict[str, Any]) -> None:
     with (DOCS / "viscosity.csv").open("w", newline="") as f:
         wr = csv.DictWriter(
             f,
-            fieldnames=list(rows[-1].keys()) + ["C0_sd", "C_drift_max", "phi_built"],
+            fieldnames=list(dict.fromkeys(k for r in rows for k in r)),  # every row's keys, once
             extrasaction="ignore",
         )
         wr.writeheader()
