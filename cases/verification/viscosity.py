@@ -88,6 +88,13 @@ Issue 22, item 1, reduced to what two shared cores run in about 40 CPU minutes
   widths fit 1 - 2.6 a / W (16% at W/a 16), which extrapolates to a bulk of 2.81, +2% from
   Krieger-Dougherty; the two widths' difference is 1.6 of its standard errors, so the 2.6 a
   holds to about half. cases/README.md says what W/a a user needs.
+- The particles do not turn: the ladder, like the paper, transmits no torque
+  (`particles.hydrodynamic_torque` false), while Einstein-Batchelor and Krieger-Dougherty are
+  for free, torque-free spheres, and a sphere held from turning takes more of a shear's stress.
+  With the torque (2026-12-21, this host, the same packings at W/a 16 and X = Z = 8 a, seeds
+  1-3; not in the table): phi 0.1 1.240 ± 0.010 over the clear channel (-5.5% from
+  Einstein-Batchelor; -5.7% from the ladder's 1.315), phi 0.3 2.111 ± 0.041 (-10% from the
+  ladder's 2.348; -24% from Krieger-Dougherty, -8.5% from its value less the walls' 16%).
 - Cut for the budget (two shared cores): one width at phi other than 0.3, no W/a = 26 (the
   paper's W/a_max), no P2 (bidisperse) row, and the bulk reference without walls (a decaying
   shear wave with particles) was not run.
