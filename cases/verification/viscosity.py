@@ -84,7 +84,7 @@ Issue 22, item 1, reduced to what two shared cores run in about 40 CPU minutes
   packings at phi 0.3 kept rising with C fixed (W/a 24, seed 1: 3.6 to 12).
 - Against theory, over the clear channel: phi 0.05 +3.5% (Einstein-Batchelor; seed 3 alone
   +9%), phi 0.1 +0.2%, phi 0.2 -3% (Krieger-Dougherty), phi 0.3 -15% at W/a 16 and -9% at
-  W/a 24, phi 0.4 -27%. The walls' share grows with phi and falls with W/a: at phi 0.3 the two
+  W/a 24, phi 0.4 -27%. The deficit grows with phi and, at phi 0.3, falls with W/a: the two
   widths fit 1 - 2.6 a / W (16% at W/a 16), which extrapolates to a bulk of 2.81, +2% from
   Krieger-Dougherty; the two widths' difference is 1.6 of its standard errors, so the 2.6 a
   holds to about half. cases/README.md says what W/a a user needs.
