@@ -16,9 +16,10 @@ from hypothesis import strategies as st
 
 REPO = Path(__file__).resolve().parents[2]
 
-#: CI draws the same cases every time; `make fuzz` sets LBDEM_FUZZ_SEED at random.
+#: CI draws the same cases every time; `make fuzz` sets LBDEM_FUZZ_SEED at random and draws 3000.
+#: 120 in make test (200 until test_viscosity's minute had to fit in its 20 minutes).
 SEED = int(os.environ.get("LBDEM_FUZZ_SEED", "20261215"))
-EXAMPLES = int(os.environ.get("LBDEM_FUZZ_EXAMPLES", "200"))
+EXAMPLES = int(os.environ.get("LBDEM_FUZZ_EXAMPLES", "120"))
 
 
 def replay_hint() -> str:
