@@ -29,6 +29,7 @@ PetscErrorCode CouplingCreate(Fluid *fl, DEM *dem, PetscReal offset, PetscReal t
   cp->torque   = torque;
   cp->radius_q = radius_q;
   cp->radius_r = radius_r;
+  cp->enlarged = (PetscBool)(radius_q != 0 || radius_r != 0);
   cp->force_scale = psm_force_scale;
   PetscCall(PetscCalloc1(fl->ly * fl->lz + 1, &cp->solids.row_first));
   PetscCall(PetscCalloc1(fl->lx * fl->ly * fl->lz + 1, &cp->count));
@@ -46,6 +47,8 @@ PetscErrorCode CouplingDestroy(Coupling *cp)
   PetscCall(PetscFree(cp->count));
   PetscCall(PetscFree(cp->ent));
   PetscCall(PetscFree(cp->sorted));
+  PetscCall(PetscFree(cp->ent_core));
+  PetscCall(PetscFree(cp->sorted_core));
   PetscCall(PetscFree2(cp->acc, cp->chunks));
   PetscCall(PetscFree(cp->wall_ent));
   PetscFunctionReturn(0);
@@ -61,7 +64,14 @@ static PetscErrorCode ReserveEntries(Coupling *cp, PetscInt need)
   PetscCall(PetscMalloc1(need, &e));
   if (cp->nent) PetscCall(PetscArraycpy(e, cp->ent, cp->nent));
   PetscCall(PetscFree(cp->ent));
-  cp->ent    = e;
+  cp->ent = e;
+  if (cp->enlarged) {
+    PetscReal *c;
+    PetscCall(PetscMalloc1(need, &c));
+    if (cp->nent) PetscCall(PetscArraycpy(c, cp->ent_core, cp->nent));
+    PetscCall(PetscFree(cp->ent_core));
+    cp->ent_core = c;
+  }
   cp->capent = need;
   PetscFunctionReturn(0);
 }
@@ -133,7 +143,7 @@ static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a, Pets
         q->node   = ((k - fl->zs) * fl->ly + (j - fl->ys)) * fl->lx + (i - fl->xs);
         q->sphere = sphere;
         q->eps    = eps;
-        q->core   = a_core >= a || (eps == 1.0 && (fy * fy + fz * fz + PetscSqr(PetscMax(fabs(i - X[0]), fabs(i + 1 - X[0]))) <= a_core * a_core)) ? eps : CoverageCell(X[0] - i, X[1] - j, X[2] - k, a_core);
+        if (cp->enlarged) cp->ent_core[cp->nent - 1] = a_core >= a || (eps == 1.0 && (fy * fy + fz * fz + PetscSqr(PetscMax(fabs(i - X[0]), fabs(i + 1 - X[0]))) <= a_core * a_core)) ? eps : CoverageCell(X[0] - i, X[1] - j, X[2] - k, a_core);
       }
     }
   PetscFunctionReturn(0);
@@ -173,13 +183,25 @@ static PetscErrorCode SortByNode(Coupling *cp, PetscInt nodes)
     cp->capsorted = PetscMax(total, 2 * cp->capsorted);
     PetscCall(PetscFree(cp->sorted));
     PetscCall(PetscMalloc1(cp->capsorted, &cp->sorted));
+    if (cp->enlarged) {
+      PetscCall(PetscFree(cp->sorted_core));
+      PetscCall(PetscMalloc1(cp->capsorted, &cp->sorted_core));
+    }
   }
   PetscCall(PetscArrayzero(cp->count, nodes + 1));
   for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->count[cp->wall_ent[q].node + 1]++;
   for (PetscInt q = 0; q < cp->nent; q++) cp->count[cp->ent[q].node + 1]++;
   for (PetscInt n = 0; n < nodes; n++) cp->count[n + 1] += cp->count[n];
-  for (PetscInt q = 0; q < cp->nwall_ent; q++) cp->sorted[cp->count[cp->wall_ent[q].node]++] = cp->wall_ent[q];
-  for (PetscInt q = 0; q < cp->nent; q++) cp->sorted[cp->count[cp->ent[q].node]++] = cp->ent[q];
+  for (PetscInt q = 0; q < cp->nwall_ent; q++) {
+    const PetscInt at = cp->count[cp->wall_ent[q].node]++;
+    cp->sorted[at] = cp->wall_ent[q];
+    if (cp->enlarged) cp->sorted_core[at] = cp->wall_ent[q].eps; // wall spheres keep their radius
+  }
+  for (PetscInt q = 0; q < cp->nent; q++) {
+    const PetscInt at = cp->count[cp->ent[q].node]++;
+    cp->sorted[at] = cp->ent[q];
+    if (cp->enlarged) cp->sorted_core[at] = cp->ent_core[q];
+  }
   cp->nsorted = total;
   PetscFunctionReturn(0);
 }
@@ -219,11 +241,11 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
     while (q < cp->nsorted && cp->sorted[q].node < (r + 1) * fl->lx) {
       const PetscInt node = cp->sorted[q].node;
       const PetscInt end  = NodeEnd(cp, q);
-      const int      own  = end - q > 1; // solids share the node: each counts its own radius's coverage
+      const int      own  = cp->enlarged && end - q > 1; // solids share the node: each counts its own radius's coverage
       PetscReal      sum  = 0, e, B;
       PetscBool      particle = PETSC_FALSE; // a particle (not only wall spheres) covers the node
       for (PetscInt m = q; m < end; m++) {
-        sum += own ? cp->sorted[m].core : cp->sorted[m].eps;
+        sum += own ? cp->sorted_core[m] : cp->sorted[m].eps;
         if (cp->sorted[m].sphere >= 0) particle = PETSC_TRUE;
       }
       e = PetscMin(sum, 1.0);
@@ -235,7 +257,7 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
       for (; q < end; q++) {
         KernelSolid *s = &so->solid[so->nsolids++];
         PetscReal    arm[3];
-        s->B = sum > 0 ? B * (own ? cp->sorted[q].core : cp->sorted[q].eps) / sum : 0;
+        s->B = sum > 0 ? B * (own ? cp->sorted_core[q] : cp->sorted[q].eps) / sum : 0;
         SolidAt(cp, &cp->sorted[q], node - r * fl->lx, y, z, arm, s->u);
       }
       so->nnodes++;

@@ -37,7 +37,6 @@ typedef struct {
   PetscInt  node;   // owned node, (z ly + y) lx + x
   PetscInt  sphere; // stored particle k >= 0, or wall sphere -1 - k
   PetscReal eps;    // coverage, by the hydrodynamic radius
-  PetscReal core;   // coverage by the particle's own radius a (eps for the contact radius and walls)
 } CouplingEntry;
 
 typedef struct {
@@ -52,6 +51,8 @@ typedef struct {
   FluidSolids   solids;   // what FluidStep reads
   PetscInt      nent, capent;
   CouplingEntry *ent;      // the particles' entries, this map, in id order
+  PetscBool     enlarged;  // a hydrodynamic radius beyond a: ent_core and sorted_core are kept
+  PetscReal    *ent_core, *sorted_core; // each entry's coverage by the particle's own radius a
   PetscInt      nwall_ent;
   CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map, in key order
   PetscInt      nsorted, capsorted, *count; // count: the counting sort's, one per owned node
