@@ -99,8 +99,14 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const FluidParams *p, Fluid *fl)
     fl->write[1][i]   = (ptrdiff_t)(LATTICE_OPP[i] * fl->slab);
   }
   PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f));
-  PetscCall(PetscMalloc6(fl->lx + KernelLanes(), &fl->scratch.rho, fl->lx + KernelLanes(), &fl->scratch.ux, fl->lx + KernelLanes(), &fl->scratch.j[0], fl->lx + KernelLanes(), &fl->scratch.j[1], fl->lx + KernelLanes(), &fl->scratch.j[2], fl->lx + KernelLanes(), &fl->scratch.usq));
-  PetscCall(PetscMalloc1(LATTICE_Q * KernelBlock(), &fl->scratch.row));
+  PetscCall(PetscMalloc6(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.j[0], fl->lx, &fl->scratch.j[1], fl->lx, &fl->scratch.j[2], fl->lx, &fl->scratch.usq));
+  { // a covered row's solids, one block of arrays
+    KernelRowSolids *rs = &fl->scratch.solids;
+    double          *a[KERNEL_ROW_SOLIDS], *block;
+    PetscCall(PetscMalloc1(KERNEL_ROW_SOLIDS * (size_t)fl->lx, &block));
+    for (int k = 0; k < KERNEL_ROW_SOLIDS; k++) a[k] = block + k * fl->lx;
+    *rs = (KernelRowSolids){a[0], a[1], {a[2], a[3], a[4]}, {a[5], a[6], a[7]}, {a[8], a[9], a[10]}, a[11], a[12], a[13]};
+  }
   PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
   fl->buffer_len = 9 * (size_t)PetscMax(fl->gy * fl->gz, PetscMax(fl->gx * fl->gz, fl->gx * fl->gy));
   for (int k = 0; k < 2; k++) PetscCall(PetscMalloc1(fl->buffer_len, &fl->buffer[k]));
@@ -409,7 +415,7 @@ PetscErrorCode FluidDestroy(Fluid *fl)
   PetscCall(PetscFree(fl->u0));
   PetscCall(PetscFree(fl->initial));
   PetscCall(PetscFree6(fl->scratch.rho, fl->scratch.ux, fl->scratch.j[0], fl->scratch.j[1], fl->scratch.j[2], fl->scratch.usq));
-  PetscCall(PetscFree(fl->scratch.row));
+  PetscCall(PetscFree(fl->scratch.solids.B)); // the block's start
   PetscCall(PetscFree(fl->rows));
   PetscCall(DMDestroy(&fl->da));
   PetscFunctionReturn(0);

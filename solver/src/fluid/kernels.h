@@ -29,11 +29,19 @@ typedef struct {
   bool     finite; // every moment finite (the sums above leave out a chunk that is not)
 } KernelRowSums;
 
-/* Scratch space for one row of n nodes: the per-node arrays hold n + KernelLanes() doubles (the
-   PSM's vector lanes read past the row's end, and store nothing there). */
+/* A covered row's solids node by node, zero where none covers (kernels.c, FillRowSolids): the
+   weighting B (2.8), the solids' sums sum B_n, U = sum B_n u_n, T = sum B_n u_n u_n (diagonal
+   Td, doubled off-diagonal To) and tr T; and the fluid's v_y, v_z that each solid's momentum
+   reads. */
 typedef struct {
-  double *rho, *ux, *j[3], *usq;
-  double *row; // 27 KernelBlock(): a block's new populations, before they are streamed out
+  double *B, *Bs, *U[3], *Td[3], *To[3], *tr, *vy, *vz;
+} KernelRowSolids;
+#define KERNEL_ROW_SOLIDS 14 // arrays in a KernelRowSolids
+
+/* Scratch space for one row of n nodes: n doubles in each array. */
+typedef struct {
+  double         *rho, *ux, *j[3], *usq;
+  KernelRowSolids solids;
 } KernelScratch;
 
 /* Populations are stored as deviations f_i - w_i from the fluid at rest (see kernels.c).
@@ -56,10 +64,6 @@ typedef struct {
 void KernelCollideStreamRow_BGK(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 void KernelCollideStreamRow_BGKForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 
-/* Nodes the kernel takes at a time: the scratch row buffer holds 27 of these. */
-size_t KernelBlock(void);
-/* Nodes the PSM collides side by side (its vector lanes). */
-size_t KernelLanes(void);
 
 /* Order the streaming stores of the x ghosts before anything else reads the populations. */
 void KernelStreamFence(void);
@@ -83,14 +87,15 @@ typedef struct {
   KernelSolid *solid;
 } KernelCover;
 
-/* A row with covered nodes (2.9): the row as above, and each covered node collided again from
-   the same populations, with the BGK relaxation weighted by 1 - B plus each solid's
+/* A row with covered nodes (2.9): the row as above, each covered node collided instead with the
+   BGK relaxation weighted by 1 - B plus each solid's
    non-equilibrium bounce-back operator (2.10)
      Omega^s_i = f_-i - f_i + f^eq_i(rho, u_s) - f^eq_-i(rho, u)
    weighted by its share B_n, so that each keeps its own operator. The body force is split by B:
    the fluid takes (1 - B) F, each solid B_n F (solver/PSM.md "Collision (2.8)-(2.10)" derives
    it). Each solid's dp gets the momentum it took, B_n (2 j - rho u - rho u_s) + B_n F; the
-   row's u_x sum takes the covered nodes' (j_x + (1 - B) F_x / 2) / rho. */
+   row's u_x sum takes the covered nodes' (j_x + (1 - B) F_x / 2) / rho. A node no solid covers
+   gets the same bits as from the plain kernel. */
 void KernelCollideStreamRow_PSM(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
 void KernelCollideStreamRow_PSMForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums, const KernelCover *cover);
 
