@@ -103,7 +103,7 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const FluidParams *p, Fluid *fl)
   { // a covered row's solids, one block of arrays
     KernelRowSolids *rs = &fl->scratch.solids;
     double          *a[KERNEL_ROW_SOLIDS], *block;
-    PetscCall(PetscMalloc1(KERNEL_ROW_SOLIDS * (size_t)fl->lx, &block));
+    PetscCall(PetscCalloc1(KERNEL_ROW_SOLIDS * (size_t)fl->lx, &block)); // zero: no solids (kernels.h)
     for (int k = 0; k < KERNEL_ROW_SOLIDS; k++) a[k] = block + k * fl->lx;
     *rs = (KernelRowSolids){a[0], a[1], {a[2], a[3], a[4]}, {a[5], a[6], a[7]}, {a[8], a[9], a[10]}, a[11], a[12], a[13]};
   }

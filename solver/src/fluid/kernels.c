@@ -98,15 +98,12 @@ static inline double Quad(const int c[3], double mxx, double myy, double mzz, do
 
 /* The row's solids node by node (KernelScratch): at the covered nodes their B and their solids'
    sums in the solids' order, sum B_n, U = sum B_n u_n, T = sum B_n u_n u_n (diagonal Td, doubled
-   off-diagonal To) and tr T; at the others zeros. */
-static void FillRowSolids(const KernelCover *cover, size_t n, KernelScratch *s)
+   off-diagonal To) and tr T; the other nodes hold zeros (the arrays start zero, and
+   ClearRowSolids zeroes the covered nodes after their row). */
+static void FillRowSolids(const KernelCover *cover, KernelScratch *s)
 {
   KernelRowSolids *rs = &s->solids;
 
-  for (size_t x = 0; x < n; x++) {
-    rs->B[x] = rs->Bs[x] = rs->tr[x] = 0;
-    for (int e = 0; e < 3; e++) rs->U[e][x] = rs->Td[e][x] = rs->To[e][x] = 0;
-  }
   for (size_t q = 0; q < cover->n; q++) { // each covered node's solids, summed in their order
     const size_t x = (size_t)cover->x[q];
     double       b = 0, u[3] = {0, 0, 0}, td[3] = {0, 0, 0}, to[3] = {0, 0, 0}, t = 0;
@@ -130,6 +127,17 @@ static void FillRowSolids(const KernelCover *cover, size_t n, KernelScratch *s)
       rs->Td[e][x] = td[e];
       rs->To[e][x] = to[e];
     }
+  }
+}
+
+static void ClearRowSolids(const KernelCover *cover, KernelScratch *s)
+{
+  KernelRowSolids *rs = &s->solids;
+
+  for (size_t q = 0; q < cover->n; q++) {
+    const size_t x = (size_t)cover->x[q];
+    rs->B[x] = rs->Bs[x] = rs->tr[x] = 0;
+    for (int e = 0; e < 3; e++) rs->U[e][x] = rs->Td[e][x] = rs->To[e][x] = 0;
   }
 }
 
@@ -252,9 +260,10 @@ static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptr
   }
 #if !defined(LBDEM_FLUID_ONLY) // (solver/Makefile: build/fluid-only, the clear fluid's baseline)
   if (cover) {
-    FillRowSolids(cover, n, s);
+    FillRowSolids(cover, s);
     CollideNodes(f, read, write, 0, n, p, s, sa, sb, sc, forced, true);
     SolidMomenta(p, forced, cover, s);
+    ClearRowSolids(cover, s);
   } else
 #endif
     CollideNodes(f, read, write, 0, n, p, s, sa, sb, sc, forced, false);

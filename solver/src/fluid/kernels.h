@@ -29,7 +29,8 @@ typedef struct {
   bool     finite; // every moment finite (the sums above leave out a chunk that is not)
 } KernelRowSums;
 
-/* A covered row's solids node by node, zero where none covers (kernels.c, FillRowSolids): the
+/* A covered row's solids node by node, zero where none covers (kernels.c, FillRowSolids; zero
+   between rows, so the scratch must start zeroed): the
    weighting B (2.8), the solids' sums sum B_n, U = sum B_n u_n, T = sum B_n u_n u_n (diagonal
    Td, doubled off-diagonal To) and tr T; and the fluid's v_y, v_z that each solid's momentum
    reads. */
