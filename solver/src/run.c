@@ -241,6 +241,11 @@ static PetscErrorCode Timing(const Scene *s, PetscInt steps, double total, Resul
     PetscCall(LogEventSeconds(LOG_PSM_COVERAGE, &t->psm_coverage));
     PetscCall(LogEventSeconds(LOG_PSM_COLLIDE, &t->psm_collide));
     PetscCall(LogEventSeconds(LOG_PSM_FORCES, &t->psm_forces));
+    {
+      PetscInt64 n[2] = {s->cp.spheres_mapped, s->cp.spheres_reused};
+      PetscCallMPI(MPI_Allreduce(MPI_IN_PLACE, n, 2, MPIU_INT64, MPI_SUM, s->comm));
+      t->psm_coverage_reused = n[0] > 0 ? (double)n[1] / n[0] : 0;
+    }
   }
   PetscFunctionReturn(0);
 }

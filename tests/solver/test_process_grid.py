@@ -19,9 +19,9 @@ import pytest
 
 from conftest import MPI_ENV, REPO, SOLVER, datasets, run_case
 from dem_cases import check, dry_case
+from suspension_cases import A_LARGE, dense_suspension
 
 DX = 0.4e-6
-A_SMALL, A_LARGE = 1.0e-6, 1.6e-6
 HALO = (2 * A_LARGE + DX) / DX  # nodes: contact reach of the largest pair plus a node of coverage
 # rank count: grid, splitting x, y and z alike
 GRIDS = {
@@ -35,47 +35,6 @@ GRIDS = {
 }
 RANKS = tuple(GRIDS)
 CHUNK = 16  # nodes: x splits at multiples of it
-STEPS = 200
-
-
-def dense_suspension(**output):
-    """Bidisperse at phi 0.3 between rough walls, driven down the channel: 32 x 35 x 20 nodes (the
-    lattice reaches a_w into each wall), two chunks along x, so that x splits in two with more than
-    the halo beyond each half, and 12 ranks cut y and z thinner than the halo."""
-    return {
-        "name": "grid-suspension",
-        "domain": {"length": 12.8e-6, "width": 12.0e-6, "depth": 8.0e-6},
-        "lattice": {"dx": DX, "tau": 1.0},
-        "fluid": {"density": 1000.0, "viscosity": 1.0e-6, "pressure_gradient": 2.0e7},
-        "walls": {"type": "rough"},
-        "particles": {
-            "density": 1000.0,
-            "volume_fraction": 0.3,
-            "psd": {
-                "type": "bidisperse",
-                "small_radius": A_SMALL,
-                "large_radius": A_LARGE,
-                "small_number_fraction": 0.6,
-            },
-            "contact": {
-                "young_modulus": 1.0e7,
-                "poisson_ratio": 0.3,
-                "restitution": 0.8,
-                "friction": 0.5,
-            },
-            "hydrodynamic_torque": True,
-            "seed": 5,
-        },
-        "dem": {"substeps": "auto", "check_exchange": True},
-        "run": {"steps": STEPS},
-        "output": {
-            "series_interval": 10,
-            "profile_interval": 100,
-            "profile_bins": 10,
-            "snapshot_interval": 100,
-            **output,
-        },
-    }
 
 
 def parts(n: int, p: int) -> list[int]:

@@ -9,11 +9,15 @@
    scaling only the force on free particles would leave a Stokes suspension's steady state as
    it is (force-free spheres). Read before the case, which refuses options nobody read. */
 static PetscReal psm_force_scale = 1.0;
+/* -psm_reuse_coverage false (debug): every map computes every particle's coverage afresh, the
+   second code path of tests/solver/test_psm_reuse.py (the same bits either way). */
+static PetscBool psm_reuse_coverage = PETSC_TRUE;
 
 PetscErrorCode CouplingDebugOptions(void)
 {
   PetscFunctionBeginUser;
   PetscCall(PetscOptionsGetReal(NULL, NULL, "-psm_force_scale", &psm_force_scale, NULL));
+  PetscCall(PetscOptionsGetBool(NULL, NULL, "-psm_reuse_coverage", &psm_reuse_coverage, NULL));
   PetscFunctionReturn(0);
 }
 
@@ -48,6 +52,10 @@ PetscErrorCode CouplingDestroy(Coupling *cp)
   PetscCall(PetscFree(cp->ent));
   PetscCall(PetscFree(cp->sorted));
   PetscCall(PetscFree(cp->ent_core));
+  PetscCall(PetscFree(cp->prev));
+  PetscCall(PetscFree(cp->prev_core));
+  PetscCall(PetscFree(cp->rec));
+  PetscCall(PetscFree(cp->prev_rec));
   PetscCall(PetscFree(cp->sorted_core));
   PetscCall(PetscFree2(cp->acc, cp->chunks));
   PetscCall(PetscFree(cp->wall_ent));
@@ -73,6 +81,16 @@ static PetscErrorCode ReserveEntries(Coupling *cp, PetscInt need)
     cp->ent_core = c;
   }
   cp->capent = need;
+  PetscFunctionReturn(0);
+}
+
+static PetscErrorCode ReserveRecords(Coupling *cp, PetscInt need)
+{
+  PetscFunctionBeginUser;
+  if (need <= cp->caprec) PetscFunctionReturn(0);
+  cp->caprec = PetscMax(need, 2 * cp->caprec);
+  PetscCall(PetscFree(cp->rec));
+  PetscCall(PetscMalloc1(cp->caprec, &cp->rec));
   PetscFunctionReturn(0);
 }
 
@@ -104,16 +122,15 @@ static void SolidAt(const Coupling *cp, const CouplingEntry *e, PetscInt x, Pets
   u[2] = v[2] + w[0] * r[1] - w[1] * r[0];
 }
 
-/* The owned cells a sphere of radius a covers (sphere: as CouplingEntry). */
-static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, PetscReal a, PetscReal a_core)
+/* The owned cells a sphere of radius a centred at X (lattice frame) covers (sphere: as
+   CouplingEntry), and with an enlarged radius their coverage by its own radius a_core. */
+static PetscErrorCode AddSphere(Coupling *cp, PetscInt sphere, const PetscReal X[3], PetscReal a, PetscReal a_core)
 {
   const Fluid   *fl = cp->fl;
   const PetscInt lo[3] = {fl->xs, fl->ys, fl->zs}, hi[3] = {fl->xs + fl->lx, fl->ys + fl->ly, fl->zs + fl->lz};
   PetscInt       b[3], t[3];
-  PetscReal      X[3];
 
   PetscFunctionBeginUser;
-  SphereCentre(cp, sphere, X);
   for (int e = 0; e < 3; e++) {
     b[e] = PetscMax(lo[e], (PetscInt)floor(X[e] - a));
     t[e] = PetscMin(hi[e] - 1, (PetscInt)floor(X[e] + a));
@@ -283,25 +300,64 @@ PetscErrorCode CouplingMap(Coupling *cp)
     for (PetscInt k = 0; k < dem->nwall; k++) by_id[k] = (IdSlot){dem->wall_key[k], k};
     qsort(by_id, (size_t)dem->nwall, sizeof(*by_id), CompareWallKey);
     cp->nent = 0;
-    for (PetscInt q = 0; q < dem->nwall; q++) PetscCall(AddSphere(cp, -1 - by_id[q].slot, dem->wall_radius, dem->wall_radius));
+    for (PetscInt q = 0; q < dem->nwall; q++) {
+      PetscReal X[3];
+      SphereCentre(cp, -1 - by_id[q].slot, X);
+      PetscCall(AddSphere(cp, -1 - by_id[q].slot, X, dem->wall_radius, dem->wall_radius));
+    }
     PetscCall(PetscFree(by_id));
     cp->nwall_ent = cp->nent;
     PetscCall(PetscMalloc1(cp->nwall_ent + 1, &cp->wall_ent));
     PetscCall(PetscArraycpy(cp->wall_ent, cp->ent, cp->nwall_ent));
   }
-  /* the particles' entries, in id order; wall keys are negative and come first */
+  /* the particles' entries, in id order (wall keys are negative and come first); each at its
+     quantized centre, taken from the last map where that had the same key */
   PetscCall(PetscMalloc1(p->n + 1, &by_id));
   for (PetscInt k = 0; k < p->n; k++) by_id[k] = (IdSlot){p->id[k], k};
   qsort(by_id, (size_t)p->n, sizeof(*by_id), CompareIdSlot);
-  cp->nent = 0;
-  for (PetscInt q = 0; q < p->n; q++) {
-    const PetscInt k = by_id[q].slot;
-    PetscCall(AddSphere(cp, k, CouplingHydrodynamicRadius(cp, p->radius[k]), p->radius[k]));
+  PetscCall(ReserveRecords(cp, p->n));
+  cp->nent = cp->nrec = cp->reused = 0;
+  for (PetscInt q = 0, r = 0; q < p->n; q++) {
+    const PetscInt       k = by_id[q].slot;
+    const PetscReal      a = p->radius[k], a_h = CouplingHydrodynamicRadius(cp, a);
+    const CouplingRecord *last = NULL;
+    CouplingRecord       *rec  = &cp->rec[cp->nrec++];
+    *rec = (CouplingRecord){.id = p->id[k], .a = a_h, .a_core = a, .start = cp->nent};
+    SphereCentre(cp, k, rec->X);
+    for (int e = 0; e < 3; e++) rec->X[e] = round(rec->X[e] * COUPLING_QUANTUM) / COUPLING_QUANTUM;
+    while (psm_reuse_coverage && r < cp->nprev_rec && cp->prev_rec[r].id < rec->id) r++;
+    for (PetscInt t = r; psm_reuse_coverage && t < cp->nprev_rec && cp->prev_rec[t].id == rec->id && !last; t++) {
+      const CouplingRecord *o = &cp->prev_rec[t];
+      if (o->X[0] == rec->X[0] && o->X[1] == rec->X[1] && o->X[2] == rec->X[2] && o->a == a_h && o->a_core == a) last = o;
+    }
+    if (last) { // the same entries as AddSphere would make, under this map's slot
+      PetscCall(ReserveEntries(cp, cp->nent + last->count));
+      for (PetscInt m = 0; m < last->count; m++) {
+        cp->ent[cp->nent + m]        = cp->prev[last->start + m];
+        cp->ent[cp->nent + m].sphere = k;
+        if (cp->enlarged) cp->ent_core[cp->nent + m] = cp->prev_core[last->start + m];
+      }
+      cp->nent += last->count;
+      cp->reused++;
+    } else PetscCall(AddSphere(cp, k, rec->X, a_h, a));
+    rec->count = cp->nent - rec->start;
   }
   PetscCall(PetscFree(by_id));
   PetscCall(SortByNode(cp, nodes));
   PetscCall(CoverNodes(cp, rows));
   cp->covered_nodes = cp->solids.nnodes;
+  cp->spheres_mapped += p->n;
+  cp->spheres_reused += cp->reused;
+  { // this map's particle entries and records become the last map's
+    CouplingEntry  *e = cp->ent;
+    PetscReal      *c = cp->ent_core;
+    CouplingRecord *r = cp->rec;
+    const PetscInt  n = cp->nent, cap = cp->capent, nr = cp->nrec, capr = cp->caprec;
+    cp->ent = cp->prev, cp->ent_core = cp->prev_core, cp->capent = cp->capprev, cp->nent = 0;
+    cp->prev = e, cp->prev_core = c, cp->capprev = cap, cp->nprev = n;
+    cp->rec = cp->prev_rec, cp->caprec = cp->capprev_rec, cp->nrec = 0;
+    cp->prev_rec = r, cp->capprev_rec = capr, cp->nprev_rec = nr;
+  }
   PetscCall(PetscLogEventEnd(LOG_PSM_COVERAGE, 0, 0, 0, 0));
   PetscFunctionReturn(0);
 }

@@ -31,6 +31,12 @@
    Frames: the DEM works in the channel frame (y = 0 at the inner edge of the lower wall), the
    lattice in its own; they differ by `offset` in y where the lattice reaches into rough walls. */
 
+/* The coverage is computed for a particle's centre rounded to a multiple of 1 / COUPLING_QUANTUM
+   lattice spacings (its velocity at a node uses the exact centre): a particle that moves a few
+   thousandths of dx a step keeps its coverage for several steps, and CouplingMap reuses it
+   (solver/PSM.md "Coverage in time"). A power of 2, so that the rounding is exact. */
+#define COUPLING_QUANTUM 256.0
+
 /* One sphere's coverage of one owned node. Its velocity at the node and the arm r from its
    centre follow from the node and the sphere (SolidAt in psm.c). */
 typedef struct {
@@ -38,6 +44,13 @@ typedef struct {
   PetscInt  sphere; // stored particle k >= 0, or wall sphere -1 - k
   PetscReal eps;    // coverage, by the hydrodynamic radius
 } CouplingEntry;
+
+/* A particle's entries in one map: its key (id, quantized centre, radii) and where they are. */
+typedef struct {
+  PetscInt64 id;
+  PetscReal  X[3], a, a_core;
+  PetscInt   start, count;
+} CouplingRecord;
 
 typedef struct {
   Fluid        *fl;
@@ -53,6 +66,15 @@ typedef struct {
   CouplingEntry *ent;      // the particles' entries, this map, in id order
   PetscBool     enlarged;  // a hydrodynamic radius beyond a: ent_core and sorted_core are kept
   PetscReal    *ent_core, *sorted_core; // each entry's coverage by the particle's own radius a
+  /* last map's particle entries, kept for the next (CouplingMap reuses a sphere's entries while
+     its quantized centre and radii are the same: the same entries AddSphere would make) */
+  PetscInt      nprev, capprev;
+  CouplingEntry *prev;
+  PetscReal    *prev_core;
+  PetscInt      nrec, caprec, nprev_rec, capprev_rec;
+  CouplingRecord *rec, *prev_rec; // this map's spheres and the last's
+  PetscInt      reused;                  // particles (and images) whose entries the last map took from the one before
+  PetscInt64    spheres_mapped, spheres_reused; // over every map of this run, this rank
   PetscInt      nwall_ent;
   CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map, in key order
   PetscInt      nsorted, capsorted, *count; // count: the counting sort's, one per owned node

@@ -869,6 +869,7 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
     PetscCall(ResultWriteAttribute_Private(timing, "psm_coverage", H5T_NATIVE_DOUBLE, &t->psm_coverage));
     PetscCall(ResultWriteAttribute_Private(timing, "psm_collide", H5T_NATIVE_DOUBLE, &t->psm_collide));
     PetscCall(ResultWriteAttribute_Private(timing, "psm_forces", H5T_NATIVE_DOUBLE, &t->psm_forces));
+    PetscCall(ResultWriteAttribute_Private(timing, "psm_coverage_reused", H5T_NATIVE_DOUBLE, &t->psm_coverage_reused));
   }
   if (r->particles) {
     PetscCall(ResultWriteAttribute_Private(timing, "dem_force", H5T_NATIVE_DOUBLE, &t->dem_force));
@@ -881,7 +882,7 @@ PetscErrorCode ResultFinish(Result *r, const char *status, const char *message, 
     const double value[5] = {t->fluid_messages, t->fluid_bytes, t->particle_messages, t->particle_bytes, t->reductions};
     for (int k = 0; k < 5; k++) PetscCall(ResultWriteAttribute_Private(timing, name[k], H5T_NATIVE_DOUBLE, &value[k]));
   }
-  PetscCall(ResultWriteTextAttribute_Private(timing, "attribute_units", "s, but mlups: 1e6 lattice node updates per s, particle_steps_per_second: s-1, fluid_messages .. reductions: per step, of the rank that sent the most"));
+  PetscCall(ResultWriteTextAttribute_Private(timing, "attribute_units", "s, but mlups: 1e6 lattice node updates per s, particle_steps_per_second: s-1, psm_coverage_reused: a fraction, fluid_messages .. reductions: per step, of the rank that sent the most"));
   HCALL(H5Gclose(timing));
   HCALL(H5Fclose(r->file));
   PetscFunctionReturn(0);

@@ -62,7 +62,7 @@ typedef struct {
 typedef struct {
   PetscReal collide_stream, halo, diagnostics, output, total, mlups;
   PetscReal dem_force, dem_exchange, packing, particle_steps_per_second; // particle scenes
-  PetscReal psm_coverage, psm_collide, psm_forces;                        // suspensions
+  PetscReal psm_coverage, psm_collide, psm_forces, psm_coverage_reused;   // suspensions
   /* per step, of the rank that sent the most: messages and bytes to other ranks, reductions */
   PetscReal fluid_messages, fluid_bytes, particle_messages, particle_bytes, reductions;
 } ResultTiming;
