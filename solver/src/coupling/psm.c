@@ -258,7 +258,8 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
     while (q < cp->nsorted && cp->sorted[q].node < (r + 1) * fl->lx) {
       const PetscInt node = cp->sorted[q].node;
       const PetscInt end  = NodeEnd(cp, q);
-      const int      own  = cp->enlarged && end - q > 1; // solids share the node: each counts its own radius's coverage
+      const int      lone = end - q == 1;                // one solid: its share is the node's B
+      const int      own  = cp->enlarged && !lone;       // solids share the node: each counts its own radius's coverage
       PetscReal      sum  = 0, e, B;
       PetscBool      particle = PETSC_FALSE; // a particle (not only wall spheres) covers the node
       for (PetscInt m = q; m < end; m++) {
@@ -274,7 +275,7 @@ static PetscErrorCode CoverNodes(Coupling *cp, PetscInt rows)
       for (; q < end; q++) {
         KernelSolid *s = &so->solid[so->nsolids++];
         PetscReal    arm[3];
-        s->B = sum > 0 ? B * (own ? cp->sorted_core[q] : cp->sorted[q].eps) / sum : 0;
+        s->B = lone ? B : (sum > 0 ? B * (own ? cp->sorted_core[q] : cp->sorted[q].eps) / sum : 0);
         SolidAt(cp, &cp->sorted[q], node - r * fl->lx, y, z, arm, s->u);
       }
       so->nnodes++;
