@@ -1,8 +1,10 @@
 """Suspension benchmark (`make bench`): the coupled step of the paper's P2 suspension at phi = 0.3
-(dx = 0.4 um, tau = 1, rough walls) against the pure-fluid step of the same lattice, measured in
-the same run, with the split of the coupled step from the PETSc log events (coverage, the rows
-solids cover, the rows they do not, forces, DEM, exchange, halo). Each figure is the median of
-RUNS runs; writes bench/results/psm.json.
+(dx = 0.4 um, tau = 1, rough walls) against the pure-fluid step of the same lattice, with the
+split of the coupled step from the PETSc log events (coverage, the rows solids cover, the rows
+they do not, forces, DEM, exchange, halo). The host's speed moves by a quarter within minutes, so
+the runs go in ROUNDS rounds of back-to-back runs (the fluid and the suspension on one rank, each
+on two), and each ratio is the median of the rounds' own ratios; the speeds are the medians of
+the rounds. Writes bench/results/psm.json.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ NX, NY, NZ = (
     50,
 )  # the channel: W = 32 um (80 dx; the lattice adds 2 a_w = 5 dx), X = Z = 20 um
 STEPS = 150
-RUNS = 3
+ROUNDS = 5
 
 # the scaled P2 case, on a larger lattice
 SUSPENSION = {
@@ -63,34 +65,46 @@ def run(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
     return t
 
 
-def median_of(case: dict, ranks: int, workdir: Path) -> dict[str, float]:
-    runs = [run(case, ranks, workdir) for _ in range(RUNS)]
-    keys = [k for k in runs[0] if k != "particles"]
-    out = {k: statistics.median(r[k] for r in runs) for k in keys}
-    out["mlups_min"] = min(r["mlups"] for r in runs)
-    out["mlups_max"] = max(r["mlups"] for r in runs)
-    out["particles"] = runs[0]["particles"]
-    return out
+def median(values: list[float]) -> float:
+    return statistics.median(values)
+
+
+def ratios(top: list[float], bottom: list[float]) -> list[float]:
+    """Each round's own ratio."""
+    return [t / b for t, b in zip(top, bottom, strict=True)]
 
 
 def main() -> int:
+    rounds = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        fluid1 = median_of(FLUID, 1, work)
-        coupled1 = median_of(SUSPENSION, 1, work)
-        coupled2 = median_of(SUSPENSION, 2, work)
-    split = {k: coupled1.get(k, 0.0) / coupled1["total"] for k in PHASES}
+        for _ in range(ROUNDS):  # back to back, so that each round's ratios see one host speed
+            rounds.append(
+                {
+                    "fluid1": run(FLUID, 1, work),
+                    "coupled1": run(SUSPENSION, 1, work),
+                    "fluid2": run(FLUID, 2, work),
+                    "coupled2": run(SUSPENSION, 2, work),
+                }
+            )
+    mlups = {key: [r[key]["mlups"] for r in rounds] for key in rounds[0]}
+    coupled1 = {k: median([r["coupled1"].get(k, 0.0) for r in rounds]) for k in (*PHASES, "total")}
+    split = {k: coupled1[k] / coupled1["total"] for k in PHASES}
+    over_fluid = ratios(mlups["coupled1"], mlups["fluid1"])
     report = {
         "lattice": [NX, NY + 5, NZ],
-        "particles": coupled1["particles"],
+        "particles": rounds[0]["coupled1"]["particles"],
         "steps": STEPS,
-        "runs": RUNS,
-        "fluid_one_rank_mlups": fluid1["mlups"],
-        "suspension_one_rank_mlups": coupled1["mlups"],
-        "suspension_one_rank_mlups_range": [coupled1["mlups_min"], coupled1["mlups_max"]],
-        "suspension_over_fluid": coupled1["mlups"] / fluid1["mlups"],
-        "suspension_two_ranks_mlups": coupled2["mlups"],
-        "two_over_one_ranks": coupled2["mlups"] / coupled1["mlups"],
+        "rounds": ROUNDS,
+        "fluid_one_rank_mlups": median(mlups["fluid1"]),
+        "suspension_one_rank_mlups": median(mlups["coupled1"]),
+        "suspension_one_rank_mlups_range": [min(mlups["coupled1"]), max(mlups["coupled1"])],
+        "suspension_over_fluid": median(over_fluid),
+        "suspension_over_fluid_range": [min(over_fluid), max(over_fluid)],
+        "suspension_two_ranks_mlups": median(mlups["coupled2"]),
+        "two_over_one_ranks": median(ratios(mlups["coupled2"], mlups["coupled1"])),
+        "fluid_two_over_one_ranks": median(ratios(mlups["fluid2"], mlups["fluid1"])),
+        "coverage_reused": rounds[0]["coupled1"].get("psm_coverage_reused", 0.0),
         "split_of_a_coupled_step_one_rank": split,
     }
     out = REPO / "bench" / "results"
