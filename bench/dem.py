@@ -305,6 +305,9 @@ def main() -> int:
     }
     one, two = report["lbdem_one_rank"], report["lbdem_two_ranks"]
     report["lbdem_two_over_one_rank"] = {k: two[k] / one[k] for k in ("best", "median")}
+    # each repeat's two-rank run follows its one-rank run: their ratio sees one host speed
+    paired = [t / o for o, t in zip(one["runs"], two["runs"], strict=True)]
+    report["lbdem_two_over_one_rank"]["median_of_pairs"] = statistics.median(paired)
     if runs["liggghts_1"]:
         lig1, lig2 = summary(runs["liggghts_1"]), summary(runs["liggghts_2"])
         report["liggghts_one_rank"] = lig1
