@@ -15,11 +15,15 @@ LDLIBS    += $(shell pkg-config --libs $(PETSC_PC)) -L/usr/lib/x86_64-linux-gnu/
 SRC   := $(wildcard src/*.c src/*/*.c)
 OBJ   := $(SRC:src/%.c=build/obj/%.o)
 
-build/lbdem: $(OBJ) build/coverage_check
+build/lbdem: $(OBJ) build/coverage_check build/kernel_check
 	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $(OBJ) $(LDLIBS)
 
 # The coverage against exact geometry (tests/solver/test_coverage.py).
 build/coverage_check: test/coverage_check.c build/obj/coupling/coverage.o
+	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $^ -lm
+
+# The PSM row kernel against the plain one where no solid covers (tests/solver/test_psm_kernel.py).
+build/kernel_check: test/kernel_check.c build/obj/fluid/kernels.o
 	$(CC) $(CFLAGS) $(LBDEM_CFLAGS) -o $@ $^ -lm
 
 # The particle loops (drift, pair sweep, contact lanes) run a quarter faster, and the fluid
