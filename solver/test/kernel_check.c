@@ -27,10 +27,10 @@ static void Offsets(ptrdiff_t read[Q], ptrdiff_t write[Q])
 
 static void Scratch(KernelScratch *s)
 {
-  double *a = calloc((6 + KERNEL_ROW_SOLIDS) * (size_t)N, sizeof(double)), *b = a + 6 * N;
-  double *k[KERNEL_ROW_SOLIDS];
-  for (int e = 0; e < KERNEL_ROW_SOLIDS; e++) k[e] = b + e * N;
-  *s = (KernelScratch){a, a + N, {a + 2 * N, a + 3 * N, a + 4 * N}, a + 5 * N, {k[0], k[1], {k[2], k[3], k[4]}, {k[5], k[6], k[7]}, {k[8], k[9], k[10]}, k[11], k[12], k[13]}};
+  double *a = calloc((6 + KERNEL_ROW_SOLIDS) * (size_t)N, sizeof(double));
+
+  *s = (KernelScratch){a, a + N, {a + 2 * N, a + 3 * N, a + 4 * N}, a + 5 * N, {0}};
+  KernelRowSolidsLayout(&s->solids, a + 6 * N, N);
 }
 
 int main(void)

@@ -317,7 +317,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
   for (PetscInt k = 0; k < p->n; k++) by_id[k] = (IdSlot){p->id[k], k};
   qsort(by_id, (size_t)p->n, sizeof(*by_id), CompareIdSlot);
   PetscCall(ReserveRecords(cp, p->n));
-  cp->nent = cp->nrec = cp->reused = 0;
+  cp->nent = cp->nrec = 0;
   for (PetscInt q = 0, r = 0; q < p->n; q++) {
     const PetscInt       k = by_id[q].slot;
     const PetscReal      a = p->radius[k], a_h = CouplingHydrodynamicRadius(cp, a);
@@ -339,7 +339,7 @@ PetscErrorCode CouplingMap(Coupling *cp)
         if (cp->enlarged) cp->ent_core[cp->nent + m] = cp->prev_core[last->start + m];
       }
       cp->nent += last->count;
-      cp->reused++;
+      cp->spheres_reused++;
     } else PetscCall(AddSphere(cp, k, rec->X, a_h, a));
     rec->count = cp->nent - rec->start;
   }
@@ -348,14 +348,13 @@ PetscErrorCode CouplingMap(Coupling *cp)
   PetscCall(CoverNodes(cp, rows));
   cp->covered_nodes = cp->solids.nnodes;
   cp->spheres_mapped += p->n;
-  cp->spheres_reused += cp->reused;
   { // this map's particle entries and records become the last map's
     CouplingEntry  *e = cp->ent;
     PetscReal      *c = cp->ent_core;
     CouplingRecord *r = cp->rec;
-    const PetscInt  n = cp->nent, cap = cp->capent, nr = cp->nrec, capr = cp->caprec;
+    const PetscInt  cap = cp->capent, nr = cp->nrec, capr = cp->caprec;
     cp->ent = cp->prev, cp->ent_core = cp->prev_core, cp->capent = cp->capprev, cp->nent = 0;
-    cp->prev = e, cp->prev_core = c, cp->capprev = cap, cp->nprev = n;
+    cp->prev = e, cp->prev_core = c, cp->capprev = cap;
     cp->rec = cp->prev_rec, cp->caprec = cp->capprev_rec, cp->nrec = 0;
     cp->prev_rec = r, cp->capprev_rec = capr, cp->nprev_rec = nr;
   }

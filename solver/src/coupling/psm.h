@@ -68,13 +68,12 @@ typedef struct {
   PetscReal    *ent_core, *sorted_core; // each entry's coverage by the particle's own radius a
   /* last map's particle entries, kept for the next (CouplingMap reuses a sphere's entries while
      its quantized centre and radii are the same: the same entries AddSphere would make) */
-  PetscInt      nprev, capprev;
+  PetscInt      capprev;
   CouplingEntry *prev;
   PetscReal    *prev_core;
   PetscInt      nrec, caprec, nprev_rec, capprev_rec;
   CouplingRecord *rec, *prev_rec; // this map's spheres and the last's
-  PetscInt      reused;                  // particles (and images) whose entries the last map took from the one before
-  PetscInt64    spheres_mapped, spheres_reused; // over every map of this run, this rank
+  PetscInt64    spheres_mapped, spheres_reused; // over every map of this run, this rank: particles (and images), and those whose entries a map took from the one before
   PetscInt      nwall_ent;
   CouplingEntry *wall_ent; // the wall spheres' entries, made by the first map, in key order
   PetscInt      nsorted, capsorted, *count; // count: the counting sort's, one per owned node

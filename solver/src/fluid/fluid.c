@@ -100,12 +100,10 @@ PetscErrorCode FluidCreate(MPI_Comm comm, const FluidParams *p, Fluid *fl)
   }
   PetscCall(AllocatePopulations(LATTICE_Q * fl->slab, &fl->f));
   PetscCall(PetscMalloc6(fl->lx, &fl->scratch.rho, fl->lx, &fl->scratch.ux, fl->lx, &fl->scratch.j[0], fl->lx, &fl->scratch.j[1], fl->lx, &fl->scratch.j[2], fl->lx, &fl->scratch.usq));
-  { // a covered row's solids, one block of arrays
-    KernelRowSolids *rs = &fl->scratch.solids;
-    double          *a[KERNEL_ROW_SOLIDS], *block;
-    PetscCall(PetscCalloc1(KERNEL_ROW_SOLIDS * (size_t)fl->lx, &block)); // zero: no solids (kernels.h)
-    for (int k = 0; k < KERNEL_ROW_SOLIDS; k++) a[k] = block + k * fl->lx;
-    *rs = (KernelRowSolids){a[0], a[1], {a[2], a[3], a[4]}, {a[5], a[6], a[7]}, {a[8], a[9], a[10]}, a[11], a[12], a[13]};
+  { // a covered row's solids, one block of arrays, zero: no solids (kernels.h)
+    double *block;
+    PetscCall(PetscCalloc1(KERNEL_ROW_SOLIDS * (size_t)fl->lx, &block));
+    KernelRowSolidsLayout(&fl->scratch.solids, block, (size_t)fl->lx);
   }
   PetscCall(PetscCalloc1(fl->ly * fl->lz, &fl->rows));
   fl->buffer_len = 9 * (size_t)PetscMax(fl->gy * fl->gz, PetscMax(fl->gx * fl->gz, fl->gx * fl->gy));

@@ -2,7 +2,6 @@
 #include <stdint.h>
 #include <immintrin.h>
 #include "kernels.h"
-
 #include "lattice.h"
 
 void KernelEquilibrium(double drho, const double u[3], double feq[])
@@ -46,6 +45,14 @@ static inline void StreamStoreGhost(double *slot, double g, bool line_is_padding
 }
 
 void KernelStreamFence(void) { _mm_sfence(); }
+
+void KernelRowSolidsLayout(KernelRowSolids *rs, double *block, size_t n)
+{
+  double *a[KERNEL_ROW_SOLIDS];
+
+  for (int k = 0; k < KERNEL_ROW_SOLIDS; k++) a[k] = block + k * n;
+  *rs = (KernelRowSolids){a[0], a[1], {a[2], a[3], a[4]}, {a[5], a[6], a[7]}, {a[8], a[9], a[10]}, a[11], a[12], a[13]};
+}
 
 /* c . v for a lattice direction whose components are -1, 0 or 1, as adds and subtracts only.
    The loops over directions are unrolled, so c is a constant and the zero terms vanish; without
@@ -156,7 +163,7 @@ static void SolidMomenta(const KernelParams *p, bool forced, const KernelCover *
 }
 #endif
 
-/* Collide nodes x0 .. x1 - 1 of the row: node x's population i is read at f[in[i] + x] and its
+/* Collide the row's n nodes: node x's population i is read at f[in[i] + x] and its
    new value stored at f[out_at[i] + x]. The moments go to the scratch arrays. The 27-loops are
    unrolled so the populations stay in registers, and the compiler vectorises across x: no node
    stores where another node reads (the AA pattern, kernels.h), whence ivdep.
@@ -167,7 +174,7 @@ static void SolidMomenta(const KernelParams *p, bool forced, const KernelCover *
      sum_n B_n f^eq_i(rho, u_n) = w_i (d sum_n B_n + rho (3 c_i.U + 9/2 c_i.T.c_i - 3/2 tr T)),
    so a node pays the same whatever number of solids cover it. A node with B = 0 and no solids
    gets every term of the plain collision, in the same order: the same bits. */
-static inline __attribute__((always_inline)) void CollideNodes(double *f, const ptrdiff_t in[], const ptrdiff_t out_at[], size_t x0, size_t x1, const KernelParams *p, KernelScratch *s, const double sa[], const double sb[], const double sc[], const bool forced, const bool psm)
+static inline __attribute__((always_inline)) void CollideNodes(double *f, const ptrdiff_t in[], const ptrdiff_t out_at[], size_t n, const KernelParams *p, KernelScratch *s, const double sa[], const double sb[], const double sc[], const bool forced, const bool psm)
 {
   double *restrict rho = s->rho, *restrict ux = s->ux, *restrict jxs = s->j[0], *restrict jys = s->j[1], *restrict jzs = s->j[2], *restrict u2 = s->usq;
   double *restrict vys = s->solids.vy, *restrict vzs = s->solids.vz;
@@ -176,7 +183,7 @@ static inline __attribute__((always_inline)) void CollideNodes(double *f, const 
   const double     source = 1.0 - 0.5 * omega;
 
 #pragma GCC ivdep
-  for (size_t x = x0; x < x1; x++) {
+  for (size_t x = 0; x < n; x++) {
     const ptrdiff_t k = (ptrdiff_t)x;
     double f_[LATTICE_Q], d, jx, jy, jz;
 #pragma GCC unroll 27
@@ -261,12 +268,12 @@ static inline void CollideStreamRow(double *f, const ptrdiff_t read[], const ptr
 #if !defined(LBDEM_FLUID_ONLY) // (solver/Makefile: build/fluid-only, the clear fluid's baseline)
   if (cover) {
     FillRowSolids(cover, s);
-    CollideNodes(f, read, write, 0, n, p, s, sa, sb, sc, forced, true);
+    CollideNodes(f, read, write, n, p, s, sa, sb, sc, forced, true);
     SolidMomenta(p, forced, cover, s);
     ClearRowSolids(cover, s);
   } else
 #endif
-    CollideNodes(f, read, write, 0, n, p, s, sa, sb, sc, forced, false);
+    CollideNodes(f, read, write, n, p, s, sa, sb, sc, forced, false);
   /* x is periodic within the row: the ghost before node 0 is node n - 1 and the ghost after
      node n - 1 is node 0, for the populations that cross them (c_x = +1 and -1). */
   for (int i = 0; i < LATTICE_Q; i++) {

@@ -30,14 +30,15 @@ typedef struct {
 } KernelRowSums;
 
 /* A covered row's solids node by node, zero where none covers (kernels.c, FillRowSolids; zero
-   between rows, so the scratch must start zeroed): the
-   weighting B (2.8), the solids' sums sum B_n, U = sum B_n u_n, T = sum B_n u_n u_n (diagonal
-   Td, doubled off-diagonal To) and tr T; and the fluid's v_y, v_z that each solid's momentum
-   reads. */
+   between rows, so the arrays must start zeroed): the weighting B (2.8), the solids' sums
+   sum B_n, U = sum B_n u_n, T = sum B_n u_n u_n (diagonal Td, doubled off-diagonal To) and tr T;
+   and the fluid's v_y, v_z that each solid's momentum reads. */
 typedef struct {
   double *B, *Bs, *U[3], *Td[3], *To[3], *tr, *vy, *vz;
 } KernelRowSolids;
 #define KERNEL_ROW_SOLIDS 14 // arrays in a KernelRowSolids
+/* Point rs's arrays, n doubles each, into block (KERNEL_ROW_SOLIDS n doubles, zeroed). */
+void KernelRowSolidsLayout(KernelRowSolids *rs, double *block, size_t n);
 
 /* Scratch space for one row of n nodes: n doubles in each array. */
 typedef struct {
@@ -64,7 +65,6 @@ typedef struct {
    the kernel writes whole. */
 void KernelCollideStreamRow_BGK(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
 void KernelCollideStreamRow_BGKForced(double *f, const ptrdiff_t read[], const ptrdiff_t write[], size_t n, const KernelParams *p, KernelScratch *s, KernelRowSums *sums);
-
 
 /* Order the streaming stores of the x ghosts before anything else reads the populations. */
 void KernelStreamFence(void);
